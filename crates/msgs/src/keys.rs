@@ -1,0 +1,154 @@
+//! Every key expression UMR uses, built here and nowhere else.
+//!
+//! The layout follows DESIGN §4. Robot and agent ids become single chunks, so they must be
+//! valid key chunks themselves: [`valid_id`] is the check every config and request goes through.
+
+/// The sim's clock.
+pub const CLOCK: &str = "umr/clock";
+/// Every robot's state (subscribe to this for the fleet).
+pub const ALL_ROBOT_STATES: &str = "umr/robot/*/state";
+/// Every task event of every robot.
+pub const ALL_TASK_EVENTS: &str = "umr/robot/*/task/event";
+/// Every robot's plan.
+pub const ALL_SCHEDULES: &str = "umr/schedule/*";
+/// Every liveliness token of every agent.
+pub const ALL_ALIVE: &str = "umr/alive/**";
+
+/// Queryables of the scheduling agent.
+pub const SCHEDULING_QUOTE: &str = "umr/scheduling/quote";
+pub const SCHEDULING_BOOK: &str = "umr/scheduling/book";
+pub const SCHEDULING_CONFIRM: &str = "umr/scheduling/confirm";
+pub const SCHEDULING_CANCEL: &str = "umr/scheduling/cancel";
+/// Booking changes published by the scheduling agent (status, robot, planned times).
+pub const BOOKING_EVENTS: &str = "umr/booking/event";
+
+/// All queryables of the kbase agent live under this prefix.
+pub const KBASE_PREFIX: &str = "umr/kbase";
+
+/// Whether `id` can name a robot or agent instance: one key chunk of ASCII letters, digits,
+/// `-` and `_`, not starting with `@`, at most 64 bytes.
+pub fn valid_id(id: &str) -> bool {
+    !id.is_empty()
+        && id.len() <= 64
+        && id
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
+}
+
+fn robot(id: &str, leaf: &str) -> String {
+    debug_assert!(valid_id(id), "robot id `{id}` is not a valid key chunk");
+    format!("umr/robot/{id}/{leaf}")
+}
+
+/// robot-manager → all: pose, floor, battery, status, task, progress text.
+pub fn robot_state(id: &str) -> String {
+    robot(id, "state")
+}
+/// executing-manager → robot-manager: start or abort a task.
+pub fn robot_task(id: &str) -> String {
+    robot(id, "task")
+}
+/// robot side → server: accepted, step started, done, failed.
+pub fn robot_task_event(id: &str) -> String {
+    robot(id, "task/event")
+}
+/// sim → navigation: odometry (pose estimate from wheel encoders, with noise).
+pub fn robot_odom(id: &str) -> String {
+    robot(id, "odom")
+}
+/// sim → tests and monitor only: the true pose.
+pub fn robot_ground_truth(id: &str) -> String {
+    robot(id, "ground_truth")
+}
+/// sim → navigation: depth camera scan.
+pub fn robot_scan(id: &str) -> String {
+    robot(id, "scan")
+}
+/// sim → navigation: planar laser scan (optional sensor).
+pub fn robot_laser(id: &str) -> String {
+    robot(id, "laser")
+}
+/// navigation → sim: velocity command.
+pub fn robot_cmd_vel(id: &str) -> String {
+    robot(id, "cmd_vel")
+}
+/// behaviour planner → navigation.
+pub fn robot_nav_goal(id: &str) -> String {
+    robot(id, "nav/goal")
+}
+/// navigation → behaviour planner.
+pub fn robot_nav_status(id: &str) -> String {
+    robot(id, "nav/status")
+}
+/// behaviour planner → onboard UI: text, speech, buttons.
+pub fn robot_ui_show(id: &str) -> String {
+    robot(id, "ui/show")
+}
+/// onboard UI (or a scripted person) → behaviour planner: a button press.
+pub fn robot_ui_press(id: &str) -> String {
+    robot(id, "ui/press")
+}
+/// interface → robot side: telepresence commands.
+pub fn robot_teleop(id: &str) -> String {
+    robot(id, "teleop")
+}
+/// sim → interface: camera image (a queryable: `get` it with a [`crate::CameraRequest`]).
+pub fn robot_camera(id: &str) -> String {
+    robot(id, "camera")
+}
+/// sim → all: collision events of this robot.
+pub fn robot_collision(id: &str) -> String {
+    robot(id, "collision")
+}
+/// sim → all: elevator ride requests and arrivals of this robot.
+pub fn robot_elevator(id: &str) -> String {
+    robot(id, "elevator")
+}
+/// scheduling → all: the current plan of one robot.
+pub fn schedule(robot_id: &str) -> String {
+    debug_assert!(valid_id(robot_id));
+    format!("umr/schedule/{robot_id}")
+}
+/// A queryable of the kbase agent, e.g. `kbase("bookings/list")`.
+pub fn kbase(path: &str) -> String {
+    format!("{KBASE_PREFIX}/{path}")
+}
+/// Liveliness token of one agent instance (e.g. `alive("navigation", "cobot1")`).
+pub fn alive(agent: &str, instance: &str) -> String {
+    debug_assert!(valid_id(agent) && valid_id(instance));
+    format!("umr/alive/{agent}/{instance}")
+}
+
+/// The robot id in a key built by one of the `robot_*` builders.
+pub fn robot_id_of(key: &str) -> Option<&str> {
+    let rest = key.strip_prefix("umr/robot/")?;
+    let id = rest.split('/').next()?;
+    valid_id(id).then_some(id)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_are_single_chunks() {
+        assert!(valid_id("cobot2"));
+        assert!(valid_id("nav_1-a"));
+        for bad in ["", "a/b", "*", "**", "@x", "a b", "é"] {
+            assert!(!valid_id(bad), "{bad:?} accepted");
+        }
+    }
+
+    #[test]
+    fn robot_keys_round_trip_their_id() {
+        for key in [
+            robot_state("cobot2"),
+            robot_task_event("cobot2"),
+            robot_nav_goal("cobot2"),
+        ] {
+            assert_eq!(robot_id_of(&key), Some("cobot2"), "{key}");
+        }
+        assert_eq!(robot_id_of("umr/clock"), None);
+        assert_eq!(robot_state("cobot2"), "umr/robot/cobot2/state");
+    }
+}

@@ -1,0 +1,127 @@
+//! Bookings and schedules: what the interface asks the scheduling agent, and what it answers.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{SimTime, TaskSpec, Validate};
+
+/// When the user wants the task; every form becomes a window on the start time.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TimeRequest {
+    /// As soon as possible: the soonest feasible slot.
+    Asap,
+    /// Exactly at this time.
+    At(SimTime),
+    /// Anywhere in [start, end].
+    Window(SimTime, SimTime),
+}
+
+impl Validate for TimeRequest {
+    fn validate(&self) -> Result<(), String> {
+        if let TimeRequest::Window(s, e) = self {
+            if e < s {
+                return Err("window end is before its start".into());
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Body of `umr/scheduling/quote` and `…/book`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BookingRequest {
+    pub user: String,
+    pub spec: TaskSpec,
+    pub when: TimeRequest,
+}
+
+impl Validate for BookingRequest {
+    fn validate(&self) -> Result<(), String> {
+        if !crate::keys::valid_id(&self.user) {
+            return Err(format!("user {:?} is not a valid user name", self.user));
+        }
+        self.spec.validate()?;
+        self.when.validate()
+    }
+}
+
+/// Reply to a quote or a booking.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "outcome", rename_all = "snake_case")]
+pub enum QuoteReply {
+    /// It fits: this robot would start at `start` and end about `end`.
+    /// For a booking, `booking_id` is set once it is durably stored.
+    Fits {
+        booking_id: Option<u64>,
+        robot: String,
+        start: SimTime,
+        end: SimTime,
+    },
+    /// It does not fit: why, which accepted bookings it collides with, and start times that
+    /// would fit, earliest first.
+    DoesNotFit {
+        reason: String,
+        conflicts: Vec<u64>,
+        proposals: Vec<SimTime>,
+    },
+    /// The request itself is wrong (unknown room, window in the past, …).
+    Invalid { error: String },
+}
+
+impl Validate for QuoteReply {}
+
+/// Body of `umr/scheduling/cancel`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CancelRequest {
+    pub booking_id: u64,
+    /// Who asks; only the owner or an admin may cancel.
+    pub user: String,
+    pub admin: bool,
+}
+
+impl Validate for CancelRequest {}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BookingStatus {
+    Requested,
+    Scheduled,
+    Executing,
+    Completed,
+    Failed,
+    Cancelled,
+    Aborted,
+}
+
+impl BookingStatus {
+    /// Whether the booking is over (nothing more will happen to it).
+    pub fn is_final(self) -> bool {
+        matches!(
+            self,
+            BookingStatus::Completed
+                | BookingStatus::Failed
+                | BookingStatus::Cancelled
+                | BookingStatus::Aborted
+        )
+    }
+}
+
+/// One task of a robot's plan.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlannedTask {
+    pub booking_id: u64,
+    pub start: SimTime,
+    pub end: SimTime,
+    pub start_location: String,
+    pub end_location: String,
+}
+
+/// `umr/schedule/{robot}`: the robot's plan, in order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotPlan {
+    pub robot: String,
+    pub stamp: SimTime,
+    pub tasks: Vec<PlannedTask>,
+}
+
+impl Validate for RobotPlan {}

@@ -6,6 +6,8 @@
 //! process on the bus and (b) together with every other core in one process under a virtual
 //! clock, which is what makes the deterministic system tests possible.
 
+pub mod clock;
+
 use serde::Serialize;
 use umr_msgs::{encode, SimTime};
 

@@ -1,0 +1,1087 @@
+//! Path planning on a [`Building`]: where the robot can drive, and the shortest way there.
+//!
+//! [`NavMap::build`] rasterises each floor into a [`FloorGrid`] (exact clearance per cell) and
+//! derives a *roadmap* from it: nodes at the convex corners of the space the robot's centre
+//! may occupy (the only places where shortest paths bend), at doors, at named locations and
+//! on a coarse lattice (so that open areas stay connected); edges join nodes within
+//! [`PlannerConfig::edge_range_m`] whose straight segment keeps the clearance. Elevators add
+//! edges between their lobbies, weighted by their ride time. Searches run on time (seconds):
+//! driving at [`PlannerConfig::speed_m_s`] plus elevator time, so the planner picks the
+//! quickest elevator. A path found on the roadmap is then shortened by line-of-sight
+//! shortcuts that keep the clearance.
+//!
+//! Obstacles not in the map (a trolley in a corridor, a crowd) are passed to
+//! [`NavMap::plan_avoiding`] as [`Blocker`]s: roadmap nodes and edges they touch are skipped
+//! and a ring of extra nodes around each lets paths go round it. If the roadmap finds no way
+//! but the grid might (a narrow gap the roadmap has no node in), an A* search on the grid
+//! itself decides.
+
+use std::cmp::Ordering;
+use std::collections::{BinaryHeap, HashMap, HashSet};
+
+use serde::Serialize;
+
+use crate::geometry::{bounds_of, Point, Rect, Shape};
+use crate::grid::{FloorGrid, NO_COMPONENT};
+use crate::model::{Building, Floor};
+
+/// The robot and the planner's resolution. The defaults describe a CoBot-like robot: 0.25 m
+/// radius, 1 m tall, driving 0.6 m/s on average.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerConfig {
+    /// Robot's footprint radius, metres.
+    pub robot_radius_m: f64,
+    /// Extra distance kept from obstacles beyond the radius, metres. It also absorbs the
+    /// grid's resolution (see [`FloorGrid`]): keep it ≥ `cell_m`.
+    pub margin_m: f64,
+    /// Robot height, metres: furniture parts whose band overlaps [0, height] block it.
+    pub robot_height_m: f64,
+    /// Average driving speed used for travel times, m/s. The paper's robots drove 4.9 km in
+    /// 138 minutes of task execution, 0.59 m/s overall; their top speed was 0.75 m/s.
+    pub speed_m_s: f64,
+    /// Grid cell side, metres.
+    pub cell_m: f64,
+    /// Longest roadmap edge, metres.
+    pub edge_range_m: f64,
+    /// Spacing of the roadmap's lattice nodes, metres.
+    pub lattice_m: f64,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        Self {
+            robot_radius_m: 0.25,
+            margin_m: 0.10,
+            robot_height_m: 1.0,
+            speed_m_s: 0.6,
+            cell_m: 0.1,
+            edge_range_m: 7.0,
+            lattice_m: 3.0,
+        }
+    }
+}
+
+impl PlannerConfig {
+    /// Clearance the planner keeps between the robot's centre and any obstacle.
+    pub fn required_clearance_m(&self) -> f64 {
+        self.robot_radius_m + self.margin_m
+    }
+}
+
+/// A point on a given floor.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Place {
+    pub floor: i32,
+    pub at: Point,
+}
+
+impl Place {
+    pub fn new(floor: i32, x: f64, y: f64) -> Self {
+        Self {
+            floor,
+            at: Point::new(x, y),
+        }
+    }
+}
+
+/// An obstacle that is not in the map, on one floor.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct Blocker {
+    pub floor: i32,
+    pub shape: Shape,
+}
+
+/// One part of a path: driving on a floor, or riding an elevator.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum Leg {
+    /// Drive through `waypoints` (first = where the leg starts) on `floor`.
+    Drive {
+        floor: i32,
+        waypoints: Vec<Point>,
+        length_m: f64,
+    },
+    /// Wait for and ride elevator `elevator` from `from_floor` to `to_floor`.
+    Ride {
+        elevator: String,
+        from_floor: i32,
+        to_floor: i32,
+        time_s: f64,
+    },
+}
+
+/// A planned path.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Path {
+    pub legs: Vec<Leg>,
+    /// Total driving length, metres (elevator rides not included).
+    pub length_m: f64,
+    /// Driving time at the nominal speed plus elevator time, seconds.
+    pub travel_time_s: f64,
+}
+
+/// Why no path was planned.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    #[error("unknown location {0:?}")]
+    UnknownLocation(String),
+    #[error("the building has no floor {0}")]
+    UnknownFloor(i32),
+    #[error("the start ({x:.2}, {y:.2}) on floor {floor} is not within reach of free space")]
+    StartBlocked { floor: i32, x: f64, y: f64 },
+    #[error("the goal ({x:.2}, {y:.2}) on floor {floor} is not free space the robot fits in")]
+    GoalBlocked { floor: i32, x: f64, y: f64 },
+    #[error("no driveable path from floor {from_floor} ({from_x:.2}, {from_y:.2}) to floor {to_floor} ({to_x:.2}, {to_y:.2})")]
+    NoPath {
+        from_floor: i32,
+        from_x: f64,
+        from_y: f64,
+        to_floor: i32,
+        to_x: f64,
+        to_y: f64,
+    },
+}
+
+/// An obstacle of a floor with the name problems and queries show for it.
+#[derive(Debug, Clone)]
+struct NamedObstacle {
+    name: String,
+    shape: Shape,
+}
+
+#[derive(Debug, Clone)]
+pub(crate) struct FloorNav {
+    pub(crate) level: i32,
+    pub(crate) grid: FloorGrid,
+    obstacles: Vec<NamedObstacle>,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Node {
+    /// Index into `NavMap::floors`.
+    pub(crate) floor: usize,
+    pub(crate) p: Point,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Edge {
+    pub(crate) to: u32,
+    pub(crate) length_m: f64,
+    pub(crate) time_s: f64,
+    /// The elevator ridden, for elevator edges.
+    pub(crate) ride: Option<u16>,
+}
+
+/// The planner's view of a building: a grid and roadmap per floor, elevators between them.
+#[derive(Debug, Clone)]
+pub struct NavMap {
+    config: PlannerConfig,
+    pub(crate) floors: Vec<FloorNav>,
+    pub(crate) nodes: Vec<Node>,
+    pub(crate) adj: Vec<Vec<Edge>>,
+    elevator_names: Vec<String>,
+    /// Location name → (node, floor level).
+    pub(crate) locations: HashMap<String, (u32, i32)>,
+    /// Location names in building order.
+    pub(crate) location_names: Vec<String>,
+}
+
+/// The places reachable from some start (see [`NavMap::reachable_from`]).
+#[derive(Debug, Clone)]
+pub struct Reach<'a> {
+    nav: &'a NavMap,
+    components: HashSet<(usize, u32)>,
+}
+
+impl Reach<'_> {
+    /// Whether the robot can drive to `p` on floor `level`.
+    pub fn contains(&self, level: i32, p: Point) -> bool {
+        let Some(fi) = self.nav.floor_index(level) else {
+            return false;
+        };
+        let c = self.nav.floors[fi].grid.component(p);
+        c != NO_COMPONENT && self.components.contains(&(fi, c))
+    }
+}
+
+#[derive(PartialEq)]
+struct QueueItem {
+    f: f64,
+    g: f64,
+    node: u32,
+}
+
+impl Eq for QueueItem {}
+
+impl Ord for QueueItem {
+    fn cmp(&self, o: &Self) -> Ordering {
+        // Min-heap on f, ties by larger g (deeper first).
+        o.f.total_cmp(&self.f).then(self.g.total_cmp(&o.g))
+    }
+}
+
+impl PartialOrd for QueueItem {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+/// Obstacles added for one query, with the roadmap extended around them.
+struct Overlay<'a> {
+    blockers: Vec<(usize, &'a Shape, Rect)>,
+    nodes: Vec<Node>,
+    /// Adjacency of overlay nodes (ids from `base`), and extra edges from base nodes.
+    adj: HashMap<u32, Vec<Edge>>,
+    base: u32,
+}
+
+impl NavMap {
+    /// Builds grids and roadmap for every floor of `b`.
+    pub fn build(b: &Building, config: &PlannerConfig) -> NavMap {
+        let need = config.required_clearance_m();
+        let mut floors = Vec::new();
+        for f in &b.floors {
+            let obstacles = named_obstacles(b, f, config.robot_height_m);
+            let pts = obstacles
+                .iter()
+                .flat_map(|o| {
+                    let r = o.shape.bounds();
+                    [r.min, r.max]
+                })
+                .chain(f.locations.iter().map(|l| l.pose.point()));
+            let bounds = bounds_of(pts).unwrap_or(Rect {
+                min: Point::new(0.0, 0.0),
+                max: Point::new(1.0, 1.0),
+            });
+            let shapes: Vec<Shape> = obstacles.iter().map(|o| o.shape.clone()).collect();
+            let grid = FloorGrid::build(&shapes, bounds, config.cell_m, need);
+            floors.push(FloorNav {
+                level: f.level,
+                grid,
+                obstacles,
+            });
+        }
+        let mut nav = NavMap {
+            config: config.clone(),
+            floors,
+            nodes: Vec::new(),
+            adj: Vec::new(),
+            elevator_names: b.elevators.iter().map(|e| e.name.clone()).collect(),
+            locations: HashMap::new(),
+            location_names: Vec::new(),
+        };
+        for (fi, f) in b.floors.iter().enumerate() {
+            nav.build_roadmap(fi, f);
+        }
+        // Elevators: an edge between every two lobbies of the same elevator.
+        for (ei, e) in b.elevators.iter().enumerate() {
+            let lobbies: Vec<(u32, i32)> = e
+                .stops
+                .iter()
+                .filter_map(|s| nav.locations.get(&s.lobby).copied())
+                .collect();
+            for &(u, fu) in &lobbies {
+                for &(v, fv) in &lobbies {
+                    if u != v {
+                        nav.adj[u as usize].push(Edge {
+                            to: v,
+                            length_m: 0.0,
+                            time_s: e.ride_time_s(fu, fv),
+                            ride: Some(ei as u16),
+                        });
+                    }
+                }
+            }
+        }
+        nav
+    }
+
+    fn build_roadmap(&mut self, fi: usize, f: &Floor) {
+        let grid = &self.floors[fi].grid;
+        let spacing = 0.3;
+        let bucket = |p: Point| {
+            (
+                (p.x / spacing).floor() as i64,
+                (p.y / spacing).floor() as i64,
+            )
+        };
+        let mut taken: HashSet<(i64, i64)> = HashSet::new();
+        let mut pts: Vec<Point> = Vec::new();
+        // Named locations first: they keep their exact stop point.
+        for l in &f.locations {
+            let id = (self.nodes.len() + pts.len()) as u32;
+            self.locations.insert(l.name.clone(), (id, f.level));
+            self.location_names.push(l.name.clone());
+            pts.push(l.pose.point());
+            taken.insert(bucket(l.pose.point()));
+        }
+        let mut add = |p: Point, pts: &mut Vec<Point>| {
+            if taken.insert(bucket(p)) {
+                pts.push(p);
+            }
+        };
+        for d in &f.doors {
+            let c = d.center();
+            let (dx, dy) = (d.b.x - d.a.x, d.b.y - d.a.y);
+            let len = dx.hypot(dy);
+            let n = Point::new(-dy / len, dx / len);
+            for s in [-0.6, 0.0, 0.6] {
+                let p = Point::new(c.x + n.x * s, c.y + n.y * s);
+                if grid.traversable(p) {
+                    add(p, &mut pts);
+                }
+            }
+        }
+        for (i, j) in grid.corner_cells() {
+            add(grid.center(i, j), &mut pts);
+        }
+        let lat = self.config.lattice_m;
+        let (w, h) = (grid.nx as f64 * grid.cell_m, grid.ny as f64 * grid.cell_m);
+        let mut y = grid.origin.y + lat * 0.5;
+        while y < grid.origin.y + h {
+            let mut x = grid.origin.x + lat * 0.5;
+            while x < grid.origin.x + w {
+                if let Some(p) = grid.nearest_traversable(Point::new(x, y), lat * 0.5) {
+                    add(p, &mut pts);
+                }
+                x += lat;
+            }
+            y += lat;
+        }
+        // Edges between nodes within range whose segment keeps clearance.
+        let base = self.nodes.len();
+        let range = self.config.edge_range_m;
+        let cell = |p: Point| ((p.x / range).floor() as i64, (p.y / range).floor() as i64);
+        let mut buckets: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
+        for (k, p) in pts.iter().enumerate() {
+            buckets.entry(cell(*p)).or_default().push(k);
+        }
+        let mut adj: Vec<Vec<Edge>> = vec![Vec::new(); pts.len()];
+        for (k, p) in pts.iter().enumerate() {
+            if !grid.traversable(*p) {
+                continue;
+            }
+            let (cx, cy) = cell(*p);
+            for bx in cx - 1..=cx + 1 {
+                for by in cy - 1..=cy + 1 {
+                    let Some(list) = buckets.get(&(bx, by)) else {
+                        continue;
+                    };
+                    for &m in list {
+                        if m <= k {
+                            continue;
+                        }
+                        let q = pts[m];
+                        let d = p.dist(q);
+                        if d > range || !grid.segment_free(*p, q) {
+                            continue;
+                        }
+                        let t = d / self.config.speed_m_s;
+                        adj[k].push(Edge {
+                            to: (base + m) as u32,
+                            length_m: d,
+                            time_s: t,
+                            ride: None,
+                        });
+                        adj[m].push(Edge {
+                            to: (base + k) as u32,
+                            length_m: d,
+                            time_s: t,
+                            ride: None,
+                        });
+                    }
+                }
+            }
+        }
+        // A location far from every other node (a big empty hall) still gets linked.
+        for k in 0..f.locations.len() {
+            if adj[k].is_empty() && grid.traversable(pts[k]) {
+                let near = self.visible_nodes_in(grid, &pts, pts[k], range * 4.0, 8);
+                for m in near {
+                    if m == k {
+                        continue;
+                    }
+                    let d = pts[k].dist(pts[m]);
+                    let t = d / self.config.speed_m_s;
+                    adj[k].push(Edge {
+                        to: (base + m) as u32,
+                        length_m: d,
+                        time_s: t,
+                        ride: None,
+                    });
+                    adj[m].push(Edge {
+                        to: (base + k) as u32,
+                        length_m: d,
+                        time_s: t,
+                        ride: None,
+                    });
+                }
+            }
+        }
+        self.nodes
+            .extend(pts.iter().map(|p| Node { floor: fi, p: *p }));
+        self.adj.extend(adj);
+    }
+
+    fn visible_nodes_in(
+        &self,
+        grid: &FloorGrid,
+        pts: &[Point],
+        p: Point,
+        within: f64,
+        max: usize,
+    ) -> Vec<usize> {
+        let mut cand: Vec<(f64, usize)> = pts
+            .iter()
+            .enumerate()
+            .map(|(m, q)| (p.dist(*q), m))
+            .filter(|(d, _)| *d <= within && *d > 0.0)
+            .collect();
+        cand.sort_by(|a, b| a.0.total_cmp(&b.0));
+        cand.into_iter()
+            .filter(|(_, m)| grid.segment_free(p, pts[*m]))
+            .take(max)
+            .map(|(_, m)| m)
+            .collect()
+    }
+
+    /// The configuration the map was built with.
+    pub fn config(&self) -> &PlannerConfig {
+        &self.config
+    }
+
+    pub(crate) fn floor_index(&self, level: i32) -> Option<usize> {
+        self.floors.iter().position(|f| f.level == level)
+    }
+
+    /// The grid of floor `level`.
+    pub fn grid(&self, level: i32) -> Option<&FloorGrid> {
+        self.floor_index(level).map(|i| &self.floors[i].grid)
+    }
+
+    /// Number of roadmap nodes and (directed) edges, for reports.
+    pub fn roadmap_size(&self) -> (usize, usize) {
+        (self.nodes.len(), self.adj.iter().map(Vec::len).sum())
+    }
+
+    /// Where the named location's robot stops.
+    pub fn place(&self, name: &str) -> Result<Place, PlanError> {
+        let &(node, floor) = self
+            .locations
+            .get(name)
+            .ok_or_else(|| PlanError::UnknownLocation(name.to_string()))?;
+        Ok(Place {
+            floor,
+            at: self.nodes[node as usize].p,
+        })
+    }
+
+    /// Exact distance from `p` to the nearest obstacle on floor `level` (walls, furniture
+    /// reaching into the robot's height, elevator shafts); 0 on an unknown floor.
+    pub fn exact_clearance_m(&self, level: i32, p: Point) -> f64 {
+        self.floor_index(level)
+            .map(|fi| {
+                self.floors[fi]
+                    .obstacles
+                    .iter()
+                    .map(|o| o.shape.distance(p))
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .unwrap_or(0.0)
+    }
+
+    /// Exact clearance at `p`, counting `blockers` on that floor too.
+    pub fn clearance_m(&self, level: i32, p: Point, blockers: &[Blocker]) -> f64 {
+        blockers
+            .iter()
+            .filter(|b| b.floor == level)
+            .map(|b| b.shape.distance(p))
+            .fold(self.exact_clearance_m(level, p), f64::min)
+    }
+
+    /// Whether a disc of radius `r_m` centred at `p` on floor `level` touches no obstacle
+    /// (map or `blockers`).
+    pub fn is_free(&self, level: i32, p: Point, r_m: f64, blockers: &[Blocker]) -> bool {
+        self.floor_index(level).is_some() && self.clearance_m(level, p, blockers) >= r_m
+    }
+
+    /// Whether the planner lets the robot's centre be at `p` (clearance ≥ radius + margin, on
+    /// the grid).
+    pub fn is_traversable(&self, level: i32, p: Point) -> bool {
+        self.grid(level).is_some_and(|g| g.traversable(p))
+    }
+
+    /// The name of the obstacle nearest to `p` ("wall #3", "furniture \"t1\" top").
+    pub fn nearest_obstacle_name(&self, level: i32, p: Point) -> Option<String> {
+        let fi = self.floor_index(level)?;
+        self.floors[fi]
+            .obstacles
+            .iter()
+            .map(|o| (o.shape.distance(p), &o.name))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, n)| n.clone())
+    }
+
+    /// Every place reachable by driving (and riding elevators) from `p` on floor `level`.
+    pub fn reachable_from(&self, level: i32, p: Point) -> Reach<'_> {
+        let mut components = HashSet::new();
+        if let Some(fi) = self.floor_index(level) {
+            let c = self.floors[fi].grid.component(p);
+            if c != NO_COMPONENT {
+                components.insert((fi, c));
+            }
+        }
+        // Elevator edges join the lobbies' components; grow to a fixed point.
+        loop {
+            let mut grew = false;
+            for (u, edges) in self.adj.iter().enumerate() {
+                let nu = self.nodes[u];
+                let cu = self.floors[nu.floor].grid.component(nu.p);
+                if !components.contains(&(nu.floor, cu)) {
+                    continue;
+                }
+                for e in edges.iter().filter(|e| e.ride.is_some()) {
+                    let nv = self.nodes[e.to as usize];
+                    let cv = self.floors[nv.floor].grid.component(nv.p);
+                    if cv != NO_COMPONENT && components.insert((nv.floor, cv)) {
+                        grew = true;
+                    }
+                }
+            }
+            if !grew {
+                break;
+            }
+        }
+        Reach {
+            nav: self,
+            components,
+        }
+    }
+
+    /// The shortest (quickest) path between two named locations.
+    pub fn plan_between(&self, from: &str, to: &str) -> Result<Path, PlanError> {
+        self.plan(self.place(from)?, self.place(to)?)
+    }
+
+    /// The quickest driveable path from `from` to `to`, through elevators if the floors differ.
+    pub fn plan(&self, from: Place, to: Place) -> Result<Path, PlanError> {
+        self.plan_avoiding(from, to, &[])
+    }
+
+    /// Like [`NavMap::plan`], avoiding `blockers` as well as the map's obstacles.
+    pub fn plan_avoiding(
+        &self,
+        from: Place,
+        to: Place,
+        blockers: &[Blocker],
+    ) -> Result<Path, PlanError> {
+        let ff = self
+            .floor_index(from.floor)
+            .ok_or(PlanError::UnknownFloor(from.floor))?;
+        let tf = self
+            .floor_index(to.floor)
+            .ok_or(PlanError::UnknownFloor(to.floor))?;
+        let mut ov = Overlay {
+            blockers: blockers
+                .iter()
+                .filter_map(|b| {
+                    self.floor_index(b.floor)
+                        .map(|fi| (fi, &b.shape, b.shape.bounds()))
+                })
+                .collect(),
+            nodes: Vec::new(),
+            adj: HashMap::new(),
+            base: self.nodes.len() as u32,
+        };
+        let no_path = || PlanError::NoPath {
+            from_floor: from.floor,
+            from_x: from.at.x,
+            from_y: from.at.y,
+            to_floor: to.floor,
+            to_x: to.at.x,
+            to_y: to.at.y,
+        };
+        // Start: the robot may be slightly too close to something (it got pushed, it is
+        // docking); it then first drives to the nearest cell with full clearance.
+        let start_pt =
+            self.free_point_near(ff, from.at, 0.6, &ov)
+                .ok_or(PlanError::StartBlocked {
+                    floor: from.floor,
+                    x: from.at.x,
+                    y: from.at.y,
+                })?;
+        if !self.point_ok(tf, to.at, &ov) {
+            return Err(PlanError::GoalBlocked {
+                floor: to.floor,
+                x: to.at.x,
+                y: to.at.y,
+            });
+        }
+        let finish = |mut legs: Vec<Leg>| {
+            if start_pt != from.at {
+                if let Some(Leg::Drive { waypoints, .. }) = legs.first_mut() {
+                    waypoints.insert(0, from.at);
+                }
+            }
+            self.assemble(legs)
+        };
+        if ff == tf && self.segment_ok(ff, start_pt, to.at, &ov) {
+            return Ok(finish(vec![Leg::Drive {
+                floor: from.floor,
+                waypoints: vec![start_pt, to.at],
+                length_m: 0.0,
+            }]));
+        }
+        for (fi, shape, _) in ov.blockers.clone() {
+            self.ring_nodes(fi, shape, &mut ov);
+        }
+        let s = self.attach(ff, start_pt, &mut ov);
+        let g = self.attach(tf, to.at, &mut ov);
+        match self.astar(s, g, &ov) {
+            Some(ids) => {
+                let legs = self.legs_from_nodes(&ids, &ov);
+                Ok(finish(legs))
+            }
+            None if ff == tf => {
+                // The roadmap may miss a narrow gap: the grid decides.
+                let pts = self
+                    .grid_astar(ff, start_pt, to.at, &ov)
+                    .ok_or_else(no_path)?;
+                let pts = self.shortcut(ff, &pts, &ov);
+                Ok(finish(vec![Leg::Drive {
+                    floor: from.floor,
+                    waypoints: pts,
+                    length_m: 0.0,
+                }]))
+            }
+            None => Err(no_path()),
+        }
+    }
+
+    fn node(&self, id: u32, ov: &Overlay) -> Node {
+        if id < ov.base {
+            self.nodes[id as usize]
+        } else {
+            ov.nodes[(id - ov.base) as usize]
+        }
+    }
+
+    fn point_ok(&self, fi: usize, p: Point, ov: &Overlay) -> bool {
+        let need = self.config.required_clearance_m();
+        self.floors[fi].grid.traversable(p)
+            && ov
+                .blockers
+                .iter()
+                .filter(|(bf, _, _)| *bf == fi)
+                .all(|(_, s, _)| s.distance(p) >= need)
+    }
+
+    fn segment_ok(&self, fi: usize, a: Point, b: Point, ov: &Overlay) -> bool {
+        self.blockers_clear(fi, a, b, ov) && self.floors[fi].grid.segment_free(a, b)
+    }
+
+    fn blockers_clear(&self, fi: usize, a: Point, b: Point, ov: &Overlay) -> bool {
+        let need = self.config.required_clearance_m();
+        let seg = Rect::from_corners(a, b).inflate(need);
+        ov.blockers.iter().all(|(bf, s, r)| {
+            *bf != fi
+                || r.max.x < seg.min.x
+                || r.min.x > seg.max.x
+                || r.max.y < seg.min.y
+                || r.min.y > seg.max.y
+                || s.segment_distance(a, b) >= need
+        })
+    }
+
+    fn free_point_near(&self, fi: usize, p: Point, radius: f64, ov: &Overlay) -> Option<Point> {
+        if self.point_ok(fi, p, ov) {
+            return Some(p);
+        }
+        let grid = &self.floors[fi].grid;
+        let cell = grid.cell_m;
+        let mut best: Option<(f64, Point)> = None;
+        let n = (radius / cell).ceil() as i64;
+        for dj in -n..=n {
+            for di in -n..=n {
+                let q = Point::new(p.x + di as f64 * cell, p.y + dj as f64 * cell);
+                let Some((i, j)) = grid.cell(q) else { continue };
+                let c = grid.center(i, j);
+                let d = c.dist(p);
+                if d <= radius && best.is_none_or(|(bd, _)| d < bd) && self.point_ok(fi, c, ov) {
+                    best = Some((d, c));
+                }
+            }
+        }
+        best.map(|(_, c)| c)
+    }
+
+    /// Extra nodes around a blocker so paths can go round it.
+    fn ring_nodes(&self, fi: usize, shape: &Shape, ov: &mut Overlay) {
+        let need = self.config.required_clearance_m();
+        let r = shape.bounds().inflate(need + 0.15);
+        let c = r.center();
+        let candidates = [
+            r.min,
+            Point::new(r.max.x, r.min.y),
+            r.max,
+            Point::new(r.min.x, r.max.y),
+            Point::new(c.x, r.min.y),
+            Point::new(c.x, r.max.y),
+            Point::new(r.min.x, c.y),
+            Point::new(r.max.x, c.y),
+        ];
+        for p in candidates {
+            if self.point_ok(fi, p, ov) {
+                self.attach(fi, p, ov);
+            }
+        }
+    }
+
+    /// Adds `p` as an overlay node linked to visible roadmap and overlay nodes nearby.
+    fn attach(&self, fi: usize, p: Point, ov: &mut Overlay) -> u32 {
+        let id = ov.base + ov.nodes.len() as u32;
+        let range = self.config.edge_range_m;
+        let mut links = Vec::new();
+        let try_within = |within: f64, links: &mut Vec<(u32, f64)>| {
+            let mut cand: Vec<(f64, u32)> = self
+                .nodes
+                .iter()
+                .enumerate()
+                .filter(|(_, n)| n.floor == fi)
+                .map(|(k, n)| (n.p.dist(p), k as u32))
+                .chain(
+                    ov.nodes
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, n)| n.floor == fi)
+                        .map(|(k, n)| (n.p.dist(p), ov.base + k as u32)),
+                )
+                .filter(|(d, _)| *d <= within)
+                .collect();
+            cand.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for (d, k) in cand {
+                let q = self.node(k, ov).p;
+                if self.segment_ok(fi, p, q, ov) {
+                    links.push((k, d));
+                }
+            }
+        };
+        try_within(range, &mut links);
+        if links.is_empty() {
+            try_within(range * 4.0, &mut links);
+        }
+        ov.nodes.push(Node { floor: fi, p });
+        let speed = self.config.speed_m_s;
+        for (k, d) in links {
+            let e = |to| Edge {
+                to,
+                length_m: d,
+                time_s: d / speed,
+                ride: None,
+            };
+            ov.adj.entry(id).or_default().push(e(k));
+            ov.adj.entry(k).or_default().push(e(id));
+        }
+        id
+    }
+
+    fn astar(&self, s: u32, g: u32, ov: &Overlay) -> Option<Vec<u32>> {
+        let goal = self.node(g, ov);
+        let speed = self.config.speed_m_s;
+        let h = |n: Node| {
+            if n.floor == goal.floor {
+                n.p.dist(goal.p) / speed
+            } else {
+                0.0
+            }
+        };
+        let total = ov.base as usize + ov.nodes.len();
+        let mut best = vec![f64::INFINITY; total];
+        let mut prev = vec![u32::MAX; total];
+        let mut closed = vec![false; total];
+        let mut heap = BinaryHeap::new();
+        best[s as usize] = 0.0;
+        heap.push(QueueItem {
+            f: h(self.node(s, ov)),
+            g: 0.0,
+            node: s,
+        });
+        let blocked_nodes: HashSet<u32> = if ov.blockers.is_empty() {
+            HashSet::new()
+        } else {
+            (0..ov.base)
+                .filter(|&k| {
+                    let n = self.nodes[k as usize];
+                    !self.point_ok(n.floor, n.p, ov)
+                })
+                .collect()
+        };
+        while let Some(QueueItem { g: gu, node: u, .. }) = heap.pop() {
+            if closed[u as usize] {
+                continue;
+            }
+            if u == g {
+                let mut path = vec![g];
+                let mut k = g;
+                while k != s {
+                    k = prev[k as usize];
+                    path.push(k);
+                }
+                path.reverse();
+                return Some(path);
+            }
+            closed[u as usize] = true;
+            let nu = self.node(u, ov);
+            let base_edges: &[Edge] = if u < ov.base {
+                &self.adj[u as usize]
+            } else {
+                &[]
+            };
+            let extra = ov.adj.get(&u).map(Vec::as_slice).unwrap_or(&[]);
+            for e in base_edges.iter().chain(extra) {
+                let v = e.to;
+                if closed[v as usize] || blocked_nodes.contains(&v) {
+                    continue;
+                }
+                let ng = gu + e.time_s;
+                if ng >= best[v as usize] {
+                    continue;
+                }
+                let nv = self.node(v, ov);
+                if e.ride.is_none()
+                    && !ov.blockers.is_empty()
+                    && u < ov.base
+                    && v < ov.base
+                    && !self.blockers_clear(nu.floor, nu.p, nv.p, ov)
+                {
+                    continue;
+                }
+                best[v as usize] = ng;
+                prev[v as usize] = u;
+                heap.push(QueueItem {
+                    f: ng + h(nv),
+                    g: ng,
+                    node: v,
+                });
+            }
+        }
+        None
+    }
+
+    /// A* on the grid itself (8 neighbours, no corner cutting), for when the roadmap fails.
+    fn grid_astar(&self, fi: usize, a: Point, b: Point, ov: &Overlay) -> Option<Vec<Point>> {
+        let grid = &self.floors[fi].grid;
+        let (si, sj) = grid.cell(a)?;
+        let (gi, gj) = grid.cell(b)?;
+        let nx = grid.nx;
+        let sk = grid.index(si, sj);
+        let gk = grid.index(gi, gj);
+        let cell_ok = |k: usize| {
+            grid.traversable_index(k) && {
+                let c = grid.center(k % nx, k / nx);
+                self.point_ok(fi, c, ov)
+            }
+        };
+        let goal_c = grid.center(gi, gj);
+        let h = |k: usize| grid.center(k % nx, k / nx).dist(goal_c);
+        let n = nx * grid.ny;
+        let mut best = vec![f64::INFINITY; n];
+        let mut prev = vec![usize::MAX; n];
+        let mut heap = BinaryHeap::new();
+        best[sk] = 0.0;
+        heap.push(QueueItem {
+            f: h(sk),
+            g: 0.0,
+            node: sk as u32,
+        });
+        let c = grid.cell_m;
+        let diag = c * std::f64::consts::SQRT_2;
+        while let Some(QueueItem { g, node, .. }) = heap.pop() {
+            let k = node as usize;
+            if g > best[k] {
+                continue;
+            }
+            if k == gk {
+                let mut out = vec![b];
+                let mut m = prev[k];
+                while m != usize::MAX && m != sk {
+                    out.push(grid.center(m % nx, m / nx));
+                    m = prev[m];
+                }
+                out.push(a);
+                out.reverse();
+                return Some(out);
+            }
+            let (i, j) = ((k % nx) as i64, (k / nx) as i64);
+            for (di, dj) in [
+                (1, 0),
+                (-1, 0),
+                (0, 1),
+                (0, -1),
+                (1, 1),
+                (1, -1),
+                (-1, 1),
+                (-1, -1),
+            ] {
+                let (ii, jj) = (i + di, j + dj);
+                if ii < 0 || jj < 0 || ii >= nx as i64 || jj >= grid.ny as i64 {
+                    continue;
+                }
+                let k2 = jj as usize * nx + ii as usize;
+                if !cell_ok(k2) {
+                    continue;
+                }
+                let step = if di != 0 && dj != 0 {
+                    let side1 = j as usize * nx + ii as usize;
+                    let side2 = jj as usize * nx + i as usize;
+                    if !cell_ok(side1) || !cell_ok(side2) {
+                        continue;
+                    }
+                    diag
+                } else {
+                    c
+                };
+                let ng = g + step;
+                if ng < best[k2] {
+                    best[k2] = ng;
+                    prev[k2] = k;
+                    heap.push(QueueItem {
+                        f: ng + h(k2),
+                        g: ng,
+                        node: k2 as u32,
+                    });
+                }
+            }
+        }
+        None
+    }
+
+    /// Greedy line-of-sight shortcutting: from each kept waypoint jump to the farthest later
+    /// one in sight.
+    fn shortcut(&self, fi: usize, pts: &[Point], ov: &Overlay) -> Vec<Point> {
+        if pts.len() <= 2 {
+            return pts.to_vec();
+        }
+        let mut out = vec![pts[0]];
+        let mut i = 0;
+        while i < pts.len() - 1 {
+            let mut j = pts.len() - 1;
+            while j > i + 1 && !self.segment_ok(fi, pts[i], pts[j], ov) {
+                j -= 1;
+            }
+            out.push(pts[j]);
+            i = j;
+        }
+        out
+    }
+
+    fn legs_from_nodes(&self, ids: &[u32], ov: &Overlay) -> Vec<Leg> {
+        let mut legs = Vec::new();
+        let mut current: Vec<Point> = Vec::new();
+        let mut current_floor = self.node(ids[0], ov).floor;
+        for w in 0..ids.len() {
+            let n = self.node(ids[w], ov);
+            if w > 0 {
+                let prev = ids[w - 1];
+                let ride = self.edge_between(prev, ids[w], ov).and_then(|e| e.ride);
+                if let Some(ei) = ride {
+                    let pts = std::mem::take(&mut current);
+                    legs.push(self.drive_leg(current_floor, &pts, ov));
+                    let from_floor = self.floors[current_floor].level;
+                    let to_floor = self.floors[n.floor].level;
+                    let e = self.edge_between(prev, ids[w], ov).expect("edge exists");
+                    legs.push(Leg::Ride {
+                        elevator: self.elevator_names[ei as usize].clone(),
+                        from_floor,
+                        to_floor,
+                        time_s: e.time_s,
+                    });
+                    current_floor = n.floor;
+                }
+            }
+            current.push(n.p);
+        }
+        legs.push(self.drive_leg(current_floor, &current, ov));
+        legs
+    }
+
+    fn drive_leg(&self, fi: usize, pts: &[Point], ov: &Overlay) -> Leg {
+        Leg::Drive {
+            floor: self.floors[fi].level,
+            waypoints: self.shortcut(fi, pts, ov),
+            length_m: 0.0,
+        }
+    }
+
+    fn edge_between(&self, u: u32, v: u32, ov: &Overlay) -> Option<Edge> {
+        let base: &[Edge] = if u < ov.base {
+            &self.adj[u as usize]
+        } else {
+            &[]
+        };
+        let extra = ov.adj.get(&u).map(Vec::as_slice).unwrap_or(&[]);
+        base.iter().chain(extra).find(|e| e.to == v).copied()
+    }
+
+    /// Fills in leg lengths and totals.
+    fn assemble(&self, mut legs: Vec<Leg>) -> Path {
+        let mut length_m = 0.0;
+        let mut ride_s = 0.0;
+        for leg in &mut legs {
+            match leg {
+                Leg::Drive {
+                    waypoints,
+                    length_m: l,
+                    ..
+                } => {
+                    waypoints.dedup();
+                    *l = polyline_length(waypoints);
+                    length_m += *l;
+                }
+                Leg::Ride { time_s, .. } => ride_s += *time_s,
+            }
+        }
+        Path {
+            legs,
+            length_m,
+            travel_time_s: length_m / self.config.speed_m_s + ride_s,
+        }
+    }
+}
+
+/// Length of a polyline, metres.
+pub fn polyline_length(pts: &[Point]) -> f64 {
+    pts.windows(2).map(|w| w[0].dist(w[1])).sum()
+}
+
+fn named_obstacles(b: &Building, f: &Floor, robot_height_m: f64) -> Vec<NamedObstacle> {
+    let mut out: Vec<NamedObstacle> = f
+        .walls
+        .iter()
+        .enumerate()
+        .map(|(i, w)| NamedObstacle {
+            name: format!("wall #{}", i + 1),
+            shape: Shape::Segment { a: w.a, b: w.b },
+        })
+        .collect();
+    for fu in &f.furniture {
+        for p in &fu.parts {
+            if p.band.overlaps(0.0, robot_height_m) {
+                out.push(NamedObstacle {
+                    name: format!("furniture {:?} ({})", fu.id, p.name),
+                    shape: p.shape.clone(),
+                });
+            }
+        }
+    }
+    for e in &b.elevators {
+        if e.stops.iter().any(|s| s.floor == f.level) {
+            out.push(NamedObstacle {
+                name: format!("elevator {:?} shaft", e.name),
+                shape: Shape::Rect(e.shaft),
+            });
+        }
+    }
+    out
+}

@@ -56,7 +56,9 @@ impl FollowedClock {
     /// The simulated time now, or `None` before the first tick.
     pub fn now(&mut self, wall: Instant) -> Option<SimTime> {
         let a = self.last?;
-        let ahead = wall.saturating_duration_since(a.wall).min(Self::MAX_AHEAD_WALL);
+        let ahead = wall
+            .saturating_duration_since(a.wall)
+            .min(Self::MAX_AHEAD_WALL);
         // rtf 0 means "as fast as possible": the sim ticks often enough that we don't guess.
         let t = a.sim.plus_secs(ahead.as_secs_f64() * a.rtf);
         self.high_water = self.high_water.max(t);
@@ -145,7 +147,10 @@ mod tests {
         c.on_tick(&tick(10_000, 50.0), w0);
         assert_eq!(c.now(w0), Some(SimTime(10_000)));
         // 100 ms of wall at 50× is 5 s of sim.
-        assert_eq!(c.now(w0 + Duration::from_millis(100)), Some(SimTime(15_000)));
+        assert_eq!(
+            c.now(w0 + Duration::from_millis(100)),
+            Some(SimTime(15_000))
+        );
         // Never further than MAX_AHEAD_WALL past the tick.
         assert_eq!(c.now(w0 + Duration::from_secs(10)), Some(SimTime(35_000)));
     }
@@ -167,7 +172,10 @@ mod tests {
         let mut c = FollowedClock::new();
         let w0 = Instant::now();
         c.on_tick(&tick(0, 100.0), w0);
-        assert_eq!(c.wall_until(SimTime(10_000), w0), Some(Duration::from_millis(100)));
+        assert_eq!(
+            c.wall_until(SimTime(10_000), w0),
+            Some(Duration::from_millis(100))
+        );
         assert_eq!(
             c.wall_until(SimTime(10_000), w0 + Duration::from_millis(40)),
             Some(Duration::from_millis(60))

@@ -185,9 +185,9 @@ impl Outputs {
         self.0
             .iter()
             .filter_map(|o| match o {
-                Output::Publish { key: k, payload, .. } if k == key => {
-                    serde_json::from_slice(payload).ok()
-                }
+                Output::Publish {
+                    key: k, payload, ..
+                } if k == key => serde_json::from_slice(payload).ok(),
                 _ => None,
             })
             .collect()

@@ -25,6 +25,11 @@ pub const BOOKING_EVENTS: &str = "umr/booking/event";
 /// All queryables of the kbase agent live under this prefix.
 pub const KBASE_PREFIX: &str = "umr/kbase";
 
+/// Queryable of the sim: scenario commands ([`crate::SimCommand`] → [`crate::SimReply`]).
+pub const SIM_CONTROL: &str = "umr/sim/control";
+/// The sim's counters ([`crate::SimStats`]), once a simulated second.
+pub const SIM_STATS: &str = "umr/sim/stats";
+
 /// Whether `id` can name a robot or agent instance: one key chunk of ASCII letters, digits,
 /// `-` and `_`, not starting with `@`, at most 64 bytes.
 pub fn valid_id(id: &str) -> bool {
@@ -88,7 +93,8 @@ pub fn robot_ui_show(id: &str) -> String {
 pub fn robot_ui_press(id: &str) -> String {
     robot(id, "ui/press")
 }
-/// interface → robot side: telepresence commands.
+/// interface → robot side: telepresence commands ([`crate::TeleopRequest`]: a command and
+/// the user who sent it).
 pub fn robot_teleop(id: &str) -> String {
     robot(id, "teleop")
 }
@@ -100,7 +106,8 @@ pub fn robot_camera(id: &str) -> String {
 pub fn robot_collision(id: &str) -> String {
     robot(id, "collision")
 }
-/// sim → all: elevator ride requests and arrivals of this robot.
+/// behaviour planner ↔ sim: elevator ride requests and arrivals of this robot
+/// ([`crate::ElevatorRide`]).
 pub fn robot_elevator(id: &str) -> String {
     robot(id, "elevator")
 }
@@ -117,6 +124,24 @@ pub fn kbase(path: &str) -> String {
 pub fn alive(agent: &str, instance: &str) -> String {
     debug_assert!(valid_id(agent) && valid_id(instance));
     format!("umr/alive/{agent}/{instance}")
+}
+
+/// robot manager → behaviour planner: checked task commands ([`crate::PlanCommand`]).
+pub fn robot_plan_command(id: &str) -> String {
+    robot(id, "plan/command")
+}
+/// behaviour planner → robot manager: what the planner is doing ([`crate::PlanStatus`]).
+pub fn robot_plan_status(id: &str) -> String {
+    robot(id, "plan/status")
+}
+/// sim (battery driver) → robot side: state of charge ([`crate::BatteryState`]).
+pub fn robot_battery(id: &str) -> String {
+    robot(id, "battery")
+}
+/// behaviour planner → navigation's safety layer: telepresence drive commands
+/// ([`crate::TeleopDrive`]).
+pub fn robot_nav_teleop(id: &str) -> String {
+    robot(id, "nav/teleop")
 }
 
 /// The robot id in a key built by one of the `robot_*` builders.

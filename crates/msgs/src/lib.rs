@@ -5,16 +5,21 @@
 //! in and out, and a payload of the wrong shape is a typed [`MsgError`] naming the key and the
 //! problem, never a panic.
 
+pub mod kbase;
 pub mod keys;
+pub mod plan;
 pub mod robot;
 pub mod scheduling;
 pub mod sensors;
+pub mod sim;
 pub mod task;
 pub mod time;
 
+pub use plan::*;
 pub use robot::*;
 pub use scheduling::*;
 pub use sensors::*;
+pub use sim::*;
 pub use task::*;
 pub use time::*;
 

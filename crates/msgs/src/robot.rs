@@ -39,7 +39,10 @@ impl Validate for RobotState {
         self.pose.validate()?;
         finite("battery", self.battery)?;
         if !(0.0..=1.0).contains(&self.battery) {
-            return Err(format!("battery must be within 0..=1, got {}", self.battery));
+            return Err(format!(
+                "battery must be within 0..=1, got {}",
+                self.battery
+            ));
         }
         Ok(())
     }
@@ -95,13 +98,23 @@ impl Validate for NavCommand {
 #[serde(tag = "state", rename_all = "snake_case")]
 pub enum NavState {
     /// Under way: distance left along the path, estimated time to arrive.
-    Progress { distance_left_m: f64, eta_s: f64 },
+    Progress {
+        distance_left_m: f64,
+        eta_s: f64,
+    },
     Arrived,
     /// No way through; where the robot is stuck.
-    Blocked { floor: i32, x: f64, y: f64, detail: String },
+    Blocked {
+        floor: i32,
+        x: f64,
+        y: f64,
+        detail: String,
+    },
     Cancelled,
     /// The goal was not accepted (unknown location, unreachable pose).
-    Refused { reason: String },
+    Refused {
+        reason: String,
+    },
 }
 
 /// `umr/robot/{id}/nav/status`: navigation → behaviour planner.

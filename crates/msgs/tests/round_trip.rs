@@ -194,7 +194,9 @@ fn every_message_round_trips() {
         round_trip("umr/robot/r/teleop", cmd);
     }
     let specs = [
-        TaskSpec::GoToRoom { room: "7005".into() },
+        TaskSpec::GoToRoom {
+            room: "7005".into(),
+        },
         TaskSpec::Transport {
             from: "7705".into(),
             to: "7005".into(),
@@ -342,6 +344,7 @@ fn validation_refuses_bad_values() {
     ));
     let hostile_user = br#"{"user":"<script>","spec":{"kind":"goto","room":"7705"},"when":"asap"}"#;
     assert!(decode::<BookingRequest>("k", hostile_user).is_err());
-    let backwards = br#"{"user":"bob","spec":{"kind":"goto","room":"7705"},"when":{"window":[10,5]}}"#;
+    let backwards =
+        br#"{"user":"bob","spec":{"kind":"goto","room":"7705"},"when":{"window":[10,5]}}"#;
     assert!(decode::<BookingRequest>("k", backwards).is_err());
 }

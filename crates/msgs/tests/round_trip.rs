@@ -215,7 +215,7 @@ fn every_message_round_trips() {
             duration_s: 1800,
         },
     ];
-    for spec in specs.iter().cloned() {
+    for spec in specs {
         round_trip(
             "umr/robot/r/task",
             TaskCommand::Start {

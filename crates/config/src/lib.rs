@@ -400,6 +400,72 @@ impl SystemConfig {
     }
 }
 
+/// Command-line overrides of a config, so that several systems can run side by side
+/// (`umr launch CONFIG --data-dir DIR --web ADDR --bus ADDR --rtf X`). The launcher passes the
+/// same overrides to every agent it starts.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    pub data_dir: Option<PathBuf>,
+    pub web: Option<String>,
+    pub bus: Option<String>,
+    pub rtf: Option<f64>,
+}
+
+impl Overrides {
+    /// Applies the overrides and checks the result again. A relative `data_dir` given on the
+    /// command line is relative to the current folder, not to the config's.
+    pub fn apply(&self, cfg: &mut SystemConfig) -> Result<(), ConfigError> {
+        if let Some(d) = &self.data_dir {
+            let abs = if d.is_absolute() {
+                d.clone()
+            } else {
+                std::env::current_dir().unwrap_or_default().join(d)
+            };
+            cfg.system.data_dir = abs;
+        }
+        if let Some(w) = &self.web {
+            cfg.web.listen = w.clone();
+        }
+        if let Some(b) = &self.bus {
+            cfg.bus.address = b.clone();
+        }
+        if let Some(r) = self.rtf {
+            cfg.system.rtf = r;
+        }
+        let problems = cfg.problems();
+        if problems.is_empty() {
+            Ok(())
+        } else {
+            Err(ConfigError {
+                file: cfg.source.clone(),
+                problems,
+            })
+        }
+    }
+
+    /// The overrides as command-line arguments, for the processes the launcher starts.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = Vec::new();
+        if let Some(d) = &self.data_dir {
+            a.push("--data-dir".to_string());
+            a.push(d.display().to_string());
+        }
+        if let Some(w) = &self.web {
+            a.push("--web".into());
+            a.push(w.clone());
+        }
+        if let Some(b) = &self.bus {
+            a.push("--bus".into());
+            a.push(b.clone());
+        }
+        if let Some(r) = self.rtf {
+            a.push("--rtf".into());
+            a.push(r.to_string());
+        }
+        a
+    }
+}
+
 /// Parses `YYYY-MM-DDTHH:MM[:SS[.fff]](Z|±HH:MM)` into ms since the epoch. Plain, so that the
 /// config crate needs no date library; the web agent uses a full one.
 pub fn parse_rfc3339(s: &str) -> Option<umr_msgs::SimTime> {
@@ -578,6 +644,34 @@ restart = "never"
         )
         .unwrap_err();
         assert!(err.to_string().contains("id"), "{err}");
+    }
+
+    #[test]
+    fn overrides_apply_and_are_checked() {
+        let dir = tempfile::tempdir().unwrap();
+        write_map(dir.path());
+        let mut cfg = SystemConfig::parse(GOOD, &dir.path().join("c.toml")).unwrap();
+        let o = Overrides {
+            data_dir: Some(dir.path().join("d")),
+            web: Some("127.0.0.1:9999".into()),
+            bus: Some("127.0.0.1:7999".into()),
+            rtf: Some(200.0),
+        };
+        o.apply(&mut cfg).unwrap();
+        assert_eq!(cfg.data_dir(), dir.path().join("d"));
+        assert_eq!(cfg.web.listen, "127.0.0.1:9999");
+        assert_eq!(cfg.bus.address, "127.0.0.1:7999");
+        assert_eq!(cfg.system.rtf, 200.0);
+        assert_eq!(o.to_args().len(), 8);
+        let bad = Overrides {
+            bus: Some("nope".into()),
+            ..Default::default()
+        };
+        assert!(bad
+            .apply(&mut cfg)
+            .unwrap_err()
+            .to_string()
+            .contains("bus.address"));
     }
 
     #[test]

@@ -4,6 +4,7 @@
 //! navigation legs, users); [`calibration`] fits travel times from recorded legs; [`core`]
 //! answers the `umr/kbase/...` queries from the store with no other I/O. See `docs/kbase.md`.
 
+pub mod calibration;
 pub mod migrations;
 pub mod password;
 pub mod store;

@@ -5,8 +5,21 @@
 //! answers the `umr/kbase/...` queries from the store with no other I/O. See `docs/kbase.md`.
 
 pub mod calibration;
+pub mod core;
 pub mod migrations;
 pub mod password;
 pub mod store;
 
+pub use crate::core::KbaseCore;
 pub use store::{Store, StoreError, StoreOptions};
+
+/// The kbase file's name inside the system's data directory.
+pub const DB_FILE: &str = "kbase.sqlite";
+
+/// The kbase file of a data directory.
+pub fn db_path(data_dir: &std::path::Path) -> std::path::PathBuf {
+    data_dir.join(DB_FILE)
+}
+
+/// Travel-time fallback without history, m/s: the map planner's default speed.
+pub const DEFAULT_NOMINAL_SPEED_MPS: f64 = 0.6;

@@ -27,6 +27,16 @@ pub fn hash(password: &str) -> Result<String, StoreError> {
         .map_err(|e| StoreError::Hash(e.to_string()))
 }
 
+/// A fresh random password: 16 characters from a 32-letter alphabet without look-alikes
+/// (80 bits), from the system's secure random source.
+pub fn generate() -> String {
+    const ALPHABET: &[u8; 32] = b"abcdefghjkmnpqrstuvwxyz23456789#";
+    argon2::password_hash::generate_salt()
+        .iter()
+        .map(|b| ALPHABET[usize::from(*b) % 32] as char)
+        .collect()
+}
+
 /// Whether `password` matches the PHC string `stored`. The hash comparison is constant-time
 /// (argon2's `Output` compares so); an unparsable stored hash never matches.
 pub fn verify(password: &str, stored: &str) -> bool {
@@ -68,6 +78,14 @@ mod tests {
     #[test]
     fn same_password_gets_different_salts() {
         assert_ne!(hash("pw").unwrap(), hash("pw").unwrap());
+    }
+
+    #[test]
+    fn generated_passwords_are_long_and_distinct() {
+        let a = generate();
+        assert_eq!(a.chars().count(), 16);
+        assert_ne!(a, generate());
+        assert!(verify(&a, &hash(&a).unwrap()));
     }
 
     #[test]

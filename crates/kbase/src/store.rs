@@ -119,6 +119,15 @@ struct LastState {
     booking_id: Option<u64>,
 }
 
+/// An account [`Store::ensure_accounts`] made.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CreatedAccount {
+    pub name: String,
+    pub admin: bool,
+    /// The admin's generated password (demo passwords are their names).
+    pub generated_password: Option<String>,
+}
+
 /// An open kbase file.
 pub struct Store {
     conn: Connection,
@@ -383,6 +392,41 @@ impl Store {
         tx.commit().ctx(|| "committing user removal".into())
     }
 
+    /// Creates the accounts a config asks for at first launch, leaving existing ones alone:
+    /// each demo account with its name as password, and the admin account with a generated
+    /// password, returned (it is shown once, never stored in clear).
+    pub fn ensure_accounts(
+        &mut self,
+        demo: &[String],
+        admin: Option<&str>,
+    ) -> Result<Vec<CreatedAccount>> {
+        let existing: std::collections::HashSet<String> =
+            self.users()?.into_iter().map(|u| u.name).collect();
+        let mut created = vec![];
+        for name in demo {
+            if !existing.contains(name) {
+                self.add_user(name, name, false, true)?;
+                created.push(CreatedAccount {
+                    name: name.clone(),
+                    admin: false,
+                    generated_password: None,
+                });
+            }
+        }
+        if let Some(name) = admin {
+            if !existing.contains(name) {
+                let pw = password::generate();
+                self.add_user(name, &pw, true, false)?;
+                created.push(CreatedAccount {
+                    name: name.to_string(),
+                    admin: true,
+                    generated_password: Some(pw),
+                });
+            }
+        }
+        Ok(created)
+    }
+
     pub fn users(&self) -> Result<Vec<UserInfo>> {
         let mut st = self
             .conn
@@ -443,6 +487,7 @@ impl Store {
                 detail: "window_end is before window_start".into(),
             });
         }
+        let now = req.stamp.unwrap_or(now);
         let spec_json = to_json(&req.spec);
         let when_json = to_json(&req.when);
         let tx = self.write_tx()?;

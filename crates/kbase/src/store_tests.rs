@@ -26,6 +26,7 @@ fn request(user: &str, spec: TaskSpec, schedule: Option<Assignment>) -> CreateBo
         window_start: SimTime(1_000),
         window_end: SimTime(3_600_000),
         schedule,
+        stamp: None,
     }
 }
 
@@ -807,6 +808,42 @@ fn users_are_added_verified_changed_and_removed() {
     assert!(matches!(
         store.remove_user("ann"),
         Err(StoreError::NotFound { .. })
+    ));
+}
+
+#[test]
+fn first_launch_accounts_are_made_once() {
+    let (_d, path) = tmp();
+    let mut store = Store::open(&path).unwrap();
+    let demo = vec!["alice".to_string(), "bob".to_string()];
+    let made = store.ensure_accounts(&demo, Some("admin")).unwrap();
+    assert_eq!(made.len(), 3);
+    let admin_pw = made[2].generated_password.clone().unwrap();
+    assert!(made[0].generated_password.is_none());
+    assert_eq!(
+        store.authenticate("alice", "alice").unwrap(),
+        AuthReply::Accepted {
+            name: "alice".into(),
+            admin: false
+        }
+    );
+    assert_eq!(
+        store.authenticate("admin", &admin_pw).unwrap(),
+        AuthReply::Accepted {
+            name: "admin".into(),
+            admin: true
+        }
+    );
+    assert!(store.users().unwrap()[1].demo, "alice is a demo account");
+    // Second launch: nothing new, passwords unchanged.
+    store.set_password("alice", "changed").unwrap();
+    assert!(store
+        .ensure_accounts(&demo, Some("admin"))
+        .unwrap()
+        .is_empty());
+    assert!(matches!(
+        store.authenticate("alice", "changed").unwrap(),
+        AuthReply::Accepted { .. }
     ));
 }
 

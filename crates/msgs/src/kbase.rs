@@ -114,6 +114,9 @@ pub struct CreateBooking {
     pub window_end: SimTime,
     #[serde(default)]
     pub schedule: Option<Assignment>,
+    /// When it was booked; the kbase's clock when absent.
+    #[serde(default)]
+    pub stamp: Option<SimTime>,
 }
 
 impl Validate for CreateBooking {

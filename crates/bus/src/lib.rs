@@ -1,0 +1,35 @@
+//! The UMR message bus: Zenoh's model (key expressions, put/delete, subscribers, get and
+//! queryables, liveliness tokens) over a small TCP protocol of our own.
+//!
+//! - [`keyexpr`]: key expressions, their canonical form and their matching;
+//! - [`frame`]: the wire format (length-prefixed frames, versioned hello);
+//! - `connection`: framed reads and batched writes over a stream;
+//! - [`router`]: the router process's core (accept loop, tables, routing);
+//! - [`session`]: the client session every agent uses, shaped like the `zenoh` crate's;
+//! - [`typed`]: typed publish/subscribe of `umr_msgs` messages.
+//!
+//! ```no_run
+//! # async fn demo() -> Result<(), umr_bus::BusError> {
+//! let session = umr_bus::open(umr_bus::Config::connect("127.0.0.1:7450")).await?;
+//! let sub = session.declare_subscriber("umr/robot/*/state").await?;
+//! session.put("umr/robot/cobot1/state", r#"{"x":1}"#).await?;
+//! let sample = sub.recv_async().await.expect("open");
+//! println!("{} {:?}", sample.key_expr(), sample.payload());
+//! # Ok(()) }
+//! ```
+
+mod connection;
+pub mod frame;
+pub mod keyexpr;
+mod queue;
+pub mod router;
+pub mod session;
+pub mod typed;
+
+pub use frame::{CongestionControl, SampleKind, PROTOCOL_VERSION};
+pub use keyexpr::{IntoKeyExpr, KeyExpr, KeyExprError};
+pub use router::{Router, RouterConfig, RouterHandle};
+pub use session::{
+    open, BusError, Config, LivelinessToken, Publisher, Query, Queryable, RecvError, Replies,
+    Reply, ReplyError, Sample, Session, Subscriber, DEFAULT_ROUTER, ROUTER_ENV,
+};

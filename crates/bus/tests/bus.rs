@@ -639,7 +639,9 @@ async fn raw_hello(r: &RouterHandle) -> TcpStream {
     let mut prefix = [0u8; 4];
     within("welcome", s.read_exact(&mut prefix)).await.unwrap();
     let mut body = vec![0u8; u32::from_le_bytes(prefix) as usize];
-    within("welcome body", s.read_exact(&mut body)).await.unwrap();
+    within("welcome body", s.read_exact(&mut body))
+        .await
+        .unwrap();
     assert!(matches!(
         Message::parse(&Bytes::from(body)),
         Ok(Message::Welcome { .. })

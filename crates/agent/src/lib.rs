@@ -7,6 +7,7 @@
 //! clock, which is what makes the deterministic system tests possible.
 
 pub mod clock;
+pub mod runtime;
 
 use serde::Serialize;
 use umr_msgs::{encode, SimTime};

@@ -125,3 +125,47 @@ pub struct RobotPlan {
 }
 
 impl Validate for RobotPlan {}
+
+/// Reply to `umr/scheduling/cancel`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "outcome", rename_all = "snake_case")]
+pub enum CancelReply {
+    /// Cancelled (and durably recorded); `was_executing` if the robot was told to abort.
+    Cancelled { booking_id: u64, was_executing: bool },
+    /// Not cancelled: unknown booking, someone else's, or already over.
+    Refused { error: String, kind: CancelRefusal },
+}
+
+/// Why a cancel was refused, for the interface's status code.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CancelRefusal {
+    /// No such booking (404).
+    NotFound,
+    /// Another user's booking (403).
+    Forbidden,
+    /// Already completed, failed, cancelled or aborted (409).
+    AlreadyOver,
+    /// The KBase could not record it (503).
+    Unavailable,
+}
+
+impl Validate for CancelReply {}
+
+/// `umr/booking/event`: a booking changed (published by the scheduling agent and the executing
+/// manager once the change is durably stored). The interface streams these to the browser.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BookingEvent {
+    pub booking_id: u64,
+    pub user: String,
+    pub status: BookingStatus,
+    pub robot: Option<String>,
+    pub planned_start: Option<SimTime>,
+    pub planned_end: Option<SimTime>,
+    /// Why, for failed / cancelled / aborted.
+    #[serde(default)]
+    pub detail: Option<String>,
+    pub stamp: SimTime,
+}
+
+impl Validate for BookingEvent {}

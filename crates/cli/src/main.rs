@@ -12,7 +12,11 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
-enum Command {}
+enum Command {
+    /// Web accounts in the kbase: add, passwd, remove, list.
+    User(cmd::user::UserArgs),
+    /// Look into the kbase: travel-time calibration from recorded legs.
+    Kbase(cmd::kbase::KbaseArgs),}
 
 #[tokio::main]
 async fn main() -> std::process::ExitCode {
@@ -24,7 +28,10 @@ async fn main() -> std::process::ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
-    let result: anyhow::Result<std::process::ExitCode> = match cli.command {};
+    let result: anyhow::Result<std::process::ExitCode> = match cli.command {
+        Command::User(args) => cmd::user::run(args),
+        Command::Kbase(args) => cmd::kbase::run(args),
+    };
     match result {
         Ok(code) => code,
         Err(e) => {

@@ -1,1 +1,3 @@
 //! One module per verb of `umr`.
+pub mod kbase;
+pub mod user;

@@ -1,0 +1,1299 @@
+//! The world: one rapier pipeline per floor (walls, closed doors, elevator shafts and
+//! furniture parts as fixed colliders; robots as dynamic bodies; people as kinematic ones;
+//! obstacles placed at runtime), the robots' and people's own state in sets addressed by
+//! index, and one [`World::step`] that advances everything by fixed physics steps and queues
+//! what the sensors, the battery, the elevators and the contacts produced. No I/O, no clock
+//! of its own: time is the number of steps taken.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rapier2d::math::Vector;
+use rapier2d::prelude::{
+    CoefficientCombineRule, ColliderBuilder, ColliderHandle, Group, InteractionGroups,
+    InteractionTestMode, PhysicsWorld, RigidBodyBuilder,
+};
+use umr_map::{Building, NavMap, Place, PlannerConfig, Shape};
+use umr_msgs::{
+    BatteryState, CameraImage, CameraRequest, Collision, ElevatorRide, ObstacleShape, Odometry,
+    Pose, Scan, SimCommand, SimStats, SimTime, Twist, WalkPoint,
+};
+
+use crate::battery::Battery;
+use crate::camera::{self, View};
+use crate::config::SimConfig;
+use crate::people::{Person, Walk, Walker};
+use crate::robot::{self, Odometer, Ride, Robot};
+use crate::sensors::{self, Fan, Heights};
+use crate::tag::{Kind, Tag};
+use crate::SimError;
+
+/// Physics groups: fixed things only need contacts with robots (kinematic people pass
+/// through them by construction: they walk planned paths), people with robots.
+const G_STATIC: Group = Group::GROUP_1;
+const G_ROBOT: Group = Group::GROUP_2;
+const G_PERSON: Group = Group::GROUP_3;
+/// Parts above every robot's head: seen by sensors, touched by nothing.
+const G_PASSIVE: Group = Group::GROUP_4;
+
+/// Rapier's contacts are speculative: the solver stops a body up to its prediction distance
+/// (2 cm) short of what it drives into. So a collision begins when a contact this near first
+/// needs an impulse (the robot would otherwise have gone in), and lasts while it stays near;
+/// passing a wall closely without pushing it is not one.
+const NEAR_M: f32 = 0.025;
+
+/// Something the world produced for the outside: the agent publishes each on its key.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SimOutput {
+    /// Wheel odometry, with noise and drift.
+    Odometry {
+        robot: String,
+        odom: Odometry,
+    },
+    /// The true pose, for tests and the monitor.
+    GroundTruth {
+        robot: String,
+        odom: Odometry,
+    },
+    /// The depth camera, flattened to a scan.
+    Scan {
+        robot: String,
+        scan: Scan,
+    },
+    /// The planar laser (when enabled).
+    Laser {
+        robot: String,
+        scan: Scan,
+    },
+    Collision {
+        robot: String,
+        collision: Collision,
+    },
+    Battery {
+        robot: String,
+        state: BatteryState,
+    },
+    Elevator {
+        robot: String,
+        ride: ElevatorRide,
+    },
+}
+
+struct FloorWorld {
+    level: i32,
+    phys: PhysicsWorld,
+    furniture: Vec<String>,
+    doors: Vec<DoorState>,
+    /// Named locations of this floor: name and pose.
+    locations: Vec<(String, Pose)>,
+    /// Robots and people on this floor (a floor without any is not stepped).
+    movers: usize,
+}
+
+#[derive(Debug)]
+struct DoorState {
+    name: String,
+    a: (f64, f64),
+    b: (f64, f64),
+    closed: Option<ColliderHandle>,
+}
+
+#[derive(Debug)]
+struct ElevatorInfo {
+    name: String,
+    ride_s_per_floor: f64,
+    /// (floor index, lobby pose).
+    stops: Vec<(usize, Pose)>,
+}
+
+#[derive(Debug)]
+struct Obstacle {
+    id: String,
+    floor: usize,
+    collider: ColliderHandle,
+}
+
+/// Sensor and report periods, in physics steps.
+#[derive(Debug, Clone, Copy)]
+struct Periods {
+    odom: u64,
+    scan: u64,
+    laser: u64,
+    battery: u64,
+    cmd_timeout: u64,
+}
+
+/// The simulated building with its robots and people.
+pub struct World {
+    cfg: SimConfig,
+    building: Building,
+    floors: Vec<FloorWorld>,
+    robots: Vec<Robot>,
+    people: Vec<Person>,
+    obstacles: Vec<Option<Obstacle>>,
+    elevators: Vec<ElevatorInfo>,
+    /// (floor index, x, y) of every dock.
+    docks: Vec<(usize, f64, f64)>,
+    periods: Periods,
+    step: u64,
+    carry_s: f64,
+    outbox: Vec<SimOutput>,
+    collisions: u64,
+    refused: u64,
+    rng: ChaCha8Rng,
+    /// The planner's map, for wandering people; built when the first wanderer comes.
+    nav: Option<NavMap>,
+}
+
+fn groups(member: Group, filter: Group) -> InteractionGroups {
+    InteractionGroups::new(member, filter, InteractionTestMode::And)
+}
+
+fn v(x: f64, y: f64) -> Vector {
+    Vector::new(x as f32, y as f32)
+}
+
+fn period(rate_hz: f64, dt: f64) -> u64 {
+    ((1.0 / (rate_hz * dt)).round() as u64).max(1)
+}
+
+/// A collider for a map shape (segments for walls, boxes, discs, polygon outlines).
+fn shape_collider(shape: &Shape) -> ColliderBuilder {
+    match shape {
+        Shape::Rect(r) => {
+            let c = r.center();
+            ColliderBuilder::cuboid((r.width() / 2.0) as f32, (r.height() / 2.0) as f32)
+                .translation(v(c.x, c.y))
+        }
+        Shape::Circle { center, radius } => {
+            ColliderBuilder::ball(*radius as f32).translation(v(center.x, center.y))
+        }
+        Shape::Segment { a, b } => ColliderBuilder::segment(v(a.x, a.y), v(b.x, b.y)),
+        Shape::Polygon(points) => {
+            let pts: Vec<Vector> = points.iter().map(|p| v(p.x, p.y)).collect();
+            ColliderBuilder::convex_hull(&pts)
+                .filter(|_| is_convex(points))
+                .unwrap_or_else(|| {
+                    let n = pts.len() as u32;
+                    let idx = (0..n).map(|i| [i, (i + 1) % n]).collect();
+                    ColliderBuilder::polyline(pts, Some(idx))
+                })
+        }
+    }
+}
+
+fn is_convex(points: &[umr_map::Point]) -> bool {
+    let n = points.len();
+    if n < 3 {
+        return false;
+    }
+    let mut sign = 0.0f64;
+    for i in 0..n {
+        let (a, b, c) = (points[i], points[(i + 1) % n], points[(i + 2) % n]);
+        let cross = (b.x - a.x) * (c.y - b.y) - (b.y - a.y) * (c.x - b.x);
+        if cross.abs() > 1e-12 {
+            if sign != 0.0 && cross.signum() != sign {
+                return false;
+            }
+            sign = cross.signum();
+        }
+    }
+    true
+}
+
+/// Puts a robot's body on a floor at `pose`; `index` is its place in the world's robots.
+fn robot_body(
+    floor: &mut FloorWorld,
+    p: &crate::config::RobotParams,
+    index: usize,
+    pose: Pose,
+) -> (rapier2d::prelude::RigidBodyHandle, ColliderHandle) {
+    let body = RigidBodyBuilder::dynamic()
+        .translation(v(pose.x, pose.y))
+        .rotation(pose.theta as f32)
+        .can_sleep(false);
+    let collider = ColliderBuilder::ball(p.radius_m as f32)
+        .mass(p.mass_kg as f32)
+        .friction(0.0)
+        .friction_combine_rule(CoefficientCombineRule::Min)
+        .restitution(0.0)
+        .collision_groups(groups(G_ROBOT, G_STATIC | G_ROBOT | G_PERSON))
+        .user_data(Tag::new(Kind::Robot, index, 0.0, p.height_m).encode());
+    floor.movers += 1;
+    floor.phys.insert(body, collider)
+}
+
+fn fixed(builder: ColliderBuilder, tag: Tag, blocks_robots: bool) -> ColliderBuilder {
+    let g = if blocks_robots {
+        groups(G_STATIC, G_ROBOT)
+    } else {
+        groups(G_PASSIVE, Group::NONE)
+    };
+    builder.user_data(tag.encode()).collision_groups(g)
+}
+
+impl World {
+    /// Builds the world of `building` with the robots of `config` at their start locations.
+    pub fn new(building: &Building, config: SimConfig) -> Result<World, SimError> {
+        config.check().map_err(SimError::Config)?;
+        let dt = config.physics_dt_s;
+        let robot_h = config.robot.height_m;
+        let mut floors = Vec::new();
+        for floor in &building.floors {
+            let mut phys = PhysicsWorld::new();
+            phys.gravity = Vector::ZERO;
+            phys.integration_parameters.dt = dt as f32;
+            for (i, w) in floor.walls.iter().enumerate() {
+                let shape = Shape::Segment { a: w.a, b: w.b };
+                phys.insert_collider(
+                    fixed(
+                        shape_collider(&shape),
+                        Tag::full_height(Kind::Wall, i),
+                        true,
+                    ),
+                    None,
+                );
+            }
+            let mut names = Vec::new();
+            for (i, f) in floor.furniture.iter().enumerate() {
+                names.push(format!("furniture:{}", f.id));
+                for part in &f.parts {
+                    let tag = Tag::new(Kind::Furniture, i, part.band.bottom_m, part.band.top_m);
+                    let blocks = part.band.overlaps(0.0, robot_h);
+                    phys.insert_collider(fixed(shape_collider(&part.shape), tag, blocks), None);
+                }
+            }
+            floors.push(FloorWorld {
+                level: floor.level,
+                phys,
+                furniture: names,
+                doors: floor
+                    .doors
+                    .iter()
+                    .map(|d| DoorState {
+                        name: d.name.clone(),
+                        a: (d.a.x, d.a.y),
+                        b: (d.b.x, d.b.y),
+                        closed: None,
+                    })
+                    .collect(),
+                locations: floor
+                    .locations
+                    .iter()
+                    .map(|l| {
+                        let p = Pose {
+                            x: l.pose.x,
+                            y: l.pose.y,
+                            theta: l.pose.theta,
+                        };
+                        (l.name.clone(), p)
+                    })
+                    .collect(),
+                movers: 0,
+            });
+        }
+        let levels: Vec<i32> = floors.iter().map(|f| f.level).collect();
+        let floor_ix = |level: i32| levels.iter().position(|&l| l == level);
+        let mut elevators = Vec::new();
+        for (ei, e) in building.elevators.iter().enumerate() {
+            let mut stops = Vec::new();
+            for stop in &e.stops {
+                let fi = floor_ix(stop.floor).ok_or_else(|| SimError::Building {
+                    detail: format!("elevator {} stops at unknown floor {}", e.name, stop.floor),
+                })?;
+                let lobby = building
+                    .location(&stop.lobby)
+                    .ok_or_else(|| SimError::Building {
+                        detail: format!("elevator {} has unknown lobby {:?}", e.name, stop.lobby),
+                    })?;
+                stops.push((
+                    fi,
+                    Pose {
+                        x: lobby.pose.x,
+                        y: lobby.pose.y,
+                        theta: lobby.pose.theta,
+                    },
+                ));
+                let shaft = Shape::Rect(e.shaft);
+                floors[fi].phys.insert_collider(
+                    fixed(
+                        shape_collider(&shaft),
+                        Tag::full_height(Kind::Shaft, ei),
+                        true,
+                    ),
+                    None,
+                );
+            }
+            elevators.push(ElevatorInfo {
+                name: e.name.clone(),
+                ride_s_per_floor: e.ride_s_per_floor,
+                stops,
+            });
+        }
+        let mut docks = Vec::new();
+        for d in building.docks() {
+            if let Some(fi) = floor_ix(d.floor) {
+                docks.push((fi, d.pose.x, d.pose.y));
+            }
+        }
+        let periods = Periods {
+            odom: period(config.odometry.rate_hz, dt),
+            scan: period(config.depth_camera.rate_hz, dt),
+            laser: period(config.laser.rate_hz, dt),
+            battery: period(config.battery.rate_hz, dt),
+            cmd_timeout: ((config.robot.cmd_timeout_s / dt).round() as u64).max(1),
+        };
+        let mut world = World {
+            rng: ChaCha8Rng::seed_from_u64(config.seed),
+            cfg: config,
+            building: building.clone(),
+            floors,
+            robots: Vec::new(),
+            people: Vec::new(),
+            obstacles: Vec::new(),
+            elevators,
+            docks,
+            periods,
+            step: 0,
+            carry_s: 0.0,
+            outbox: Vec::new(),
+            collisions: 0,
+            refused: 0,
+            nav: None,
+        };
+        for (i, spawn) in world.cfg.robots.clone().iter().enumerate() {
+            let loc = building
+                .location(&spawn.start)
+                .ok_or_else(|| SimError::UnknownLocation(spawn.start.clone()))?;
+            let fi = floor_ix(loc.floor).ok_or(SimError::UnknownFloor(loc.floor))?;
+            let pose = Pose {
+                x: loc.pose.x,
+                y: loc.pose.y,
+                theta: loc.pose.theta,
+            };
+            // Each robot's noise has its own stream, so adding a robot changes no other's.
+            let rng = ChaCha8Rng::seed_from_u64(
+                world.cfg.seed ^ 0x9e37_79b9_7f4a_7c15u64.wrapping_mul(i as u64 + 1),
+            );
+            let body = robot_body(&mut world.floors[fi], &world.cfg.robot, i, pose);
+            world.robots.push(Robot {
+                id: spawn.id.clone(),
+                floor: fi,
+                body: Some(body),
+                pose,
+                velocity: (0.0, 0.0, 0.0),
+                cmd: Twist::default(),
+                cmd_step: 0,
+                odom: Odometer::new(pose, rng),
+                battery: Battery::new(&world.cfg.battery),
+                distance_m: 0.0,
+                touching: Vec::new(),
+                ride: None,
+                // Stagger the robots' sensors so their ray casts spread over the steps.
+                next_odom: 0,
+                next_scan: i as u64 % world.periods.scan,
+                next_laser: (i as u64 + 1) % world.periods.laser,
+                next_battery: 0,
+            });
+        }
+        Ok(world)
+    }
+
+    // ---- time ----
+
+    /// Advances the world by `dt_s` seconds, in whole physics steps (a remainder is carried to
+    /// the next call). Returns the number of physics steps taken.
+    pub fn step(&mut self, dt_s: f64) -> u64 {
+        if !dt_s.is_finite() || dt_s <= 0.0 {
+            return 0;
+        }
+        let h = self.cfg.physics_dt_s;
+        self.carry_s += dt_s;
+        let n = ((self.carry_s / h) + 1e-9).floor() as u64;
+        self.carry_s = (self.carry_s - n as f64 * h).max(0.0);
+        for _ in 0..n {
+            self.physics_step();
+        }
+        n
+    }
+
+    /// The simulated time now.
+    pub fn now(&self) -> SimTime {
+        SimTime(
+            self.cfg.start_ms + (self.step as f64 * self.cfg.physics_dt_s * 1000.0).round() as i64,
+        )
+    }
+
+    /// Seconds simulated since the start.
+    pub fn elapsed_s(&self) -> f64 {
+        self.step as f64 * self.cfg.physics_dt_s
+    }
+
+    /// Physics steps taken since the start.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    pub fn config(&self) -> &SimConfig {
+        &self.cfg
+    }
+
+    /// Everything produced since the last call, in the order it happened.
+    pub fn drain_outputs(&mut self) -> Vec<SimOutput> {
+        std::mem::take(&mut self.outbox)
+    }
+
+    fn physics_step(&mut self) {
+        let dt = self.cfg.physics_dt_s;
+        let now_s = self.elapsed_s();
+        // 1. Robots: the base controller sets each body's velocity.
+        for r in &mut self.robots {
+            let Some((bh, _)) = r.body else { continue };
+            let stale = self.step.saturating_sub(r.cmd_step) > self.periods.cmd_timeout;
+            let cmd = if stale || r.battery.is_empty() {
+                Twist::default()
+            } else {
+                r.cmd
+            };
+            let body = &mut self.floors[r.floor].phys.bodies[bh];
+            let lv = body.linvel();
+            let cur = (f64::from(lv.x), f64::from(lv.y), f64::from(body.angvel()));
+            let (vx, vy, w) = robot::drive(cur, cmd, r.pose.theta, &self.cfg.robot, dt);
+            body.set_linvel(v(vx, vy), true);
+            body.set_angvel(w as f32, true);
+        }
+        // 2. People walk on, unless a robot stands close ahead.
+        let reach =
+            self.cfg.people.radius_m + self.cfg.robot.radius_m + self.cfg.people.yield_gap_m;
+        for person in &mut self.people {
+            let w = &mut person.walker;
+            let blocked = self.cfg.people.yield_gap_m > 0.0
+                && w.heading(now_s).is_some_and(|(hx, hy)| {
+                    self.robots.iter().any(|r| {
+                        r.body.is_some() && r.floor == person.floor && {
+                            let (dx, dy) = (r.pose.x - w.x, r.pose.y - w.y);
+                            let d = dx.hypot(dy);
+                            d < reach && (dx * hx + dy * hy) > 0.3 * d
+                        }
+                    })
+                });
+            w.advance(now_s, dt, blocked);
+            let body = &mut self.floors[person.floor].phys.bodies[person.body];
+            body.set_next_kinematic_translation(v(w.x, w.y));
+        }
+        // 3. Physics, floor by floor.
+        for f in &mut self.floors {
+            if f.movers > 0 {
+                f.phys.step();
+            }
+        }
+        self.step += 1;
+        let step = self.step;
+        let stamp = self.now();
+        // 4. Robots: true pose, odometry, battery, contacts.
+        let mut began = Vec::new();
+        for ri in 0..self.robots.len() {
+            let r = &mut self.robots[ri];
+            let Some((bh, ch)) = r.body else { continue };
+            let floor = &self.floors[r.floor];
+            let body = &floor.phys.bodies[bh];
+            let t = body.translation();
+            let new = Pose {
+                x: f64::from(t.x),
+                y: f64::from(t.y),
+                theta: robot::wrap_angle(f64::from(body.rotation().angle())),
+            };
+            let lv = body.linvel();
+            r.velocity = (f64::from(lv.x), f64::from(lv.y), f64::from(body.angvel()));
+            let driven = (new.x - r.pose.x).hypot(new.y - r.pose.y);
+            r.distance_m += driven;
+            r.odom.update(r.pose, new, &self.cfg.odometry);
+            r.pose = new;
+            let speed = r.velocity.0.hypot(r.velocity.1);
+            let on_dock = speed <= self.cfg.battery.dock_speed_m_s
+                && self.docks.iter().any(|&(fi, x, y)| {
+                    fi == r.floor && (x - new.x).hypot(y - new.y) <= self.cfg.battery.dock_radius_m
+                });
+            r.battery.step(&self.cfg.battery, dt, driven, on_dock);
+            let mut touching = Vec::new();
+            for pair in floor.phys.narrow_phase.contact_pairs_with(ch) {
+                let Some((_, contact)) = pair.find_deepest_contact() else {
+                    continue;
+                };
+                if !pair.has_any_active_contact() || contact.dist > NEAR_M {
+                    continue;
+                }
+                let other = if pair.collider1 == ch {
+                    pair.collider2
+                } else {
+                    pair.collider1
+                };
+                let was = r.touching.contains(&other);
+                // A contact begins when the solver first has to push; it lasts while near.
+                if !was && pair.total_impulse_magnitude() <= 0.0 {
+                    continue;
+                }
+                touching.push(other);
+                if !was {
+                    let p = floor.phys.colliders[pair.collider1]
+                        .position()
+                        .transform_point(contact.local_p1);
+                    began.push((ri, other, f64::from(p.x), f64::from(p.y)));
+                }
+            }
+            r.touching = touching;
+        }
+        for (ri, other, x, y) in began {
+            let r = &self.robots[ri];
+            let floor = &self.floors[r.floor];
+            let with = floor
+                .phys
+                .colliders
+                .get(other)
+                .and_then(Tag::of)
+                .map_or_else(|| "unknown".into(), |tag| self.describe(r.floor, tag));
+            self.collisions += 1;
+            self.outbox.push(SimOutput::Collision {
+                robot: r.id.clone(),
+                collision: Collision {
+                    stamp,
+                    floor: floor.level,
+                    x,
+                    y,
+                    with,
+                },
+            });
+        }
+        // 5. Elevator arrivals.
+        for ri in 0..self.robots.len() {
+            let due = matches!(&self.robots[ri].ride, Some(ride) if ride.arrive_step <= step);
+            if due {
+                self.arrive(ri);
+            }
+        }
+        // 6. Wanderers that finished a leg get the next one.
+        for pi in 0..self.people.len() {
+            if matches!(self.people[pi].walk, Walk::Wander { .. })
+                && self.people[pi].walker.is_idle(now_s + dt)
+            {
+                self.next_wander_leg(pi);
+            } else if let Walk::Route {
+                points,
+                looped: true,
+            } = &self.people[pi].walk
+            {
+                if self.people[pi].walker.is_idle(now_s + dt) {
+                    let pts = points.clone();
+                    self.people[pi].walker.queue.extend(pts);
+                }
+            }
+        }
+        // 7. Sensors and reports that are due.
+        for ri in 0..self.robots.len() {
+            self.sense(ri, step, stamp);
+        }
+    }
+
+    fn sense(&mut self, ri: usize, step: u64, stamp: SimTime) {
+        let periods = self.periods;
+        let r = &mut self.robots[ri];
+        if step >= r.next_battery {
+            r.next_battery = step + periods.battery;
+            self.outbox.push(SimOutput::Battery {
+                robot: r.id.clone(),
+                state: BatteryState {
+                    stamp,
+                    charge: r.battery.charge,
+                    charging: r.battery.charging,
+                },
+            });
+        }
+        let Some((bh, _)) = r.body else { return };
+        let level = self.floors[r.floor].level;
+        if step >= r.next_odom {
+            r.next_odom = step + periods.odom;
+            let (s, c) = r.pose.theta.sin_cos();
+            let (vx, vy, w) = r.velocity;
+            // Velocity in the robot's own frame.
+            let velocity = Twist {
+                vx: c * vx + s * vy,
+                vy: -s * vx + c * vy,
+                omega: w,
+            };
+            self.outbox.push(SimOutput::Odometry {
+                robot: r.id.clone(),
+                odom: Odometry {
+                    stamp,
+                    floor: level,
+                    pose: r.odom.pose,
+                    velocity,
+                },
+            });
+            self.outbox.push(SimOutput::GroundTruth {
+                robot: r.id.clone(),
+                odom: Odometry {
+                    stamp,
+                    floor: level,
+                    pose: r.pose,
+                    velocity,
+                },
+            });
+        }
+        let query = self.floors[r.floor].phys.query_pipeline();
+        if step >= r.next_scan {
+            r.next_scan = step + periods.scan;
+            let d = &self.cfg.depth_camera;
+            let fan = Fan {
+                fov_rad: d.fov_deg.to_radians(),
+                rays: d.rays,
+                range_min_m: d.range_min_m,
+                range_max_m: d.range_max_m,
+            };
+            let heights = Heights::Range(d.band_bottom_m as f32, d.band_top_m as f32);
+            let ranges = sensors::scan(
+                &query,
+                r.pose.x,
+                r.pose.y,
+                r.pose.theta,
+                &fan,
+                heights,
+                Some(bh),
+            );
+            self.outbox.push(SimOutput::Scan {
+                robot: r.id.clone(),
+                scan: scan_msg(stamp, &fan, ranges),
+            });
+        }
+        if self.cfg.laser.enabled && step >= r.next_laser {
+            r.next_laser = step + periods.laser;
+            let l = &self.cfg.laser;
+            let fan = Fan {
+                fov_rad: l.fov_deg.to_radians(),
+                rays: l.rays,
+                range_min_m: l.range_min_m,
+                range_max_m: l.range_max_m,
+            };
+            let ranges = sensors::scan(
+                &query,
+                r.pose.x,
+                r.pose.y,
+                r.pose.theta,
+                &fan,
+                Heights::Plane(l.height_m as f32),
+                Some(bh),
+            );
+            self.outbox.push(SimOutput::Laser {
+                robot: r.id.clone(),
+                scan: scan_msg(stamp, &fan, ranges),
+            });
+        }
+    }
+
+    // ---- robots ----
+
+    fn robot_index(&self, id: &str) -> Option<usize> {
+        self.robots.iter().position(|r| r.id == id)
+    }
+
+    /// The ids of the robots, in configuration order.
+    pub fn robot_ids(&self) -> impl Iterator<Item = &str> {
+        self.robots.iter().map(|r| r.id.as_str())
+    }
+
+    /// A velocity command for a robot (its own frame). Refused — and counted — when the robot
+    /// is unknown or the command is not finite or absurdly fast; fast but sane commands are
+    /// clamped to the robot's limits.
+    pub fn set_cmd_vel(&mut self, robot: &str, twist: &Twist) -> Result<(), SimError> {
+        let Some(ri) = self.robot_index(robot) else {
+            self.refused += 1;
+            return Err(SimError::UnknownRobot(robot.to_string()));
+        };
+        if let Some(detail) = robot::command_problem(twist, &self.cfg.robot) {
+            self.refused += 1;
+            return Err(SimError::BadCommand {
+                robot: robot.to_string(),
+                detail,
+            });
+        }
+        let r = &mut self.robots[ri];
+        r.cmd = *twist;
+        r.cmd_step = self.step;
+        Ok(())
+    }
+
+    /// The robot's true floor and pose (`None` for an unknown robot).
+    pub fn ground_truth(&self, robot: &str) -> Option<(i32, Pose)> {
+        let r = &self.robots[self.robot_index(robot)?];
+        Some((self.floors[r.floor].level, r.pose))
+    }
+
+    /// The robot's odometry pose.
+    pub fn odometry_pose(&self, robot: &str) -> Option<Pose> {
+        Some(self.robots[self.robot_index(robot)?].odom.pose)
+    }
+
+    /// The robot's state of charge, 0..=1.
+    pub fn battery(&self, robot: &str) -> Option<Battery> {
+        Some(self.robots[self.robot_index(robot)?].battery)
+    }
+
+    /// Metres the robot has driven since the start.
+    pub fn distance_m(&self, robot: &str) -> Option<f64> {
+        Some(self.robots[self.robot_index(robot)?].distance_m)
+    }
+
+    /// Whether the robot is inside an elevator car now.
+    pub fn is_riding(&self, robot: &str) -> Option<bool> {
+        Some(self.robots[self.robot_index(robot)?].ride.is_some())
+    }
+
+    /// The counters.
+    pub fn stats(&self, rtf: f64) -> SimStats {
+        SimStats {
+            stamp: self.now(),
+            step: self.step,
+            rtf,
+            robots: self.robots.len() as u32,
+            people: self.people.len() as u32,
+            obstacles: self.obstacles.iter().flatten().count() as u32,
+            collisions: self.collisions,
+            refused_commands: self.refused,
+        }
+    }
+
+    /// Counts a command refused before it reached the world (e.g. a payload that did not
+    /// decode), so the stats tell every refusal.
+    pub fn count_refused(&mut self) {
+        self.refused += 1;
+    }
+
+    // ---- elevators ----
+
+    /// Starts an elevator ride, once a person has confirmed it: the robot must stand in the
+    /// lobby of `elevator` on its floor, and the elevator must serve `to_floor`. The robot
+    /// leaves its floor at once and stands in the lobby of `to_floor` after the ride time
+    /// (`ride_s_per_floor` per floor of difference; waiting for the car is the confirming
+    /// person's part). Returns when it will arrive. Refusals are counted.
+    pub fn ride_elevator(
+        &mut self,
+        robot: &str,
+        elevator: &str,
+        to_floor: i32,
+    ) -> Result<SimTime, SimError> {
+        let result = self.try_ride(robot, elevator, to_floor);
+        if result.is_err() {
+            self.refused += 1;
+        }
+        result
+    }
+
+    fn try_ride(
+        &mut self,
+        robot: &str,
+        elevator: &str,
+        to_floor: i32,
+    ) -> Result<SimTime, SimError> {
+        const LOBBY_RADIUS_M: f64 = 1.0;
+        let ri = self
+            .robot_index(robot)
+            .ok_or_else(|| SimError::UnknownRobot(robot.to_string()))?;
+        let ei = self
+            .elevators
+            .iter()
+            .position(|e| e.name == elevator)
+            .ok_or_else(|| SimError::UnknownElevator(elevator.to_string()))?;
+        let r = &self.robots[ri];
+        let refuse = |detail: String| SimError::ElevatorRefused {
+            robot: robot.to_string(),
+            detail,
+        };
+        if r.ride.is_some() {
+            return Err(refuse("it is already riding".into()));
+        }
+        let e = &self.elevators[ei];
+        let from_level = self.floors[r.floor].level;
+        let Some(&(_, lobby)) = e.stops.iter().find(|(fi, _)| *fi == r.floor) else {
+            return Err(refuse(format!(
+                "elevator {elevator} does not stop at floor {from_level}"
+            )));
+        };
+        let gap = (lobby.x - r.pose.x).hypot(lobby.y - r.pose.y);
+        if gap > LOBBY_RADIUS_M {
+            return Err(refuse(format!(
+                "it is {gap:.2} m from the lobby of elevator {elevator} (must be within {LOBBY_RADIUS_M} m)"
+            )));
+        }
+        let Some(&(to_fi, _)) = e
+            .stops
+            .iter()
+            .find(|(fi, _)| self.floors[*fi].level == to_floor)
+        else {
+            return Err(refuse(format!(
+                "elevator {elevator} does not stop at floor {to_floor}"
+            )));
+        };
+        if to_fi == r.floor {
+            return Err(refuse(format!("it is already on floor {to_floor}")));
+        }
+        let ride_s = e.ride_s_per_floor * f64::from((to_floor - from_level).abs());
+        let steps = ((ride_s / self.cfg.physics_dt_s).round() as u64).max(1);
+        let name = e.name.clone();
+        self.remove_robot_body(ri);
+        let r = &mut self.robots[ri];
+        r.ride = Some(Ride {
+            elevator: ei,
+            to_floor: to_fi,
+            arrive_step: self.step + steps,
+        });
+        self.outbox.push(SimOutput::Elevator {
+            robot: r.id.clone(),
+            ride: ElevatorRide::Request {
+                elevator: name,
+                from_floor: from_level,
+                to_floor,
+            },
+        });
+        Ok(SimTime(
+            self.now().0 + (steps as f64 * self.cfg.physics_dt_s * 1000.0).round() as i64,
+        ))
+    }
+
+    fn remove_robot_body(&mut self, ri: usize) {
+        let r = &mut self.robots[ri];
+        if let Some((bh, _)) = r.body.take() {
+            let floor = &mut self.floors[r.floor];
+            floor.phys.remove_body(bh);
+            floor.movers -= 1;
+        }
+        r.touching.clear();
+        r.velocity = (0.0, 0.0, 0.0);
+    }
+
+    fn arrive(&mut self, ri: usize) {
+        let Some(ride) = self.robots[ri].ride.take() else {
+            return;
+        };
+        let e = &self.elevators[ride.elevator];
+        let Some(&(fi, lobby)) = e.stops.iter().find(|(fi, _)| *fi == ride.to_floor) else {
+            return;
+        };
+        let name = e.name.clone();
+        let body = robot_body(&mut self.floors[fi], &self.cfg.robot, ri, lobby);
+        let level = self.floors[fi].level;
+        let r = &mut self.robots[ri];
+        r.body = Some(body);
+        r.floor = fi;
+        r.pose = lobby;
+        r.velocity = (0.0, 0.0, 0.0);
+        r.touching.clear();
+        // Odometry restarts from the lobby pose: the robot relocalises on the new floor.
+        r.odom.pose = lobby;
+        r.cmd = Twist::default();
+        self.outbox.push(SimOutput::Elevator {
+            robot: r.id.clone(),
+            ride: ElevatorRide::Arrived {
+                elevator: name,
+                floor: level,
+            },
+        });
+    }
+
+    // ---- people, obstacles, doors ----
+
+    /// Carries out a scenario command; the reply text says what was done. Refusals are counted.
+    pub fn command(&mut self, cmd: &SimCommand) -> Result<String, SimError> {
+        let result = self.try_command(cmd);
+        if result.is_err() {
+            self.refused += 1;
+        }
+        result
+    }
+
+    fn floor_index(&self, level: i32) -> Result<usize, SimError> {
+        self.floors
+            .iter()
+            .position(|f| f.level == level)
+            .ok_or(SimError::UnknownFloor(level))
+    }
+
+    fn try_command(&mut self, cmd: &SimCommand) -> Result<String, SimError> {
+        match cmd {
+            SimCommand::PlaceObstacle {
+                id,
+                floor,
+                shape,
+                height_m,
+            } => {
+                let fi = self.floor_index(*floor)?;
+                if self.obstacles.iter().flatten().any(|o| &o.id == id) {
+                    return Err(SimError::Duplicate(format!("obstacle {id}")));
+                }
+                check_finite_shape(shape)?;
+                let slot = self
+                    .obstacles
+                    .iter()
+                    .position(Option::is_none)
+                    .unwrap_or(self.obstacles.len());
+                let builder = match *shape {
+                    ObstacleShape::Disc { x, y, radius } => {
+                        ColliderBuilder::ball(radius as f32).translation(v(x, y))
+                    }
+                    ObstacleShape::Box {
+                        x,
+                        y,
+                        half_x,
+                        half_y,
+                        theta,
+                    } => ColliderBuilder::cuboid(half_x as f32, half_y as f32)
+                        .translation(v(x, y))
+                        .rotation(theta as f32),
+                };
+                let tag = Tag::new(Kind::Obstacle, slot, 0.0, *height_m);
+                let blocks = *height_m > 0.0;
+                let collider = self.floors[fi]
+                    .phys
+                    .insert_collider(fixed(builder, tag, blocks), None);
+                let o = Some(Obstacle {
+                    id: id.clone(),
+                    floor: fi,
+                    collider,
+                });
+                if slot == self.obstacles.len() {
+                    self.obstacles.push(o);
+                } else {
+                    self.obstacles[slot] = o;
+                }
+                Ok(format!("obstacle {id} placed on floor {floor}"))
+            }
+            SimCommand::RemoveObstacle { id } => {
+                let slot = self
+                    .obstacles
+                    .iter()
+                    .position(|o| o.as_ref().is_some_and(|o| &o.id == id))
+                    .ok_or_else(|| SimError::UnknownObstacle(id.clone()))?;
+                if let Some(o) = self.obstacles[slot].take() {
+                    self.floors[o.floor].phys.remove_collider(o.collider);
+                }
+                Ok(format!("obstacle {id} removed"))
+            }
+            SimCommand::AddPerson {
+                id,
+                floor,
+                route,
+                looped,
+                speed_m_s,
+            } => {
+                let fi = self.floor_index(*floor)?;
+                let first = route.first().ok_or_else(|| {
+                    SimError::BadScenario("a route needs at least one point".into())
+                })?;
+                if route
+                    .iter()
+                    .any(|p| !(p.x.is_finite() && p.y.is_finite() && p.pause_s.is_finite()))
+                {
+                    return Err(SimError::BadScenario("route points must be finite".into()));
+                }
+                let speed = speed_m_s.unwrap_or(self.cfg.people.speed_m_s);
+                if !(speed.is_finite() && speed > 0.0) {
+                    return Err(SimError::BadScenario(format!(
+                        "speed must be positive, got {speed}"
+                    )));
+                }
+                let mut walker = Walker::new(first.x, first.y, speed);
+                walker.queue.extend(route.iter().copied());
+                let walk = Walk::Route {
+                    points: route.clone(),
+                    looped: *looped,
+                };
+                self.add_person(id, fi, walker, walk)?;
+                Ok(format!(
+                    "person {id} walks a route of {} points on floor {floor}",
+                    route.len()
+                ))
+            }
+            SimCommand::AddWanderer {
+                id,
+                floor,
+                locations,
+            } => {
+                let fi = self.floor_index(*floor)?;
+                let all = &self.floors[fi].locations;
+                let picked: Vec<usize> = if locations.is_empty() {
+                    (0..all.len()).collect()
+                } else {
+                    locations
+                        .iter()
+                        .map(|name| {
+                            all.iter()
+                                .position(|(n, _)| n == name)
+                                .ok_or_else(|| SimError::UnknownLocation(name.clone()))
+                        })
+                        .collect::<Result<_, _>>()?
+                };
+                if picked.len() < 2 {
+                    return Err(SimError::BadScenario(format!(
+                        "a wanderer needs at least two locations on floor {floor}"
+                    )));
+                }
+                let start = picked[self.rng.random_range(0..picked.len())];
+                let p = all[start].1;
+                let walker = Walker::new(p.x, p.y, self.cfg.people.speed_m_s);
+                self.add_person(id, fi, walker, Walk::Wander { locations: picked })?;
+                Ok(format!("person {id} wanders on floor {floor}"))
+            }
+            SimCommand::RemovePerson { id } => {
+                let pi = self
+                    .people
+                    .iter()
+                    .position(|p| &p.id == id)
+                    .ok_or_else(|| SimError::UnknownPerson(id.clone()))?;
+                let p = self.people.remove(pi);
+                let floor = &mut self.floors[p.floor];
+                floor.phys.remove_body(p.body);
+                floor.movers -= 1;
+                // Tags carry person indices: renumber the ones after the removed person.
+                for (i, p) in self.people.iter().enumerate().skip(pi) {
+                    let tag = Tag::new(Kind::Person, i, 0.0, self.cfg.people.height_m);
+                    if let Some(co) = self.floors[p.floor].phys.colliders.get_mut(p.collider) {
+                        co.user_data = tag.encode();
+                    }
+                }
+                Ok(format!("person {id} removed"))
+            }
+            SimCommand::SetDoor {
+                floor,
+                door,
+                closed,
+            } => {
+                let fi = self.floor_index(*floor)?;
+                let f = &mut self.floors[fi];
+                let di = f
+                    .doors
+                    .iter()
+                    .position(|d| &d.name == door)
+                    .ok_or_else(|| SimError::UnknownDoor(door.clone()))?;
+                let d = &mut f.doors[di];
+                match (*closed, d.closed) {
+                    (true, None) => {
+                        let b = ColliderBuilder::segment(v(d.a.0, d.a.1), v(d.b.0, d.b.1));
+                        d.closed = Some(f.phys.insert_collider(
+                            fixed(b, Tag::full_height(Kind::Door, di), true),
+                            None,
+                        ));
+                    }
+                    (false, Some(h)) => {
+                        d.closed = None;
+                        f.phys.remove_collider(h);
+                    }
+                    _ => {}
+                }
+                Ok(format!(
+                    "door {door} on floor {floor} is {}",
+                    if *closed { "closed" } else { "open" }
+                ))
+            }
+            SimCommand::SetRtf { .. } => Err(SimError::BadScenario(
+                "the real-time factor belongs to the sim agent, not the world".into(),
+            )),
+        }
+    }
+
+    fn add_person(
+        &mut self,
+        id: &str,
+        fi: usize,
+        walker: Walker,
+        walk: Walk,
+    ) -> Result<(), SimError> {
+        if !umr_msgs::keys::valid_id(id) {
+            return Err(SimError::BadScenario(format!(
+                "person id {id:?} is not a valid id"
+            )));
+        }
+        if self.people.iter().any(|p| p.id == id) {
+            return Err(SimError::Duplicate(format!("person {id}")));
+        }
+        let pc = &self.cfg.people;
+        let body = RigidBodyBuilder::kinematic_position_based().translation(v(walker.x, walker.y));
+        let collider = ColliderBuilder::ball(pc.radius_m as f32)
+            .collision_groups(groups(G_PERSON, G_ROBOT))
+            .user_data(Tag::new(Kind::Person, self.people.len(), 0.0, pc.height_m).encode());
+        let floor = &mut self.floors[fi];
+        let (body, collider) = floor.phys.insert(body, collider);
+        floor.movers += 1;
+        self.people.push(Person {
+            id: id.to_string(),
+            floor: fi,
+            body,
+            collider,
+            walk,
+            walker,
+        });
+        Ok(())
+    }
+
+    fn next_wander_leg(&mut self, pi: usize) {
+        let Walk::Wander { locations } = &self.people[pi].walk else {
+            return;
+        };
+        let locations = locations.clone();
+        let fi = self.people[pi].floor;
+        let level = self.floors[fi].level;
+        if self.nav.is_none() {
+            let cfg = PlannerConfig {
+                robot_radius_m: self.cfg.people.radius_m,
+                robot_height_m: self.cfg.people.height_m,
+                ..PlannerConfig::default()
+            };
+            self.nav = Some(NavMap::build(&self.building, &cfg));
+        }
+        let (pmin, pmax) = (self.cfg.people.pause_min_s, self.cfg.people.pause_max_s);
+        let (x, y) = (self.people[pi].walker.x, self.people[pi].walker.y);
+        // A few tries: some locations may be out of a person's reach (inside furniture).
+        for _ in 0..4 {
+            let target = locations[self.rng.random_range(0..locations.len())];
+            let goal = self.floors[fi].locations[target].1;
+            if (goal.x - x).hypot(goal.y - y) < 0.5 {
+                continue;
+            }
+            let nav = self.nav.as_ref().expect("built above");
+            let Ok(path) = nav.plan(Place::new(level, x, y), Place::new(level, goal.x, goal.y))
+            else {
+                continue;
+            };
+            let pause = if pmax > pmin {
+                self.rng.random_range(pmin..pmax)
+            } else {
+                pmin
+            };
+            let mut points: Vec<WalkPoint> = Vec::new();
+            for leg in &path.legs {
+                if let umr_map::Leg::Drive {
+                    floor, waypoints, ..
+                } = leg
+                {
+                    if *floor == level {
+                        points.extend(waypoints.iter().map(|p| WalkPoint {
+                            x: p.x,
+                            y: p.y,
+                            pause_s: 0.0,
+                        }));
+                    }
+                }
+            }
+            if let Some(last) = points.last_mut() {
+                last.pause_s = pause;
+            }
+            self.people[pi].walker.queue.extend(points);
+            return;
+        }
+        // Nowhere to go from here for now: stand a while and try again.
+        let now = self.elapsed_s();
+        self.people[pi].walker.pause_until_s = now + pmax.max(1.0);
+    }
+
+    /// Where a person is: floor level and position.
+    pub fn person_position(&self, id: &str) -> Option<(i32, f64, f64)> {
+        let p = self.people.iter().find(|p| p.id == id)?;
+        Some((self.floors[p.floor].level, p.walker.x, p.walker.y))
+    }
+
+    // ---- the camera ----
+
+    /// A camera picture from the robot, as the request asks (pan, tilt, size, PNG or JPEG).
+    pub fn camera_image(&self, robot: &str, req: &CameraRequest) -> Result<CameraImage, SimError> {
+        use base64::Engine as _;
+        let r = &self.robots[self
+            .robot_index(robot)
+            .ok_or_else(|| SimError::UnknownRobot(robot.to_string()))?];
+        let bad = |detail: String| SimError::BadCommand {
+            robot: robot.to_string(),
+            detail,
+        };
+        umr_msgs::Validate::validate(req).map_err(bad)?;
+        let c = &self.cfg.camera;
+        let view = View {
+            x: r.pose.x,
+            y: r.pose.y,
+            z_m: c.height_m,
+            yaw: r.pose.theta + req.pan,
+            tilt: req.tilt.clamp(-1.2, 1.2),
+            hfov_rad: c.hfov_deg.to_radians(),
+            vfov_rad: c.vfov_deg.to_radians(),
+            width: req.width.unwrap_or(c.width),
+            height: req.height.unwrap_or(c.height),
+            range_m: c.range_m,
+            ceiling_m: c.ceiling_m,
+        };
+        let query = self.floors[r.floor].phys.query_pipeline();
+        let image = camera::render(&query, &view, r.body.map(|(b, _)| b));
+        let format = req.format.clone().unwrap_or_else(|| "png".into());
+        let bytes = match format.as_str() {
+            "jpeg" => image.to_jpeg(c.jpeg_quality),
+            _ => image.to_png(),
+        }
+        .map_err(|e| bad(e.to_string()))?;
+        Ok(CameraImage {
+            stamp: self.now(),
+            format,
+            width: image.width,
+            height: image.height,
+            data_base64: base64::engine::general_purpose::STANDARD.encode(bytes),
+        })
+    }
+}
+
+fn check_finite_shape(shape: &ObstacleShape) -> Result<(), SimError> {
+    umr_msgs::Validate::validate(shape).map_err(SimError::BadScenario)
+}
+
+fn scan_msg(stamp: SimTime, fan: &Fan, ranges: Vec<Option<f32>>) -> Scan {
+    Scan {
+        stamp,
+        angle_min: fan.angle_min(),
+        angle_step: fan.angle_step(),
+        range_min_m: fan.range_min_m,
+        range_max_m: fan.range_max_m,
+        ranges,
+    }
+}
+
+impl World {
+    /// What a collision was with, as the event names it.
+    fn describe(&self, fi: usize, tag: Tag) -> String {
+        let floor = &self.floors[fi];
+        let i = tag.index as usize;
+        match tag.kind {
+            Kind::Wall => "wall".into(),
+            Kind::Door => floor
+                .doors
+                .get(i)
+                .map_or_else(|| "door".into(), |d| format!("door:{}", d.name)),
+            Kind::Furniture => floor
+                .furniture
+                .get(i)
+                .cloned()
+                .unwrap_or_else(|| "furniture".into()),
+            Kind::Shaft => self
+                .elevators
+                .get(i)
+                .map_or_else(|| "elevator".into(), |e| format!("elevator:{}", e.name)),
+            Kind::Obstacle => self
+                .obstacles
+                .get(i)
+                .and_then(Option::as_ref)
+                .map_or_else(|| "obstacle".into(), |o| format!("obstacle:{}", o.id)),
+            Kind::Person => self
+                .people
+                .get(i)
+                .map_or_else(|| "person".into(), |p| format!("person:{}", p.id)),
+            Kind::Robot => self
+                .robots
+                .get(i)
+                .map_or_else(|| "robot".into(), |r| format!("robot:{}", r.id)),
+        }
+    }
+}
+
+#[cfg(test)]
+#[path = "world_tests.rs"]
+mod tests;

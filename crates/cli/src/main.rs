@@ -5,7 +5,11 @@ mod cmd;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "umr", version, about = "Users to Mobile Robots: book, schedule and run office robots")]
+#[command(
+    name = "umr",
+    version,
+    about = "Users to Mobile Robots: book, schedule and run office robots"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -16,7 +20,8 @@ enum Command {
     /// Web accounts in the kbase: add, passwd, remove, list.
     User(cmd::user::UserArgs),
     /// Look into the kbase: travel-time calibration from recorded legs.
-    Kbase(cmd::kbase::KbaseArgs),}
+    Kbase(cmd::kbase::KbaseArgs),
+}
 
 #[tokio::main]
 async fn main() -> std::process::ExitCode {

@@ -144,6 +144,11 @@ pub fn robot_nav_teleop(id: &str) -> String {
     robot(id, "nav/teleop")
 }
 
+/// navigation → robot manager, monitor: the pose estimate ([`crate::Localization`]).
+pub fn robot_localization(id: &str) -> String {
+    robot(id, "localization")
+}
+
 /// The robot id in a key built by one of the `robot_*` builders.
 pub fn robot_id_of(key: &str) -> Option<&str> {
     let rest = key.strip_prefix("umr/robot/")?;

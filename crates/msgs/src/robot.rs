@@ -192,3 +192,31 @@ impl Validate for Teleop {
         }
     }
 }
+
+/// `umr/robot/{id}/localization`: navigation → robot manager, monitor, tests: where the robot
+/// believes it is (from the map and its sensors, never from the sim's ground truth), how sure
+/// it is, and the path it is following.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Localization {
+    pub stamp: SimTime,
+    pub floor: i32,
+    pub pose: Pose,
+    /// Spread of the estimate: position (root of the summed variances), metres; heading, rad.
+    pub std_xy_m: f64,
+    pub std_theta_rad: f64,
+    /// The rest of the path being followed, map frame, this floor (empty when idle).
+    #[serde(default)]
+    pub path: Vec<[f64; 2]>,
+}
+
+impl Validate for Localization {
+    fn validate(&self) -> Result<(), String> {
+        self.pose.validate()?;
+        finite("std_xy_m", self.std_xy_m)?;
+        finite("std_theta_rad", self.std_theta_rad)?;
+        if self.path.iter().flatten().any(|v| !v.is_finite()) {
+            return Err("path points must be finite".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,764 @@
+//! The navigation core of one robot: odometry, scans, goals and telepresence drive commands
+//! in; velocity commands, goal statuses and the pose estimate out. No I/O, no clock: time is
+//! the `now` of each input, and the control loop runs once per scan.
+//!
+//! A goal (a named location or a pose on the robot's floor) is planned on the map with
+//! [`umr_map::NavMap::plan_avoiding`] and followed by steering to a carrot on the path; every
+//! velocity passes the [`SafetyLayer`]. When the robot makes no progress for
+//! `blocked.stall_s`, what it sees on the path ahead becomes temporary obstacles of the
+//! planner and it replans (the corridors form loops, so there is often another way); with no
+//! way through for `blocked.give_up_s` the goal ends `Blocked` with where. A goal inside an
+//! elevator car is reached through the car's lobby and a straight drive in; a robot standing
+//! in a car first drives straight out to the lobby.
+
+use std::sync::Arc;
+
+use umr_agent::{Core, Declarations, Input, Outputs};
+use umr_map::{Blocker, Leg, Place, Point, Shape};
+use umr_msgs::{
+    decode, keys, CmdVel, Localization, NavCommand, NavState, NavStatus, NavTarget, Odometry, Pose,
+    Scan, SimTime, TeleopDrive, Twist,
+};
+
+use crate::config::{NavConfig, SensorChoice};
+use crate::follow::{eta_s, PathFollower};
+use crate::localize::{Estimate, ParticleFilter};
+use crate::pose::{between, compose, inverse, point, to_local, to_parent, wrap};
+use crate::safety::{LocalPoint, ObstacleMemory, SafeCommand, SafetyLayer};
+use crate::site::Site;
+
+struct Keys {
+    odom: String,
+    sensor: String,
+    goal: String,
+    teleop: String,
+    cmd_vel: String,
+    status: String,
+    localization: String,
+}
+
+/// A goal being driven to.
+struct Run {
+    goal_id: u64,
+    floor: i32,
+    goal: Pose,
+    /// Whether the goal's heading matters (a location's stop pose, a car pose).
+    face_goal: bool,
+    max_speed: f64,
+    follower: PathFollower,
+    /// Where the path enters an elevator car (no map clearance there; the safety layer guards).
+    best_left_m: f64,
+    progress_at: SimTime,
+    /// The first time a replan found no way through.
+    no_way_since: Option<SimTime>,
+    last_report: Option<SimTime>,
+}
+
+enum Mode {
+    Idle,
+    Goal(Box<Run>),
+    Teleop { twist: Twist, until: SimTime },
+}
+
+/// A temporary obstacle of the planner.
+struct TempObstacle {
+    blocker: Blocker,
+    until: SimTime,
+}
+
+/// Figures of the last control step, for tests and the benchmark.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepInfo {
+    pub nearest_gap_m: f64,
+    pub limited: bool,
+    pub emergency: bool,
+    pub replans: u64,
+}
+
+/// The navigation core of one robot.
+pub struct NavCore {
+    robot: String,
+    keys: Keys,
+    cfg: NavConfig,
+    site: Arc<Site>,
+    safety: SafetyLayer,
+    filter: Option<ParticleFilter>,
+    floor: i32,
+    /// The latest odometry, and the odometry pose the filter was last moved to.
+    odom: Option<Odometry>,
+    filter_odom: Pose,
+    memory: ObstacleMemory,
+    last_cmd: Twist,
+    last_scan: Option<SimTime>,
+    mode: Mode,
+    temp: Vec<TempObstacle>,
+    info: StepInfo,
+}
+
+impl NavCore {
+    /// A core for robot `robot` on `site`; `cfg` must have passed [`NavConfig::check`].
+    pub fn new(robot: &str, site: Arc<Site>, cfg: NavConfig) -> Self {
+        let sensor = match cfg.sensor {
+            SensorChoice::Scan => keys::robot_scan(robot),
+            SensorChoice::Laser => keys::robot_laser(robot),
+        };
+        NavCore {
+            robot: robot.to_string(),
+            keys: Keys {
+                odom: keys::robot_odom(robot),
+                sensor,
+                goal: keys::robot_nav_goal(robot),
+                teleop: keys::robot_nav_teleop(robot),
+                cmd_vel: keys::robot_cmd_vel(robot),
+                status: keys::robot_nav_status(robot),
+                localization: keys::robot_localization(robot),
+            },
+            safety: SafetyLayer::new(&cfg.base, &cfg.safety),
+            cfg,
+            site,
+            filter: None,
+            floor: 0,
+            odom: None,
+            filter_odom: Pose::default(),
+            memory: ObstacleMemory::new(),
+            last_cmd: Twist::default(),
+            last_scan: None,
+            mode: Mode::Idle,
+            temp: Vec::new(),
+            info: StepInfo::default(),
+        }
+    }
+
+    /// The pose estimate (map frame) and the floor, once odometry has arrived.
+    pub fn estimate(&self) -> Option<(i32, Estimate)> {
+        let f = self.filter.as_ref()?;
+        let mut e = f.estimate();
+        // The filter was moved to `filter_odom`; add the motion since.
+        if let Some(o) = &self.odom {
+            e.pose = compose(e.pose, between(self.filter_odom, o.pose));
+        }
+        Some((self.floor, e))
+    }
+
+    /// Whether a goal is being driven to.
+    pub fn busy(&self) -> bool {
+        !matches!(self.mode, Mode::Idle)
+    }
+
+    pub fn last_step(&self) -> StepInfo {
+        self.info
+    }
+
+    /// The temporary obstacles the planner avoids now.
+    pub fn temporary_obstacles(&self) -> Vec<Blocker> {
+        self.temp.iter().map(|t| t.blocker.clone()).collect()
+    }
+
+    fn status(&self, out: &mut Outputs, goal_id: u64, now: SimTime, state: NavState) {
+        out.publish(
+            self.keys.status.clone(),
+            &NavStatus {
+                goal_id,
+                stamp: now,
+                state,
+            },
+        );
+    }
+
+    fn on_odom(&mut self, odom: Odometry) {
+        match (&mut self.filter, &self.odom) {
+            (None, _) => {
+                self.filter = Some(ParticleFilter::new(&self.cfg.localization, odom.pose));
+                self.filter_odom = odom.pose;
+                self.floor = odom.floor;
+            }
+            (Some(f), Some(prev)) => {
+                let delta = between(self.filter_odom, odom.pose);
+                if delta.x.hypot(delta.y) > 1.0 || odom.floor != prev.floor {
+                    // A jump (an elevator ride, a reset of the base): keep the believed pose
+                    // moved by the jump, spread the particles again, forget the old floor.
+                    let believed = compose(f.estimate().pose, delta);
+                    f.reset(believed);
+                    self.memory.clear();
+                } else {
+                    f.predict(delta);
+                }
+                self.filter_odom = odom.pose;
+                self.floor = odom.floor;
+            }
+            (Some(_), None) => {}
+        }
+        self.odom = Some(odom);
+    }
+
+    fn on_goal(&mut self, now: SimTime, cmd: NavCommand, out: &mut Outputs) {
+        match cmd {
+            NavCommand::Cancel { goal_id } => {
+                if let Mode::Goal(run) = &self.mode {
+                    if run.goal_id == goal_id {
+                        self.mode = Mode::Idle;
+                        self.status(out, goal_id, now, NavState::Cancelled);
+                    }
+                }
+            }
+            NavCommand::Go {
+                goal_id,
+                target,
+                max_speed,
+            } => {
+                // A new goal replaces the one under way.
+                if let Mode::Goal(run) = &self.mode {
+                    if run.goal_id != goal_id {
+                        let old = run.goal_id;
+                        self.status(out, old, now, NavState::Cancelled);
+                    }
+                }
+                self.mode = Mode::Idle;
+                match self.start_goal(now, goal_id, &target, max_speed) {
+                    Ok(run) => {
+                        out.log(
+                            tracing::Level::INFO,
+                            format!("goal {goal_id}: {:.1} m to go", run.follower.length_m()),
+                        );
+                        self.status(
+                            out,
+                            goal_id,
+                            now,
+                            NavState::Progress {
+                                distance_left_m: run.follower.length_m(),
+                                eta_s: eta_s(run.follower.length_m(), self.cruise(run.max_speed)),
+                            },
+                        );
+                        self.mode = Mode::Goal(Box::new(run));
+                    }
+                    Err(reason) => {
+                        out.log(
+                            tracing::Level::WARN,
+                            format!("goal {goal_id} refused: {reason}"),
+                        );
+                        self.status(out, goal_id, now, NavState::Refused { reason });
+                    }
+                }
+            }
+        }
+    }
+
+    fn cruise(&self, max_speed: f64) -> f64 {
+        self.site.nav.config().speed_m_s.min(max_speed)
+    }
+
+    /// Checks and plans a goal; the error is the reason it is refused.
+    fn start_goal(
+        &mut self,
+        now: SimTime,
+        goal_id: u64,
+        target: &NavTarget,
+        max_speed: Option<f64>,
+    ) -> Result<Run, String> {
+        let Some((floor, est)) = self.estimate() else {
+            return Err(
+                "no odometry received yet: navigation does not know where the robot is".into(),
+            );
+        };
+        let (goal_floor, goal, face_goal) = match target {
+            NavTarget::Location { name } => {
+                let l = self
+                    .site
+                    .building
+                    .location(name)
+                    .ok_or_else(|| format!("unknown location {name:?}"))?;
+                (
+                    l.floor,
+                    Pose {
+                        x: l.pose.x,
+                        y: l.pose.y,
+                        theta: l.pose.theta,
+                    },
+                    true,
+                )
+            }
+            NavTarget::Pose { floor, pose } => {
+                if self.site.building.floor(*floor).is_none() {
+                    return Err(format!("the building has no floor {floor}"));
+                }
+                (*floor, *pose, true)
+            }
+        };
+        if goal_floor != floor {
+            return Err(format!(
+                "the goal is on floor {goal_floor} and the robot on floor {floor}: ride an elevator first"
+            ));
+        }
+        let pts = self.plan_points(floor, point(est.pose), point(goal))?;
+        let max_speed = max_speed
+            .unwrap_or(self.cfg.base.max_speed_m_s)
+            .min(self.cfg.base.max_speed_m_s);
+        let follower = PathFollower::new(pts);
+        Ok(Run {
+            goal_id,
+            floor,
+            goal,
+            face_goal,
+            max_speed,
+            best_left_m: follower.length_m(),
+            follower,
+            progress_at: now,
+            no_way_since: None,
+            last_report: Some(now),
+        })
+    }
+
+    /// The path from `from` to `to` on `floor`, avoiding the live temporary obstacles, with
+    /// the straight drives into and out of elevator cars.
+    fn plan_points(&self, floor: i32, from: Point, to: Point) -> Result<Vec<Point>, String> {
+        let site = &self.site;
+        let mut head = Vec::new();
+        let mut start = from;
+        if let Some(e) = site.elevator_at(floor, from) {
+            let lobby = site
+                .lobby(e, floor)
+                .ok_or_else(|| format!("elevator {:?} has no lobby on floor {floor}", e.name))?;
+            head.push(from);
+            start = lobby.point();
+        }
+        let mut tail = Vec::new();
+        let mut end = to;
+        if let Some(e) = site.elevator_at(floor, to) {
+            let lobby = site
+                .lobby(e, floor)
+                .ok_or_else(|| format!("elevator {:?} has no lobby on floor {floor}", e.name))?;
+            tail.push(to);
+            end = lobby.point();
+        }
+        let blockers = self.temporary_obstacles();
+        let path = site
+            .nav
+            .plan_avoiding(
+                Place { floor, at: start },
+                Place { floor, at: end },
+                &blockers,
+            )
+            .map_err(|e| e.to_string())?;
+        let mut pts = head;
+        for leg in path.legs {
+            if let Leg::Drive { waypoints, .. } = leg {
+                pts.extend(waypoints);
+            }
+        }
+        if pts.is_empty() {
+            pts.push(start);
+        }
+        pts.extend(tail);
+        Ok(pts)
+    }
+
+    fn on_teleop(&mut self, now: SimTime, d: TeleopDrive, out: &mut Outputs) {
+        if let Mode::Goal(run) = &self.mode {
+            let id = run.goal_id;
+            self.status(out, id, now, NavState::Cancelled);
+        }
+        self.mode = Mode::Teleop {
+            twist: d.twist,
+            until: now.plus_secs(d.hold_s),
+        };
+    }
+
+    /// One control step: localize, update what is seen, decide the velocity, report.
+    fn on_scan(&mut self, now: SimTime, scan: Scan, out: &mut Outputs) {
+        let dt = self
+            .last_scan
+            .map(|t| now.secs_since(t))
+            .unwrap_or(0.1)
+            .clamp(0.02, 0.3);
+        self.last_scan = Some(now);
+        let Some(odom) = self.odom.clone() else {
+            return;
+        };
+        let site = self.site.clone();
+        let Some(field) = site.field(self.floor) else {
+            return;
+        };
+        if let Some(f) = &mut self.filter {
+            if f.wants_scan() {
+                f.update(&scan, field);
+            }
+        }
+        let Some((floor, est)) = self.estimate() else {
+            return;
+        };
+        // Map pose of the odometry frame: turns odometry-frame points into map points.
+        let map_from_odom = compose(est.pose, inverse(odom.pose));
+        self.memory
+            .insert(now, odom.pose, &scan, &self.cfg.safety, |p| {
+                let m = to_parent(map_from_odom, p);
+                field.distance(m.x, m.y) < 0.15
+            });
+        let local: Vec<LocalPoint> = self
+            .memory
+            .points()
+            .iter()
+            .map(|p| {
+                let l = to_local(odom.pose, p.at);
+                LocalPoint {
+                    x: l.x,
+                    y: l.y,
+                    mapped: p.mapped,
+                }
+            })
+            .collect();
+        self.temp.retain(|t| t.until > now);
+
+        let (wanted, max_speed) = match &mut self.mode {
+            Mode::Idle => (Twist::default(), self.cfg.base.max_speed_m_s),
+            Mode::Teleop { twist, until } => {
+                if now >= *until {
+                    self.mode = Mode::Idle;
+                    (Twist::default(), self.cfg.base.max_speed_m_s)
+                } else {
+                    (*twist, self.cfg.base.max_speed_m_s)
+                }
+            }
+            Mode::Goal(_) => match self.steer(now, floor, est, out) {
+                Some(w) => w,
+                None => (Twist::default(), self.cfg.base.max_speed_m_s),
+            },
+        };
+        let safe: SafeCommand = self
+            .safety
+            .choose(&local, self.last_cmd, wanted, dt, max_speed);
+        self.info.nearest_gap_m = safe.nearest_gap_m;
+        self.info.limited = safe.limited;
+        self.info.emergency = safe.emergency;
+        let idle = matches!(self.mode, Mode::Idle);
+        let moving = safe.twist != Twist::default() || self.last_cmd != Twist::default();
+        if !idle || moving {
+            out.publish_lossy(
+                self.keys.cmd_vel.clone(),
+                &CmdVel {
+                    stamp: now,
+                    twist: safe.twist,
+                },
+            );
+        }
+        self.last_cmd = safe.twist;
+        let path = match &self.mode {
+            Mode::Goal(run) => run
+                .follower
+                .remaining()
+                .iter()
+                .map(|p| [p.x, p.y])
+                .collect(),
+            _ => Vec::new(),
+        };
+        out.publish_lossy(
+            self.keys.localization.clone(),
+            &Localization {
+                stamp: now,
+                floor,
+                pose: est.pose,
+                std_xy_m: est.std_xy_m,
+                std_theta_rad: est.std_theta_rad,
+                path,
+            },
+        );
+    }
+
+    /// The wanted velocity toward the goal (robot frame) and the leg's speed cap; handles
+    /// arrival, stalls, replanning and giving up (the run ends: `None`).
+    fn steer(
+        &mut self,
+        now: SimTime,
+        floor: i32,
+        est: Estimate,
+        out: &mut Outputs,
+    ) -> Option<(Twist, f64)> {
+        let Mode::Goal(run) = &mut self.mode else {
+            return None;
+        };
+        let here = point(est.pose);
+        if floor != run.floor {
+            let id = run.goal_id;
+            let detail = format!("the robot left floor {} for floor {floor}", run.floor);
+            self.mode = Mode::Idle;
+            self.status(
+                out,
+                id,
+                now,
+                NavState::Blocked {
+                    floor,
+                    x: here.x,
+                    y: here.y,
+                    detail,
+                },
+            );
+            return None;
+        }
+        let t = run.follower.track(here, self.cfg.lookahead_m);
+        let to_goal = here.dist(point(run.goal));
+        let heading_err = wrap(run.goal.theta - est.pose.theta);
+        let speed_now = self.last_cmd.vx.hypot(self.last_cmd.vy);
+        if to_goal < self.cfg.arrive_tolerance_m
+            && (!run.face_goal || heading_err.abs() < self.cfg.arrive_tolerance_rad)
+            && speed_now < 0.1
+        {
+            let id = run.goal_id;
+            self.mode = Mode::Idle;
+            out.log(tracing::Level::INFO, format!("goal {id}: arrived"));
+            self.status(out, id, now, NavState::Arrived);
+            return None;
+        }
+        // Progress and stalls.
+        if t.distance_left_m < run.best_left_m - 0.15 {
+            run.best_left_m = t.distance_left_m;
+            run.progress_at = now;
+            run.no_way_since = None;
+        }
+        let cruise = self.site.nav.config().speed_m_s.min(run.max_speed);
+        if run
+            .last_report
+            .is_none_or(|r| now.secs_since(r) >= self.cfg.progress_period_s)
+        {
+            run.last_report = Some(now);
+            let (id, left) = (run.goal_id, t.distance_left_m);
+            self.status(
+                out,
+                id,
+                now,
+                NavState::Progress {
+                    distance_left_m: left,
+                    eta_s: eta_s(left, cruise),
+                },
+            );
+        }
+        let Mode::Goal(run) = &mut self.mode else {
+            return None;
+        };
+        if to_goal > self.cfg.arrive_tolerance_m
+            && now.secs_since(run.progress_at) > self.cfg.blocked.stall_s
+        {
+            return self.on_stall(now, floor, est, out);
+        }
+        // Steer to the carrot, slowing to stop at the goal.
+        let Mode::Goal(run) = &mut self.mode else {
+            return None;
+        };
+        let (dx, dy) = (t.carrot.x - here.x, t.carrot.y - here.y);
+        let d = dx.hypot(dy);
+        let stop_speed = (2.0 * 0.5 * self.cfg.base.brake_decel_m_s2 * to_goal).sqrt();
+        let speed = run.max_speed.min(stop_speed).min(d * 2.0);
+        let (mx, my) = if d > 1e-6 {
+            (dx / d * speed, dy / d * speed)
+        } else {
+            (0.0, 0.0)
+        };
+        // Face the way it drives (the camera looks ahead); near the goal, the goal's heading.
+        let heading = if to_goal > 0.6 || !run.face_goal {
+            if d > 0.05 {
+                dy.atan2(dx)
+            } else {
+                est.pose.theta
+            }
+        } else {
+            run.goal.theta
+        };
+        let omega = 2.0 * wrap(heading - est.pose.theta);
+        let (s, c) = est.pose.theta.sin_cos();
+        let wanted = Twist {
+            vx: c * mx + s * my,
+            vy: -s * mx + c * my,
+            omega,
+        };
+        Some((wanted, run.max_speed))
+    }
+
+    /// No progress for a while: mark what blocks the path ahead, replan, or give up.
+    fn on_stall(
+        &mut self,
+        now: SimTime,
+        floor: i32,
+        est: Estimate,
+        out: &mut Outputs,
+    ) -> Option<(Twist, f64)> {
+        let here = point(est.pose);
+        let odom = self.odom.clone()?;
+        let map_from_odom = compose(est.pose, inverse(odom.pose));
+        let Mode::Goal(run) = &mut self.mode else {
+            return None;
+        };
+        let ahead = run.follower.remaining();
+        let k = &self.cfg.blocked;
+        // Unmapped points near the path ahead.
+        let mut pts: Vec<Point> = Vec::new();
+        for p in self.memory.points().iter().filter(|p| !p.mapped) {
+            let m = to_parent(map_from_odom, p.at);
+            let mut along = 0.0;
+            let mut near = false;
+            for w in ahead.windows(2) {
+                if along > k.path_ahead_m {
+                    break;
+                }
+                if umr_map::geometry::segment_distance(m, w[0], w[1]) < k.path_corridor_m {
+                    near = true;
+                    break;
+                }
+                along += w[0].dist(w[1]);
+            }
+            if near {
+                pts.push(m);
+            }
+        }
+        let clusters = cluster(&pts, 0.5);
+        for (c, r) in &clusters {
+            self.temp.push(TempObstacle {
+                blocker: Blocker {
+                    floor,
+                    shape: Shape::disc(c.x, c.y, r + 0.05),
+                },
+                until: now.plus_secs(k.obstacle_ttl_s),
+            });
+        }
+        let goal = run.goal;
+        let id = run.goal_id;
+        let give_up_s = k.give_up_s;
+        let retry_s = k.retry_s;
+        let stall_s = k.stall_s;
+        let planned = self.plan_points(floor, here, point(goal));
+        self.info.replans += 1;
+        let Mode::Goal(run) = &mut self.mode else {
+            return None;
+        };
+        match planned {
+            Ok(pts) => {
+                out.log(
+                    tracing::Level::INFO,
+                    format!(
+                        "goal {id}: path blocked by {} obstacle(s), replanned ({:.1} m)",
+                        clusters.len(),
+                        crate::follow::PathFollower::new(pts.clone()).length_m()
+                    ),
+                );
+                run.follower = PathFollower::new(pts);
+                run.best_left_m = run.follower.length_m();
+                run.progress_at = now;
+                run.no_way_since = None;
+                Some((Twist::default(), run.max_speed))
+            }
+            Err(why) => {
+                let since = *run.no_way_since.get_or_insert(now);
+                if now.secs_since(since) >= give_up_s {
+                    let what = clusters
+                        .first()
+                        .map(|(c, _)| format!(" by an obstacle at ({:.2}, {:.2})", c.x, c.y))
+                        .unwrap_or_default();
+                    let detail = format!(
+                        "path blocked{what}, no way through for {:.0} s: {why}",
+                        now.secs_since(since)
+                    );
+                    out.log(tracing::Level::WARN, format!("goal {id}: {detail}"));
+                    self.mode = Mode::Idle;
+                    self.status(
+                        out,
+                        id,
+                        now,
+                        NavState::Blocked {
+                            floor,
+                            x: here.x,
+                            y: here.y,
+                            detail,
+                        },
+                    );
+                    return None;
+                }
+                // Wait, and look again in `retry_s`.
+                run.progress_at = now.plus_secs(retry_s - stall_s);
+                Some((Twist::default(), run.max_speed))
+            }
+        }
+    }
+}
+
+/// Greedy clustering: each point joins the first cluster whose centre is within `join_m`.
+/// Returns centres and radii.
+fn cluster(pts: &[Point], join_m: f64) -> Vec<(Point, f64)> {
+    let mut groups: Vec<Vec<Point>> = Vec::new();
+    for &p in pts {
+        match groups.iter_mut().find(|g| {
+            let c = centre(g);
+            c.dist(p) < join_m
+        }) {
+            Some(g) => g.push(p),
+            None => groups.push(vec![p]),
+        }
+    }
+    groups
+        .iter()
+        .map(|g| {
+            let c = centre(g);
+            let r = g.iter().map(|p| p.dist(c)).fold(0.15, f64::max);
+            (c, r)
+        })
+        .collect()
+}
+
+fn centre(g: &[Point]) -> Point {
+    let n = g.len() as f64;
+    Point::new(
+        g.iter().map(|p| p.x).sum::<f64>() / n,
+        g.iter().map(|p| p.y).sum::<f64>() / n,
+    )
+}
+
+impl Core for NavCore {
+    fn name(&self) -> (&str, &str) {
+        ("navigation", &self.robot)
+    }
+
+    fn declarations(&self) -> Declarations {
+        Declarations {
+            subscriptions: vec![
+                self.keys.odom.clone(),
+                self.keys.sensor.clone(),
+                self.keys.goal.clone(),
+                self.keys.teleop.clone(),
+            ],
+            ..Declarations::default()
+        }
+    }
+
+    fn handle(&mut self, now: SimTime, input: Input, out: &mut Outputs) {
+        let Input::Message { key, payload } = input else {
+            return;
+        };
+        let k = &self.keys;
+        let result = if key == k.odom {
+            decode::<Odometry>(&key, &payload).map(|m| self.on_odom(m))
+        } else if key == k.sensor {
+            decode::<Scan>(&key, &payload).map(|m| self.on_scan(now, m, out))
+        } else if key == k.goal {
+            decode::<NavCommand>(&key, &payload).map(|m| self.on_goal(now, m, out))
+        } else if key == k.teleop {
+            decode::<TeleopDrive>(&key, &payload).map(|m| self.on_teleop(now, m, out))
+        } else {
+            Ok(())
+        };
+        if let Err(e) = result {
+            out.log(tracing::Level::WARN, format!("ignored: {e}"));
+            // A goal that cannot be read still gets an answer if its id can be found.
+            if key == self.keys.goal {
+                if let Some(id) = serde_json::from_slice::<serde_json::Value>(&payload)
+                    .ok()
+                    .and_then(|v| v.get("goal_id").and_then(|g| g.as_u64()))
+                {
+                    self.status(
+                        out,
+                        id,
+                        now,
+                        NavState::Refused {
+                            reason: e.to_string(),
+                        },
+                    );
+                }
+            }
+        }
+    }
+}

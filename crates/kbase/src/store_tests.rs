@@ -859,6 +859,10 @@ fn plans_are_replaced_per_robot() {
         tasks: (0..n)
             .map(|i| umr_msgs::PlannedTask {
                 booking_id: i,
+                user: "alice".into(),
+                spec: umr_msgs::TaskSpec::GoToRoom {
+                    room: "7705".into(),
+                },
                 start: SimTime(i as i64 * 10),
                 end: SimTime(i as i64 * 10 + 5),
                 start_location: "7705".into(),

@@ -110,6 +110,10 @@ impl BookingStatus {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlannedTask {
     pub booking_id: u64,
+    /// Who booked it (telepresence control is theirs).
+    pub user: String,
+    /// What to do: the executing manager sends this to the robot.
+    pub spec: TaskSpec,
     pub start: SimTime,
     pub end: SimTime,
     pub start_location: String,

@@ -224,7 +224,8 @@ fn parse_head(text: &str) -> (u16, Vec<(String, String)>) {
     (status, headers)
 }
 
-/// One request; the whole response.
+/// One request; the whole response (by Content-Length, chunks, or until the server closes:
+/// some servers keep the connection open despite `Connection: close`).
 pub async fn request(
     addr: SocketAddr,
     method: &str,
@@ -236,25 +237,50 @@ pub async fn request(
     s.write_all(&head(method, addr, path, headers, body))
         .await
         .unwrap();
-    let mut raw = Vec::new();
-    tokio::time::timeout(Duration::from_secs(20), s.read_to_end(&mut raw))
+    tokio::time::timeout(Duration::from_secs(20), read_response(&mut s))
         .await
-        .expect("response within 20 s")
-        .unwrap();
-    let split = raw
-        .windows(4)
-        .position(|w| w == b"\r\n\r\n")
-        .expect("a response head");
-    let (status, headers) = parse_head(std::str::from_utf8(&raw[..split]).unwrap());
-    let rest = &raw[split + 4..];
-    let chunked = headers
-        .iter()
-        .any(|(k, v)| k.eq_ignore_ascii_case("transfer-encoding") && v.contains("chunked"));
-    let body = if chunked {
-        dechunk(rest)
-    } else {
-        rest.to_vec()
+        .unwrap_or_else(|_| panic!("{method} {path}: no response within 20 s"))
+}
+
+async fn read_response(s: &mut TcpStream) -> Resp {
+    let mut raw = Vec::new();
+    let mut buf = vec![0u8; 16384];
+    let split = loop {
+        if let Some(p) = raw.windows(4).position(|w| w == b"\r\n\r\n") {
+            break p;
+        }
+        let n = s.read(&mut buf).await.unwrap();
+        assert!(n > 0, "the connection closed before a response head");
+        raw.extend_from_slice(&buf[..n]);
     };
+    let (status, headers) = parse_head(std::str::from_utf8(&raw[..split]).unwrap());
+    let mut rest = raw.split_off(split + 4);
+    let find = |name: &str| {
+        headers
+            .iter()
+            .find(|(k, _)| k.eq_ignore_ascii_case(name))
+            .map(|(_, v)| v.clone())
+    };
+    let chunked = find("transfer-encoding").is_some_and(|v| v.contains("chunked"));
+    let length: Option<usize> = find("content-length").and_then(|v| v.parse().ok());
+    loop {
+        let done = if chunked {
+            rest.ends_with(b"0\r\n\r\n")
+        } else if let Some(n) = length {
+            rest.len() >= n
+        } else {
+            false
+        };
+        if done {
+            break;
+        }
+        let n = s.read(&mut buf).await.unwrap();
+        if n == 0 {
+            break;
+        }
+        rest.extend_from_slice(&buf[..n]);
+    }
+    let body = if chunked { dechunk(&rest) } else { rest };
     Resp {
         status,
         headers,
@@ -331,7 +357,7 @@ impl SseReader {
     }
 
     async fn fill(&mut self) {
-        let mut buf = [0u8; 4096];
+        let mut buf = vec![0u8; 4096];
         let n = self.stream.read(&mut buf).await.unwrap();
         assert!(n > 0, "the event stream closed");
         self.raw.extend_from_slice(&buf[..n]);

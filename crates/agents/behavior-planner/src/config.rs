@@ -100,6 +100,40 @@ impl PlannerConfig {
         }
     }
 
+    /// The config of robot `robot` with home (and dock) `home`, tuned by the
+    /// `[agents.behavior-planner]` settings of the launch config (any field but `robot` and
+    /// `home`; unknown keys are refused by name).
+    pub fn from_settings(
+        robot: &str,
+        home: &str,
+        settings: &toml::Table,
+    ) -> Result<Self, ConfigError> {
+        let mut table = settings.clone();
+        for key in ["robot", "home"] {
+            if table.contains_key(key) {
+                return Err(ConfigError(format!(
+                    "`{key}` comes from the robot's own section, not the agent's settings"
+                )));
+            }
+        }
+        table.insert("robot".into(), toml::Value::String(robot.into()));
+        table.insert("home".into(), toml::Value::String(home.into()));
+        let cfg: Self = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError(e.message().to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Checks that the home and the dock are places of `site`.
+    pub fn check_places(&self, site: &crate::Site) -> Result<(), ConfigError> {
+        for (what, place) in [("home", self.home.as_str()), ("dock", self.dock())] {
+            site.floor_of(place)
+                .map_err(|e| ConfigError(format!("robot {}: {what}: {e}", self.robot)))?;
+        }
+        Ok(())
+    }
+
     pub fn dock(&self) -> &str {
         self.dock.as_deref().unwrap_or(&self.home)
     }

@@ -16,3 +16,23 @@ pub mod site;
 pub use crate::config::PlannerConfig;
 pub use crate::core::BehaviorPlanner;
 pub use crate::site::Site;
+
+/// Runs the planner of `cfg.robot` on the bus, following the sim clock, until `stop`.
+pub async fn run_agent(
+    cfg: PlannerConfig,
+    site: Site,
+    session: umr_bus::Session,
+    stop: impl std::future::Future<Output = ()>,
+) -> anyhow::Result<()> {
+    cfg.validate()?;
+    site.check()?;
+    cfg.check_places(&site)?;
+    let core = BehaviorPlanner::new(cfg, site);
+    umr_agent::runtime::run(
+        core,
+        session,
+        umr_agent::runtime::ClockMode::FollowSim,
+        stop,
+    )
+    .await
+}

@@ -13,3 +13,21 @@
 pub mod core;
 
 pub use crate::core::{ManagerConfig, RobotManager};
+
+/// Runs the manager of `cfg.robot` on the bus, following the sim clock, until `stop`. While
+/// it runs, the robot's liveliness token `umr/alive/robot-manager/{id}` is held.
+pub async fn run_agent(
+    cfg: ManagerConfig,
+    session: umr_bus::Session,
+    stop: impl std::future::Future<Output = ()>,
+) -> anyhow::Result<()> {
+    cfg.validate()?;
+    let core = RobotManager::new(cfg);
+    umr_agent::runtime::run(
+        core,
+        session,
+        umr_agent::runtime::ClockMode::FollowSim,
+        stop,
+    )
+    .await
+}

@@ -393,7 +393,8 @@ mod tests {
     fn plans_states_and_legs_over_queries() {
         let (_d, mut core) = core();
         let plan = j!({"robot": "cobot1", "stamp": 5, "tasks": [
-            {"booking_id": 1, "start": 10, "end": 20, "start_location": "7705", "end_location": "7005"}]});
+            {"booking_id": 1, "user": "ann", "spec": {"kind": "goto", "room": "7005"},
+             "start": 10, "end": 20, "start_location": "7705", "end_location": "7005"}]});
         ask(&mut core, SCHEDULE_SET, plan.clone()).unwrap();
         assert_eq!(
             ask(&mut core, SCHEDULE_GET, j!({"robot": "cobot1"})).unwrap(),

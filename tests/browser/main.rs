@@ -173,6 +173,10 @@ async fn scenario(chromium: PathBuf, chromedriver: PathBuf) {
         "10"
     );
     assert_eq!(d.text("#row-cobot2 .progress").await, "");
+    assert_eq!(
+        d.attribute("#row-cobot2 a", "href").await.as_deref(),
+        Some("http://127.0.0.1:7461/")
+    );
     d.screenshot(&out.join("07-monitor.png")).await;
     let mut st = robot_state("cobot2", 25.0, 6.0, 10_000);
     st.status = RobotStatus::Executing;

@@ -8,7 +8,7 @@ use serde_json::{json, Value};
 use umr_msgs::{BookingRequest, QuoteReply, SimTime, TaskSpec, Teleop, TimeRequest, Validate};
 
 use crate::backend::{BackendError, BookingRecord, FloorMap, LocationInfo, User};
-use crate::timefmt::{format_rfc3339, parse_user_time};
+use crate::timefmt::{format_rfc3339, parse_user_time, Zone};
 
 /// Largest request body the API reads, bytes.
 pub const MAX_BODY_BYTES: usize = 16 * 1024;
@@ -139,8 +139,9 @@ pub struct WhenBody {
 }
 
 impl WhenBody {
-    /// The time request, with "HH:MM" read on the day of `now`; times in the past refused.
-    pub fn to_time_request(&self, now: SimTime) -> Result<TimeRequest, ApiError> {
+    /// The time request, with "HH:MM" read in `zone` on the day of `now`; times in the past
+    /// refused.
+    pub fn to_time_request(&self, now: SimTime, zone: Zone) -> Result<TimeRequest, ApiError> {
         let bad = |d: String| ApiError::bad_request(d);
         let past = |what: &str, t: SimTime| {
             bad(format!(
@@ -155,15 +156,17 @@ impl WhenBody {
                 "when.asap must be true; to book a time, send when.at or when.window".into(),
             )),
             (None, Some(at), None) => {
-                let t = parse_user_time(at, now).map_err(|e| bad(format!("when.at: {e}")))?;
+                let t = parse_user_time(at, now, zone).map_err(|e| bad(format!("when.at: {e}")))?;
                 if t < now {
                     return Err(past("when.at", t));
                 }
                 Ok(TimeRequest::At(t))
             }
             (None, None, Some([s, e])) => {
-                let s = parse_user_time(s, now).map_err(|e| bad(format!("when.window[0]: {e}")))?;
-                let e = parse_user_time(e, now).map_err(|e| bad(format!("when.window[1]: {e}")))?;
+                let s = parse_user_time(s, now, zone)
+                    .map_err(|e| bad(format!("when.window[0]: {e}")))?;
+                let e = parse_user_time(e, now, zone)
+                    .map_err(|e| bad(format!("when.window[1]: {e}")))?;
                 if e <= s {
                     return Err(bad("when.window: the end must be after the start".into()));
                 }
@@ -295,12 +298,13 @@ impl BookingBody {
         &self,
         user: &User,
         now: SimTime,
+        zone: Zone,
         locations: &[LocationInfo],
     ) -> Result<BookingRequest, ApiError> {
         let req = BookingRequest {
             user: user.name.clone(),
             spec: self.to_spec(locations)?,
-            when: self.when.to_time_request(now)?,
+            when: self.when.to_time_request(now, zone)?,
         };
         req.validate().map_err(ApiError::bad_request)?;
         Ok(req)
@@ -550,7 +554,7 @@ mod tests {
             name: "alice".into(),
             admin: false,
         };
-        let req = b.to_request(&user, now(), &locs()).unwrap();
+        let req = b.to_request(&user, now(), Zone::UTC, &locs()).unwrap();
         assert_eq!(
             req.spec,
             TaskSpec::Transport {
@@ -615,7 +619,7 @@ mod tests {
         let w = |j: &str| {
             parse_body::<WhenBody>(j.as_bytes())
                 .unwrap()
-                .to_time_request(n)
+                .to_time_request(n, Zone::UTC)
         };
         assert_eq!(w(r#"{"asap":true}"#).unwrap(), TimeRequest::Asap);
         assert_eq!(

@@ -35,9 +35,10 @@ use crate::pages::{self, BookForm, PageCtx};
 /// Settings of the web server.
 #[derive(Debug, Clone, Default)]
 pub struct WebConfig {
-    /// Link to each robot's onboard screen, `{robot}` replaced by its id
-    /// (e.g. `http://127.0.0.1:7461/robot/{robot}`); none when unset.
-    pub onboard_url: Option<String>,
+    /// Each robot's onboard touch-screen page (robot id → URL), linked from the monitor.
+    pub onboard_urls: std::collections::BTreeMap<String, String>,
+    /// The building's time zone, for "HH:MM" and every time shown.
+    pub zone: crate::timefmt::Zone,
     /// Mark cookies `Secure` (set when the site is served over HTTPS).
     pub secure_cookies: bool,
 }
@@ -173,13 +174,16 @@ pub fn router<B: Backend>(app: Arc<App<B>>) -> Router {
         .with_state(app)
 }
 
+/// Scripts only from our own files (no inline script can run, whatever got into a page);
+/// inline styles are allowed because the map's SVG carries its own `<style>`.
 async fn security_headers(mut r: Response) -> Response {
     let h = r.headers_mut();
     h.insert(
         header::CONTENT_SECURITY_POLICY,
         HeaderValue::from_static(
-            "default-src 'self'; img-src 'self' data:; script-src 'self'; style-src 'self'; \
-             object-src 'none'; base-uri 'none'; frame-ancestors 'none'; form-action 'self'",
+            "default-src 'self'; img-src 'self' data:; script-src 'self'; \
+             style-src 'self' 'unsafe-inline'; object-src 'none'; base-uri 'none'; \
+             frame-ancestors 'none'; form-action 'self'",
         ),
     );
     h.insert(
@@ -337,7 +341,12 @@ fn booking_request<B: Backend>(
     user: &User,
     body: &BookingBody,
 ) -> Result<umr_msgs::BookingRequest, ApiError> {
-    body.to_request(user, app.backend.now(), &app.backend.locations())
+    body.to_request(
+        user,
+        app.backend.now(),
+        app.config.zone,
+        &app.backend.locations(),
+    )
 }
 
 async fn api_quote<B: Backend>(
@@ -616,15 +625,18 @@ fn error_response(s: Option<&Session>, e: ApiError) -> Response {
     let ctx = s.map(|s| PageCtx {
         user: &s.user,
         csrf: &s.csrf,
+        // Error pages show no times.
+        zone: crate::timefmt::Zone::UTC,
     });
     page(status, pages::error_page(ctx.as_ref(), e.status, &e.detail))
 }
 
 macro_rules! ctx {
-    ($s:expr) => {
+    ($app:expr, $s:expr) => {
         PageCtx {
             user: &$s.user,
             csrf: &$s.csrf,
+            zone: $app.config.zone,
         }
     };
 }
@@ -734,7 +746,7 @@ async fn book_page<B: Backend>(State(app): AppState<B>, headers: HeaderMap) -> R
     page(
         StatusCode::OK,
         pages::book(
-            &ctx!(s),
+            &ctx!(app, s),
             &b.locations(),
             b.now(),
             &BookForm::default(),
@@ -766,7 +778,7 @@ fn book_again<B: Backend>(app: &App<B>, s: &Session, f: &BookForm, e: &ApiError)
     let status = StatusCode::from_u16(e.status).unwrap_or(StatusCode::BAD_REQUEST);
     page(
         status,
-        pages::book(&ctx!(s), &b.locations(), b.now(), f, Some(&e.detail)),
+        pages::book(&ctx!(app, s), &b.locations(), b.now(), f, Some(&e.detail)),
     )
 }
 
@@ -777,13 +789,13 @@ fn quote_page<B: Backend>(app: &App<B>, s: &Session, f: &BookForm, reply: QuoteR
             robot, start, end, ..
         } => page(
             StatusCode::OK,
-            pages::confirm(&ctx!(s), f, &locs, &robot, start, end),
+            pages::confirm(&ctx!(app, s), f, &locs, &robot, start, end),
         ),
         QuoteReply::DoesNotFit {
             reason, proposals, ..
         } => page(
             StatusCode::CONFLICT,
-            pages::no_fit(&ctx!(s), f, &locs, &reason, &proposals),
+            pages::no_fit(&ctx!(app, s), f, &locs, &reason, &proposals),
         ),
         QuoteReply::Invalid { error } => book_again(app, s, f, &ApiError::bad_request(error)),
     }
@@ -818,7 +830,7 @@ async fn book_edit<B: Backend>(
             let b = &app.backend;
             page(
                 StatusCode::OK,
-                pages::book(&ctx!(s), &b.locations(), b.now(), &f, None),
+                pages::book(&ctx!(app, s), &b.locations(), b.now(), &f, None),
             )
         }
         Err(r) => r,
@@ -882,19 +894,22 @@ async fn bookings_page<B: Backend>(
     let flash = if let Some(id) = q.booked {
         list.iter().find(|b| b.id == id).and_then(|b| {
             let (robot, start, end) = (b.robot.as_deref()?, b.scheduled_start?, b.scheduled_end?);
-            pages::booked_flash(&api::QuoteView::Fits {
-                booking_id: Some(id),
-                robot: robot.to_string(),
-                start: crate::timefmt::format_rfc3339(start),
-                end: crate::timefmt::format_rfc3339(end),
-            })
+            pages::booked_flash(
+                &api::QuoteView::Fits {
+                    booking_id: Some(id),
+                    robot: robot.to_string(),
+                    start: crate::timefmt::format_rfc3339(start),
+                    end: crate::timefmt::format_rfc3339(end),
+                },
+                app.config.zone,
+            )
         })
     } else {
         q.cancelled.map(|id| format!("Booking #{id} is cancelled."))
     };
     page(
         StatusCode::OK,
-        pages::bookings(&ctx!(s), &list, flash.as_deref(), false),
+        pages::bookings(&ctx!(app, s), &list, flash.as_deref(), false),
     )
 }
 
@@ -961,10 +976,10 @@ async fn monitor_page<B: Backend>(
     page(
         StatusCode::OK,
         pages::monitor(
-            &ctx!(s),
+            &ctx!(app, s),
             &floors,
             floor.as_ref(),
-            app.config.onboard_url.as_deref(),
+            &app.config.onboard_urls,
         ),
     )
 }
@@ -986,7 +1001,10 @@ async fn telepresence_index<B: Backend>(State(app): AppState<B>, headers: Header
         });
         slots.push((r.state.robot.clone(), tele));
     }
-    page(StatusCode::OK, pages::telepresence_index(&ctx!(s), &slots))
+    page(
+        StatusCode::OK,
+        pages::telepresence_index(&ctx!(app, s), &slots),
+    )
 }
 
 async fn telepresence_page<B: Backend>(
@@ -1018,7 +1036,7 @@ async fn telepresence_page<B: Backend>(
     );
     page(
         StatusCode::OK,
-        pages::telepresence(&ctx!(s), &robot, &floors, floor.as_ref(), drive),
+        pages::telepresence(&ctx!(app, s), &robot, &floors, floor.as_ref(), drive),
     )
 }
 
@@ -1034,7 +1052,7 @@ async fn admin_page<B: Backend>(State(app): AppState<B>, headers: HeaderMap) -> 
         );
     }
     match app.backend.bookings(None).await {
-        Ok(all) => page(StatusCode::OK, pages::admin(&ctx!(s), &all)),
+        Ok(all) => page(StatusCode::OK, pages::admin(&ctx!(app, s), &all)),
         Err(e) => error_response(Some(&s), e.into()),
     }
 }

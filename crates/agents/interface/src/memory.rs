@@ -230,7 +230,7 @@ impl MemoryBackend {
             return QuoteReply::DoesNotFit {
                 reason: format!(
                     "every robot is busy then; the earliest free start is {}",
-                    crate::timefmt::format_hhmm(start)
+                    crate::timefmt::format_hhmm(start, crate::timefmt::Zone::UTC)
                 ),
                 conflicts,
                 proposals,

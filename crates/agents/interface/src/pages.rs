@@ -9,12 +9,14 @@ use umr_msgs::SimTime;
 
 use crate::api::{booking_view, ApiError, BookingBody, BookingView, QuoteView, WhenBody};
 use crate::backend::{BookingRecord, FloorMap, LocationInfo, User};
-use crate::timefmt::{format_day_hhmm, format_hhmm, parse_rfc3339, ten_minute_steps};
+use crate::timefmt::{format_day_hhmm, format_hhmm, parse_rfc3339, ten_minute_steps, Zone};
 
 /// What every page of a signed-in user needs.
 pub struct PageCtx<'a> {
     pub user: &'a User,
     pub csrf: &'a str,
+    /// The building's time zone, for every time shown.
+    pub zone: Zone,
 }
 
 fn layout(title: &str, ctx: Option<&PageCtx>, active: &str, content: Markup) -> Markup {
@@ -209,7 +211,7 @@ pub fn book(
     form: &BookForm,
     error: Option<&str>,
 ) -> Markup {
-    let steps = ten_minute_steps(now);
+    let steps = ten_minute_steps(now, ctx.zone);
     let kind = if form.kind.is_empty() {
         "transport"
     } else {
@@ -233,7 +235,7 @@ pub fn book(
         Some(ctx),
         "book",
         html! {
-            p.clock { "Clock: " span #clock { (format_day_hhmm(now)) } }
+            p.clock { "Clock: " span #clock { (format_day_hhmm(now, ctx.zone)) } }
             @if let Some(e) = error { p.error #book-error { (e) } }
             datalist #places {
                 @for l in locations {
@@ -301,8 +303,8 @@ pub fn confirm(
             dl #confirmation {
                 dt { "Task" } dd #confirm-task { (task_summary(form, locations)) }
                 dt { "Robot" } dd #confirm-robot { (robot) }
-                dt { "Start" } dd #confirm-start { (format_day_hhmm(start)) }
-                dt { "Estimated end" } dd #confirm-end { (format_day_hhmm(end)) }
+                dt { "Start" } dd #confirm-start { (format_day_hhmm(start, ctx.zone)) }
+                dt { "Estimated end" } dd #confirm-end { (format_day_hhmm(end, ctx.zone)) }
             }
             form #confirm method="post" action="/book/confirm" {
                 (hidden_fields(form, ctx.csrf))
@@ -340,7 +342,7 @@ pub fn no_fit(
                         li {
                             form method="post" action="/book/quote" {
                                 (hidden_fields(&form.at(*t), ctx.csrf))
-                                button.proposal type="submit" { (format_day_hhmm(*t)) }
+                                button.proposal type="submit" { (format_day_hhmm(*t, ctx.zone)) }
                             }
                         }
                     }
@@ -354,10 +356,10 @@ pub fn no_fit(
     )
 }
 
-fn opt_time(t: &Option<String>) -> String {
+fn opt_time(t: &Option<String>, zone: Zone) -> String {
     t.as_deref()
         .and_then(|s| parse_rfc3339(s).ok())
-        .map(format_day_hhmm)
+        .map(|t| format_day_hhmm(t, zone))
         .unwrap_or_else(|| "—".into())
 }
 
@@ -386,11 +388,11 @@ fn bookings_table(
                         td.summary { (b.summary) }
                         td { (b.robot.as_deref().unwrap_or("—")) }
                         td.status { (crate::auth::status_name(b.status)) }
-                        td { (opt_time(&b.scheduled_start)) }
-                        td { (opt_time(&b.scheduled_end)) }
+                        td { (opt_time(&b.scheduled_start, ctx.zone)) }
+                        td { (opt_time(&b.scheduled_end, ctx.zone)) }
                         @if past {
-                            td { (opt_time(&b.actual_start)) }
-                            td { (opt_time(&b.actual_end)) }
+                            td { (opt_time(&b.actual_start, ctx.zone)) }
+                            td { (opt_time(&b.actual_end, ctx.zone)) }
                             td.outcome { (b.outcome.as_deref().unwrap_or("")) }
                         } @else {
                             td {
@@ -465,8 +467,9 @@ pub fn monitor(
     ctx: &PageCtx,
     floors: &[FloorMap],
     floor: Option<&FloorMap>,
-    onboard_url: Option<&str>,
+    onboard_urls: &std::collections::BTreeMap<String, String>,
 ) -> Markup {
+    let screens = !onboard_urls.is_empty();
     layout(
         "Monitor Robots",
         Some(ctx),
@@ -474,10 +477,13 @@ pub fn monitor(
         html! {
             @if let Some(f) = floor {
                 (floor_switch(floors, f.level, "/monitor"))
-                div.monitor data-onboard=[onboard_url] {
+                ul #onboard-links hidden {
+                    @for (robot, url) in onboard_urls { li data-robot=(robot) data-url=(url) {} }
+                }
+                div.monitor {
                     (floor_svg(f, "map"))
                     table #robots {
-                        thead { tr { th { "Robot" } th { "Floor" } th { "Status" } th { "Battery" } th { "Task" } th { "Step" } th { "Progress" } @if onboard_url.is_some() { th { "Screen" } } } }
+                        thead { tr { th { "Robot" } th { "Floor" } th { "Status" } th { "Battery" } th { "Task" } th { "Step" } th { "Progress" } @if screens { th { "Screen" } } } }
                         tbody {}
                     }
                 }
@@ -606,7 +612,7 @@ pub fn error_page(ctx: Option<&PageCtx>, status: u16, detail: &str) -> Markup {
 }
 
 /// The booked flash message on View Bookings.
-pub fn booked_flash(q: &QuoteView) -> Option<String> {
+pub fn booked_flash(q: &QuoteView, zone: Zone) -> Option<String> {
     match q {
         QuoteView::Fits {
             booking_id: Some(id),
@@ -614,7 +620,11 @@ pub fn booked_flash(q: &QuoteView) -> Option<String> {
             start,
             end,
         } => {
-            let t = |s: &str| parse_rfc3339(s).map(format_hhmm).unwrap_or_default();
+            let t = |s: &str| {
+                parse_rfc3339(s)
+                    .map(|t| format_hhmm(t, zone))
+                    .unwrap_or_default()
+            };
             Some(format!(
                 "Booked #{id}: {robot} starts {} and should be done by {}.",
                 t(start),
@@ -642,6 +652,7 @@ mod tests {
         let ctx = PageCtx {
             user: &user,
             csrf: "tok\"en",
+            zone: Zone::UTC,
         };
         let form = BookForm {
             kind: "message".into(),

@@ -1,8 +1,10 @@
 //! Reading and writing the times users type and see: "HH:MM" on the sim clock's current day,
 //! RFC 3339 timestamps, and the 10-minute steps of the booking page's picker.
 //!
-//! Everything is UTC: [`SimTime`] is milliseconds since the Unix epoch of the simulated world,
-//! so "18:40" means 18:40 UTC on the day the sim clock is in now.
+//! [`SimTime`] is milliseconds since the Unix epoch (UTC) of the simulated world. People read
+//! and type times in the building's [`Zone`] (a fixed offset from UTC, the system config's
+//! `utc_offset_hours`): "18:40" is 18:40 there, on the day the sim clock is in now. The API
+//! writes RFC 3339 in UTC (`…Z`), which needs no zone to read.
 
 use umr_msgs::SimTime;
 
@@ -42,9 +44,27 @@ fn days_in_month(y: i64, m: u32) -> u32 {
     }
 }
 
-/// Midnight (UTC) of the day `t` falls in.
-pub fn start_of_day(t: SimTime) -> SimTime {
-    SimTime(t.0.div_euclid(MS_PER_DAY) * MS_PER_DAY)
+/// The building's time zone: a fixed offset from UTC.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Zone {
+    pub offset_min: i32,
+}
+
+impl Zone {
+    pub const UTC: Zone = Zone { offset_min: 0 };
+
+    pub fn hours(h: i32) -> Zone {
+        Zone { offset_min: h * 60 }
+    }
+
+    fn ms(self) -> i64 {
+        self.offset_min as i64 * 60_000
+    }
+}
+
+/// Midnight (in `zone`) of the day `t` falls in.
+pub fn start_of_day(t: SimTime, zone: Zone) -> SimTime {
+    SimTime((t.0 + zone.ms()).div_euclid(MS_PER_DAY) * MS_PER_DAY - zone.ms())
 }
 
 fn two_digits(s: &str, what: &str, max: u32) -> Result<u32, String> {
@@ -60,15 +80,15 @@ fn two_digits(s: &str, what: &str, max: u32) -> Result<u32, String> {
     Ok(v)
 }
 
-/// Parses "HH:MM" as that time on the day of `today` (the sim clock's now).
-pub fn parse_hhmm(s: &str, today: SimTime) -> Result<SimTime, String> {
+/// Parses "HH:MM" as that time in `zone` on the day of `today` (the sim clock's now).
+pub fn parse_hhmm(s: &str, today: SimTime, zone: Zone) -> Result<SimTime, String> {
     let (h, m) = s
         .split_once(':')
         .ok_or_else(|| format!("time {s:?} is not HH:MM"))?;
     let h = two_digits(h, "hour", 23)?;
     let m = two_digits(m, "minute", 59)?;
     Ok(SimTime(
-        start_of_day(today).0 + (h as i64 * 3600 + m as i64 * 60) * 1000,
+        start_of_day(today, zone).0 + (h as i64 * 3600 + m as i64 * 60) * 1000,
     ))
 }
 
@@ -131,11 +151,12 @@ pub fn parse_rfc3339(s: &str) -> Result<SimTime, String> {
     Ok(SimTime(secs * 1000 + ms))
 }
 
-/// Parses a time as the API accepts it: "HH:MM" (on the day of `today`) or RFC 3339.
-pub fn parse_user_time(s: &str, today: SimTime) -> Result<SimTime, String> {
+/// Parses a time as the API accepts it: "HH:MM" (in `zone`, on the day of `today`) or
+/// RFC 3339.
+pub fn parse_user_time(s: &str, today: SimTime, zone: Zone) -> Result<SimTime, String> {
     let s = s.trim();
     if s.len() <= 5 {
-        parse_hhmm(s, today)
+        parse_hhmm(s, today, zone)
     } else {
         parse_rfc3339(s)
     }
@@ -156,28 +177,29 @@ pub fn format_rfc3339(t: SimTime) -> String {
     }
 }
 
-/// `18:40` (for the pages).
-pub fn format_hhmm(t: SimTime) -> String {
-    let secs = t.0.rem_euclid(MS_PER_DAY) / 1000;
+/// `18:40` in `zone` (for the pages).
+pub fn format_hhmm(t: SimTime, zone: Zone) -> String {
+    let secs = (t.0 + zone.ms()).rem_euclid(MS_PER_DAY) / 1000;
     format!("{:02}:{:02}", secs / 3600, secs / 60 % 60)
 }
 
-/// `2026-12-14 18:40` (for lists that span days).
-pub fn format_day_hhmm(t: SimTime) -> String {
-    let (y, m, d) = civil_from_days(t.0.div_euclid(MS_PER_DAY));
-    format!("{y:04}-{m:02}-{d:02} {}", format_hhmm(t))
+/// `2026-12-14 18:40` in `zone` (for lists that span days).
+pub fn format_day_hhmm(t: SimTime, zone: Zone) -> String {
+    let (y, m, d) = civil_from_days((t.0 + zone.ms()).div_euclid(MS_PER_DAY));
+    format!("{y:04}-{m:02}-{d:02} {}", format_hhmm(t, zone))
 }
 
-/// The picker's choices: every 10-minute step from the first one after `now` until the end of
-/// the day after, as "HH:MM" labels with their times.
-pub fn ten_minute_steps(now: SimTime) -> Vec<(String, SimTime)> {
+/// The picker's choices: every 10-minute step (of `zone`'s clock) from the first one after
+/// `now` until midnight, as "HH:MM" labels with their times.
+pub fn ten_minute_steps(now: SimTime, zone: Zone) -> Vec<(String, SimTime)> {
     let step = 600_000;
-    let first = (now.0.div_euclid(step) + 1) * step;
-    let end = start_of_day(now).0 + MS_PER_DAY;
+    let local = now.0 + zone.ms();
+    let first = (local.div_euclid(step) + 1) * step - zone.ms();
+    let end = start_of_day(now, zone).0 + MS_PER_DAY;
     (0..)
         .map(|i| SimTime(first + i * step))
         .take_while(|t| t.0 < end)
-        .map(|t| (format_hhmm(t), t))
+        .map(|t| (format_hhmm(t, zone), t))
         .collect()
 }
 
@@ -231,33 +253,52 @@ mod tests {
     fn hhmm_is_on_the_clock_day() {
         let now = parse_rfc3339("2026-12-14T18:35:12Z").unwrap();
         assert_eq!(
-            parse_hhmm("18:40", now).unwrap(),
+            parse_hhmm("18:40", now, Zone::UTC).unwrap(),
             parse_rfc3339("2026-12-14T18:40:00Z").unwrap()
         );
         assert_eq!(
-            parse_user_time(" 07:05 ", now).unwrap(),
+            parse_user_time(" 07:05 ", now, Zone::UTC).unwrap(),
             parse_rfc3339("2026-12-14T07:05:00Z").unwrap()
         );
         for bad in ["24:00", "7:05", "18:60", "1840", "ab:cd", ""] {
-            assert!(parse_hhmm(bad, now).is_err(), "{bad}");
+            assert!(parse_hhmm(bad, now, Zone::UTC).is_err(), "{bad}");
         }
     }
 
     #[test]
     fn steps_are_ten_minutes_after_now_until_midnight() {
         let now = parse_rfc3339("2026-12-14T23:15:00Z").unwrap();
-        let steps = ten_minute_steps(now);
+        let steps = ten_minute_steps(now, Zone::UTC);
         let labels: Vec<_> = steps.iter().map(|(l, _)| l.as_str()).collect();
         assert_eq!(labels, ["23:20", "23:30", "23:40", "23:50"]);
         let exact = parse_rfc3339("2026-12-14T23:20:00Z").unwrap();
-        assert_eq!(ten_minute_steps(exact)[0].0, "23:30");
+        assert_eq!(ten_minute_steps(exact, Zone::UTC)[0].0, "23:30");
     }
 
     #[test]
     fn formats_for_pages() {
         let t = parse_rfc3339("2026-01-05T08:07:59Z").unwrap();
-        assert_eq!(format_hhmm(t), "08:07");
-        assert_eq!(format_day_hhmm(t), "2026-01-05 08:07");
+        assert_eq!(format_hhmm(t, Zone::UTC), "08:07");
+        assert_eq!(format_day_hhmm(t, Zone::UTC), "2026-01-05 08:07");
         assert_eq!(format_rfc3339(SimTime(-1000)), "1969-12-31T23:59:59Z");
+    }
+
+    #[test]
+    fn times_are_read_and_shown_in_the_buildings_zone() {
+        let pittsburgh = Zone::hours(-5);
+        // 02:30 UTC on the 15th is 21:30 on the 14th in Pittsburgh.
+        let now = parse_rfc3339("2026-12-15T02:30:00Z").unwrap();
+        assert_eq!(format_day_hhmm(now, pittsburgh), "2026-12-14 21:30");
+        assert_eq!(
+            parse_hhmm("22:00", now, pittsburgh).unwrap(),
+            parse_rfc3339("2026-12-15T03:00:00Z").unwrap()
+        );
+        let steps = ten_minute_steps(now, pittsburgh);
+        assert_eq!(steps[0].0, "21:40");
+        assert_eq!(steps.last().unwrap().0, "23:50");
+        let half = Zone { offset_min: 330 };
+        let t = parse_rfc3339("2026-12-14T18:35:00Z").unwrap();
+        assert_eq!(format_hhmm(t, half), "00:05");
+        assert_eq!(ten_minute_steps(t, half)[0].0, "00:10");
     }
 }

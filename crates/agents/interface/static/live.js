@@ -10,8 +10,10 @@
   const flip = svg ? Number(svg.dataset.flip) : 0;
   const tbody = document.querySelector('#robots tbody');
   const live = document.getElementById('live-status');
-  const monitor = document.querySelector('.monitor');
-  const onboard = monitor ? monitor.dataset.onboard : null;
+  // Each robot's onboard screen, when the monitor lists them.
+  const screens = {};
+  document.querySelectorAll('#onboard-links li').forEach(function (li) { screens[li.dataset.robot] = li.dataset.url; });
+  const withScreens = document.getElementById('onboard-links') !== null;
 
   function node(tag, attrs, parent) {
     const n = document.createElementNS(NS, tag);
@@ -63,11 +65,12 @@
     if (!tr) {
       tr = document.createElement('tr');
       tr.id = 'row-' + s.robot;
-      const n = onboard ? 8 : 7;
+      const n = withScreens ? 8 : 7;
       for (let i = 0; i < n; i++) tr.appendChild(document.createElement('td'));
-      if (onboard) {
+      const url = screens[s.robot];
+      if (withScreens && url && /^https?:\/\//.test(url)) {
         const a = document.createElement('a');
-        a.href = onboard.split('{robot}').join(encodeURIComponent(s.robot));
+        a.href = url;
         a.target = '_blank';
         a.rel = 'noopener';
         a.textContent = 'onboard screen';

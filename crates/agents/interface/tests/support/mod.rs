@@ -113,8 +113,9 @@ pub async fn site() -> Site {
     let app = App::new(
         backend.clone(),
         WebConfig {
-            onboard_url: Some("http://127.0.0.1:1/robot/{robot}".into()),
+            onboard_urls: [("cobot2".to_string(), "http://127.0.0.1:7461/".to_string())].into(),
             secure_cookies: false,
+            zone: Default::default(),
         },
     );
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();

@@ -475,7 +475,12 @@ fn deliver_message_speaks_it_and_waits_for_acknowledgement() {
     assert_eq!(w.texts()[0], "Going to 7412 to deliver a message");
     w.drive_and_arrive(12.0, 20.0);
     let ask = w.prompt();
-    assert!(ask.text.contains(message) && ask.speak, "{}", ask.text);
+    assert_eq!(
+        ask.text,
+        "I have a message for you: The seminar moved to 4 PM. Please press 'Done' to confirm you got it"
+    );
+    assert!(ask.speak);
+    assert!(ask.text.contains(message));
     assert!(w.done().is_none());
     w.press("Done");
     assert_eq!(w.done().map(|d| d.0), Some(2));

@@ -375,9 +375,15 @@ pub fn plan_task(
                 Some(format!("Going to {room} to deliver a message")),
                 None,
             )?;
+            let message = message.trim();
+            let stop = if message.ends_with(['.', '!', '?']) {
+                ""
+            } else {
+                "."
+            };
             b.ask(
                 format!(
-                    "I have a message for you: {message} Please press 'Done' to confirm you got it"
+                    "I have a message for you: {message}{stop} Please press 'Done' to confirm you got it"
                 ),
                 "message acknowledged",
             );

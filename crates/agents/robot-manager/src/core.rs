@@ -4,12 +4,14 @@ use serde::{Deserialize, Serialize};
 use tracing::Level;
 use umr_agent::{Core, Declarations, Input, Outputs};
 use umr_msgs::{
-    decode, keys, BatteryState, FailureReason, Odometry, PlanMode, PlanStatus, RobotState,
-    RobotStatus, SimTime, TaskCommand, TaskEvent,
+    decode, keys, BatteryState, FailureReason, Localization, Odometry, PlanMode, PlanStatus,
+    RobotState, RobotStatus, SimTime, TaskCommand, TaskEvent,
 };
 
 const STATE_TIMER: u64 = 0;
 const ACCEPT_TIMER: u64 = 1;
+/// Navigation's pose estimate is used while it is at most this old; odometry otherwise.
+const LOCALIZATION_FRESH_S: f64 = 2.0;
 
 /// Settings of one robot's manager.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -98,6 +100,7 @@ struct Keys {
     plan_command: String,
     plan_status: String,
     odom: String,
+    localization: String,
     battery: String,
 }
 
@@ -106,6 +109,7 @@ pub struct RobotManager {
     cfg: ManagerConfig,
     keys: Keys,
     odom: Option<Odometry>,
+    localization: Option<(Localization, SimTime)>,
     battery: Option<BatteryState>,
     plan: Option<(PlanStatus, SimTime)>,
     /// A start forwarded to the planner, not yet accepted or refused.
@@ -127,10 +131,12 @@ impl RobotManager {
                 plan_command: keys::robot_plan_command(&id),
                 plan_status: keys::robot_plan_status(&id),
                 odom: keys::robot_odom(&id),
+                localization: keys::robot_localization(&id),
                 battery: keys::robot_battery(&id),
             },
             cfg,
             odom: None,
+            localization: None,
             battery: None,
             plan: None,
             pending: None,
@@ -145,9 +151,19 @@ impl RobotManager {
             .is_some_and(|(_, at)| now.secs_since(*at) <= self.cfg.planner_silence_s)
     }
 
-    /// The robot's state now, if its pose and battery are known.
+    /// The robot's state now, if its pose and battery are known. The pose is navigation's
+    /// estimate (with the path it follows) while that is fresh, odometry otherwise.
     pub fn state(&self, now: SimTime) -> Option<RobotState> {
-        let odom = self.odom.as_ref()?;
+        let fresh = self
+            .localization
+            .as_ref()
+            .filter(|(_, at)| now.secs_since(*at) <= LOCALIZATION_FRESH_S)
+            .map(|(l, _)| l);
+        let (floor, pose, path) = match (fresh, &self.odom) {
+            (Some(l), _) => (l.floor, l.pose, l.path.clone()),
+            (None, Some(o)) => (o.floor, o.pose, vec![]),
+            (None, None) => return None,
+        };
         let battery = self.battery.as_ref()?;
         let plan = self.plan.as_ref().map(|(p, _)| p);
         let status = if !self.planner_alive(now) {
@@ -162,14 +178,14 @@ impl RobotManager {
         Some(RobotState {
             robot: self.cfg.robot.clone(),
             stamp: now,
-            floor: odom.floor,
-            pose: odom.pose,
+            floor,
+            pose,
             battery: battery.charge,
             status,
             booking_id: plan.and_then(|p| p.booking_id).or(self.current),
             step: plan.and_then(|p| p.step.clone()),
             progress: plan.and_then(|p| p.progress.clone()),
-            path: vec![],
+            path,
         })
     }
 
@@ -252,6 +268,8 @@ impl RobotManager {
             decode(key, payload).map(|m| self.on_plan_status(now, m))
         } else if key == k.odom {
             decode(key, payload).map(|m| self.odom = Some(m))
+        } else if key == k.localization {
+            decode(key, payload).map(|m| self.localization = Some((m, now)))
         } else if key == k.battery {
             decode(key, payload).map(|m| self.battery = Some(m))
         } else {
@@ -267,14 +285,15 @@ impl RobotManager {
             Some(state) => out.publish_lossy(self.keys.state.clone(), &state),
             None if !self.noted_missing => {
                 self.noted_missing = true;
-                let missing = match (&self.odom, &self.battery) {
-                    (None, None) => "odometry and battery",
-                    (None, _) => "odometry",
-                    _ => "battery",
+                let pose = self.odom.is_some() || self.localization.is_some();
+                let missing = match (pose, &self.battery) {
+                    (false, None) => "a pose and the battery are",
+                    (false, _) => "a pose is",
+                    _ => "the battery is",
                 };
                 out.log(
                     Level::INFO,
-                    format!("no robot state published until {missing} are heard"),
+                    format!("no robot state published until {missing} heard"),
                 );
             }
             None => {}
@@ -295,6 +314,7 @@ impl Core for RobotManager {
                 k.event.clone(),
                 k.plan_status.clone(),
                 k.odom.clone(),
+                k.localization.clone(),
                 k.battery.clone(),
             ],
             ..Declarations::default()
@@ -503,7 +523,7 @@ mod tests {
             .published::<RobotState>(&keys::robot_state(R))
             .is_empty());
         assert!(out.0.iter().any(
-            |o| matches!(o, Output::Log { text, .. } if text.contains("odometry and battery"))
+            |o| matches!(o, Output::Log { text, .. } if text.contains("until a pose and the battery are heard"))
         ));
         assert!(out.0.contains(&Output::SetTimer {
             id: STATE_TIMER,
@@ -520,6 +540,30 @@ mod tests {
         assert_eq!(s.booking_id, Some(9));
         assert_eq!(s.step.as_deref(), Some("navigate to 7705"));
         assert_eq!(s.progress.as_deref(), Some("Going to 7705"));
+        // Navigation's estimate wins while fresh, with its path.
+        let loc = Localization {
+            stamp: h.now,
+            floor: 7,
+            pose: Pose {
+                x: 1.5,
+                y: 2.0,
+                theta: 0.5,
+            },
+            std_xy_m: 0.05,
+            std_theta_rad: 0.01,
+            path: vec![[2.0, 2.0], [3.0, 2.0]],
+        };
+        h.send(keys::robot_localization(R), &loc);
+        let s = h
+            .tick(0.25)
+            .published::<RobotState>(&keys::robot_state(R))
+            .remove(0);
+        assert_eq!((s.pose.x, s.path.len()), (1.5, 2));
+        let s = h
+            .tick(2.0)
+            .published::<RobotState>(&keys::robot_state(R))
+            .remove(0);
+        assert_eq!((s.pose.x, s.path.len()), (1.0, 0), "stale: odometry");
         h.plan(PlanMode::Charging, None);
         let s = h
             .tick(0.25)

@@ -36,3 +36,21 @@ pub async fn run_agent(
     )
     .await
 }
+
+/// Runs the planner of robot `robot` as the system config says: its home and dock from the
+/// robot's section, tunables from `[agents.behavior-planner]`, places from the config's map.
+pub async fn run_from_config(
+    system: &umr_config::SystemConfig,
+    robot: &str,
+    session: umr_bus::Session,
+    stop: impl std::future::Future<Output = ()>,
+) -> anyhow::Result<()> {
+    let rc = system
+        .robot(robot)
+        .ok_or_else(|| anyhow::anyhow!("robot `{robot}` is not in {}", system.source.display()))?;
+    let settings = system.agent("behavior-planner").settings;
+    let cfg = PlannerConfig::from_settings(robot, &rc.dock, &settings)?;
+    let map = system.map_path();
+    let building = umr_map::load(&map)?;
+    run_agent(cfg, Site::from_building(&building), session, stop).await
+}

@@ -49,6 +49,45 @@ impl OnboardUiConfig {
     }
 }
 
+/// The `[agents.onboard-ui]` settings of the system config.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Settings {
+    speech_program: Option<String>,
+    speak: Option<bool>,
+}
+
+impl OnboardUiConfig {
+    /// Robot `robot`'s UI as the system config says: served on the web host at
+    /// `web.onboard_base_port` plus the robot's index in the config (the links the interface
+    /// shows), speech from `[agents.onboard-ui]`.
+    pub fn from_system(system: &umr_config::SystemConfig, robot: &str) -> anyhow::Result<Self> {
+        let index = system
+            .robots
+            .iter()
+            .position(|r| r.id == robot)
+            .with_context(|| format!("robot `{robot}` is not in {}", system.source.display()))?;
+        let host: std::net::SocketAddr = system
+            .web
+            .listen
+            .parse()
+            .with_context(|| format!("web.listen `{}` is not host:port", system.web.listen))?;
+        let port = u16::try_from(usize::from(system.web.onboard_base_port) + index)
+            .context("web.onboard_base_port + robot index is past port 65535")?;
+        let settings: Settings = toml::Value::Table(system.agent("onboard-ui").settings)
+            .try_into()
+            .map_err(|e: toml::de::Error| {
+                anyhow::anyhow!("[agents.onboard-ui]: {}", e.message())
+            })?;
+        Ok(Self {
+            robot: robot.to_string(),
+            listen: std::net::SocketAddr::new(host.ip(), port).to_string(),
+            speech_program: settings.speech_program.unwrap_or_else(d_program),
+            speak: settings.speak.unwrap_or(true),
+        })
+    }
+}
+
 /// The core with its side effects: the page is told of changes, texts are spoken.
 struct UiAgent {
     robot: String,
@@ -132,4 +171,33 @@ pub async fn run_agent(
     server.abort();
     presses.abort();
     result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn system(extra: &str) -> umr_config::SystemConfig {
+        let map = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../maps/office.toml");
+        let text = format!(
+            "[system]\nmap = {map:?}\n[web]\nlisten = \"0.0.0.0:8080\"\nonboard_base_port = 7460\n\
+             [[robot]]\nid = \"cobot1\"\ndock = \"dock-1\"\n[[robot]]\nid = \"cobot2\"\ndock = \"dock-2\"\n{extra}"
+        );
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("test.toml");
+        umr_config::SystemConfig::parse(&text, &path).unwrap()
+    }
+
+    #[test]
+    fn each_robot_gets_the_next_port_on_the_web_host() {
+        let sys = system("[agents.onboard-ui]\nspeak = false\n");
+        let c = OnboardUiConfig::from_system(&sys, "cobot2").unwrap();
+        assert_eq!(c.listen, "0.0.0.0:7461");
+        assert!(!c.speak);
+        assert_eq!(c.speech_program, "espeak-ng");
+        let err = OnboardUiConfig::from_system(&sys, "cobot9").unwrap_err();
+        assert!(err.to_string().contains("cobot9"), "{err}");
+        let sys = system("[agents.onboard-ui]\nvoice = \"x\"\n");
+        let err = OnboardUiConfig::from_system(&sys, "cobot1").unwrap_err();
+        assert!(err.to_string().contains("voice"), "{err}");
+    }
 }

@@ -31,3 +31,25 @@ pub async fn run_agent(
     )
     .await
 }
+
+/// Runs the manager of robot `robot` with the `[agents.robot-manager]` settings of the system
+/// config.
+pub async fn run_from_config(
+    system: &umr_config::SystemConfig,
+    robot: &str,
+    session: umr_bus::Session,
+    stop: impl std::future::Future<Output = ()>,
+) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        system.robot(robot).is_some(),
+        "robot `{robot}` is not in {}",
+        system.source.display()
+    );
+    let settings = system.agent("robot-manager").settings;
+    run_agent(
+        ManagerConfig::from_settings(robot, &settings)?,
+        session,
+        stop,
+    )
+    .await
+}

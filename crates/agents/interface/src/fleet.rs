@@ -62,6 +62,15 @@ impl Fleet {
         Some(view)
     }
 
+    /// The robot's process is gone (its liveliness token vanished): show it offline until it
+    /// reports again.
+    pub fn mark_offline(&mut self, id: &str) -> Option<&RobotView> {
+        let view = self.robots.get_mut(id)?;
+        view.state.status = umr_msgs::RobotStatus::Offline;
+        view.state.path.clear();
+        Some(view)
+    }
+
     pub fn get(&self, id: &str) -> Option<&RobotView> {
         self.robots.get(id)
     }
@@ -123,6 +132,19 @@ mod tests {
         let trail = &f.get("cobot2").unwrap().trail;
         assert_eq!(trail.len(), TRAIL_POINTS);
         assert_eq!(trail[0][0], 50.0);
+    }
+
+    #[test]
+    fn a_vanished_robot_is_offline_until_it_reports() {
+        let mut f = Fleet::new();
+        assert!(f.mark_offline("cobot2").is_none());
+        f.apply_state(state(1.0, 7, 0));
+        assert_eq!(
+            f.mark_offline("cobot2").unwrap().state.status,
+            RobotStatus::Offline
+        );
+        f.apply_state(state(1.0, 7, 1));
+        assert_eq!(f.get("cobot2").unwrap().state.status, RobotStatus::Idle);
     }
 
     #[test]

@@ -9,15 +9,19 @@
 //! ([`timefmt`]), the fleet's trails ([`fleet`]) — are plain functions tested directly; the
 //! axum layer only wires them to HTTP.
 
+pub mod agent;
 pub mod api;
 pub mod auth;
 pub mod backend;
+pub mod building;
+pub mod bus_backend;
 pub mod fleet;
 pub mod http;
 pub mod memory;
 pub mod pages;
 pub mod timefmt;
 
+pub use agent::{run_agent, InterfaceConfig};
 pub use backend::{
     Backend, BackendError, BookingRecord, FloorMap, LiveEvent, LocationInfo, RobotView, User,
 };

@@ -67,7 +67,7 @@
       tr.id = 'row-' + s.robot;
       const n = withScreens ? 8 : 7;
       for (let i = 0; i < n; i++) tr.appendChild(document.createElement('td'));
-      const url = screens[s.robot];
+      const url = (screens[s.robot] || '').split('{host}').join(location.hostname);
       if (withScreens && url && /^https?:\/\//.test(url)) {
         const a = document.createElement('a');
         a.href = url;

@@ -113,7 +113,7 @@ pub async fn site() -> Site {
     let app = App::new(
         backend.clone(),
         WebConfig {
-            onboard_urls: [("cobot2".to_string(), "http://127.0.0.1:7461/".to_string())].into(),
+            onboard_urls: [("cobot2".to_string(), "http://{host}:7461/".to_string())].into(),
             secure_cookies: false,
             zone: Default::default(),
         },

@@ -1,0 +1,485 @@
+//! The product's [`Backend`]: the rest of the system over the bus.
+//!
+//! - bookings: `get`s to the scheduling agent (`umr/scheduling/{quote,book,cancel}`) and to the
+//!   kbase (`umr/kbase/bookings/{list,get}`, `umr/kbase/users/authenticate`);
+//! - robots: subscriptions to `umr/robot/*/state` and `umr/schedule/*` fill a [`Fleet`], and the
+//!   robot managers' liveliness tokens (`umr/alive/robot-manager/*`) mark a vanished robot
+//!   offline;
+//! - booking changes: `umr/booking/event` (each one re-read from the kbase, which holds the
+//!   actual times);
+//! - telepresence: `put` on `umr/robot/{id}/teleop`, `get` on `umr/robot/{id}/camera`;
+//! - time: `umr/clock`, followed with [`FollowedClock`] (the wall clock until the first tick).
+//!
+//! An agent that does not answer within the timeout is [`BackendError::Unavailable`] with the
+//! key and what to check; an answer of the wrong shape is [`BackendError::Internal`] naming it.
+
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use tokio::sync::broadcast;
+use tracing::{debug, warn};
+use umr_agent::clock::FollowedClock;
+use umr_bus::typed::subscribe;
+use umr_bus::{CongestionControl, SampleKind, Session};
+use umr_msgs::kbase::{self as kb, KbaseErrorKind, KbaseReply};
+use umr_msgs::{
+    keys, BookingEvent, BookingRequest, CameraImage, CameraRequest, CancelRefusal, CancelReply,
+    CancelRequest, ClockTick, FailureReason, QuoteReply, RobotPlan, RobotState, SimTime, Teleop,
+    Validate,
+};
+
+use crate::backend::{
+    Backend, BackendError, BackendResult, BookingRecord, FloorMap, LiveEvent, LocationInfo,
+    RobotView, User,
+};
+use crate::fleet::Fleet;
+
+/// The liveliness tokens of the robot managers, one per robot.
+const ROBOT_MANAGERS_ALIVE: &str = "umr/alive/robot-manager/*";
+
+/// How a failure reason reads on View Bookings.
+pub fn reason_text(r: &FailureReason) -> &'static str {
+    match r {
+        FailureReason::BlockedPath => "blocked path",
+        FailureReason::LowBattery => "low battery",
+        FailureReason::NoResponse => "no response",
+        FailureReason::CancelledByUser => "cancelled by the user",
+        FailureReason::Aborted => "aborted",
+        FailureReason::RobotOffline => "robot offline",
+        FailureReason::Refused => "refused by the robot",
+    }
+}
+
+/// The web's view of a stored booking.
+pub fn record_from_kbase(b: kb::Booking) -> BookingRecord {
+    let outcome = match (&b.failure_reason, b.failure_detail.as_deref()) {
+        (Some(r), Some(d)) if !d.trim().is_empty() => Some(format!("{}: {d}", reason_text(r))),
+        (Some(r), _) => Some(reason_text(r).to_string()),
+        (None, Some(d)) if !d.trim().is_empty() => Some(d.to_string()),
+        _ => None,
+    };
+    BookingRecord {
+        id: b.id,
+        user: b.user,
+        spec: b.spec,
+        when: b.when,
+        status: b.status,
+        robot: b.robot,
+        scheduled_start: b.planned_start,
+        scheduled_end: b.planned_end,
+        actual_start: b.actual_start,
+        actual_end: b.actual_end,
+        outcome,
+    }
+}
+
+/// A kbase refusal as a backend error.
+fn kbase_error(key: &str, e: kb::KbaseError) -> BackendError {
+    match e.kind {
+        KbaseErrorKind::NotFound => BackendError::NotFound(e.detail),
+        KbaseErrorKind::Conflict => BackendError::Refused(e.detail),
+        KbaseErrorKind::Storage => {
+            BackendError::Unavailable(format!("{key}: the kbase could not answer: {}", e.detail))
+        }
+        KbaseErrorKind::BadRequest => {
+            BackendError::Internal(format!("{key} refused our request: {}", e.detail))
+        }
+    }
+}
+
+/// The scheduler's answer to a cancel as a result.
+pub fn cancel_result(reply: CancelReply) -> BackendResult<()> {
+    match reply {
+        CancelReply::Cancelled { .. } => Ok(()),
+        CancelReply::Refused { error, kind } => Err(match kind {
+            CancelRefusal::NotFound => BackendError::NotFound(error),
+            // The web layer already checked ownership; the scheduler saying no is a refusal.
+            CancelRefusal::Forbidden | CancelRefusal::AlreadyOver => BackendError::Refused(error),
+            CancelRefusal::Unavailable => BackendError::Unavailable(error),
+        }),
+    }
+}
+
+struct Live {
+    clock: FollowedClock,
+    fleet: Fleet,
+}
+
+pub struct BusBackend {
+    session: Session,
+    live: Mutex<Live>,
+    events: broadcast::Sender<LiveEvent>,
+    locations: Vec<LocationInfo>,
+    floors: Vec<FloorMap>,
+    timeout: Duration,
+    tasks: Mutex<Vec<tokio::task::JoinHandle<()>>>,
+}
+
+impl Drop for BusBackend {
+    fn drop(&mut self) {
+        for t in self
+            .tasks
+            .get_mut()
+            .unwrap_or_else(|e| e.into_inner())
+            .drain(..)
+        {
+            t.abort();
+        }
+    }
+}
+
+impl BusBackend {
+    /// Declares the subscriptions and starts following them. `timeout` bounds every request
+    /// to another agent.
+    pub async fn start(
+        session: Session,
+        locations: Vec<LocationInfo>,
+        floors: Vec<FloorMap>,
+        timeout: Duration,
+    ) -> Result<Arc<BusBackend>, umr_bus::BusError> {
+        let clock = subscribe::<ClockTick>(&session, keys::CLOCK).await?;
+        let states = subscribe::<RobotState>(&session, keys::ALL_ROBOT_STATES).await?;
+        let plans = subscribe::<RobotPlan>(&session, keys::ALL_SCHEDULES).await?;
+        let bookings = subscribe::<BookingEvent>(&session, keys::BOOKING_EVENTS).await?;
+        let alive = session
+            .liveliness()
+            .declare_subscriber(ROBOT_MANAGERS_ALIVE)
+            .await?;
+        let me = Arc::new(BusBackend {
+            session,
+            live: Mutex::new(Live {
+                clock: FollowedClock::new(),
+                fleet: Fleet::new(),
+            }),
+            events: broadcast::channel(1024).0,
+            locations,
+            floors,
+            timeout,
+            tasks: Mutex::new(Vec::new()),
+        });
+        // Each stream is followed by its own task holding only a weak reference, so dropping
+        // the backend ends them (and `Drop` aborts them at once).
+        let w = Arc::downgrade(&me);
+        let clock_task = tokio::spawn(async move {
+            while let Ok(s) = clock.recv_async().await {
+                let Some(me) = w.upgrade() else { return };
+                me.live().clock.on_tick(&s.msg, Instant::now());
+            }
+        });
+        let w = Arc::downgrade(&me);
+        let states_task = tokio::spawn(async move {
+            while let Ok(s) = states.recv_async().await {
+                let Some(me) = w.upgrade() else { return };
+                let view = me.live().fleet.apply_state(s.msg).cloned();
+                if let Some(v) = view {
+                    let _ = me.events.send(LiveEvent::Robot(Box::new(v)));
+                }
+            }
+        });
+        let w = Arc::downgrade(&me);
+        let plans_task = tokio::spawn(async move {
+            while let Ok(s) = plans.recv_async().await {
+                let Some(me) = w.upgrade() else { return };
+                let view = me.live().fleet.apply_plan(s.msg).cloned();
+                if let Some(v) = view {
+                    let _ = me.events.send(LiveEvent::Robot(Box::new(v)));
+                }
+            }
+        });
+        let w = Arc::downgrade(&me);
+        let alive_task = tokio::spawn(async move {
+            while let Ok(s) = alive.recv_async().await {
+                let Some(me) = w.upgrade() else { return };
+                if s.kind() != SampleKind::Delete {
+                    continue;
+                }
+                let id = s.key_expr().as_str().rsplit('/').next().unwrap_or("");
+                let view = me.live().fleet.mark_offline(id).cloned();
+                if let Some(v) = view {
+                    warn!(robot = %id, "the robot manager is gone; showing it offline");
+                    let _ = me.events.send(LiveEvent::Robot(Box::new(v)));
+                }
+            }
+        });
+        let w = Arc::downgrade(&me);
+        let bookings_task = tokio::spawn(async move {
+            while let Ok(s) = bookings.recv_async().await {
+                let Some(me) = w.upgrade() else { return };
+                // The event says what changed; the kbase has the whole record (actual times).
+                let id = s.msg.booking_id;
+                match me.booking(id).await {
+                    Ok(Some(b)) => {
+                        let _ = me.events.send(LiveEvent::Booking(Box::new(b)));
+                    }
+                    Ok(None) => debug!(booking = id, "event for an unknown booking"),
+                    Err(e) => warn!(booking = id, "cannot read the changed booking: {e}"),
+                }
+            }
+        });
+        let tasks = vec![
+            clock_task,
+            states_task,
+            plans_task,
+            alive_task,
+            bookings_task,
+        ];
+        *me.tasks.lock().unwrap_or_else(|e| e.into_inner()) = tasks;
+        // The robots' plans as they stand, so the monitor shows them before the next change.
+        match me
+            .kbase::<_, Vec<RobotPlan>>(kb::SCHEDULE_LIST, &kb::Empty {})
+            .await
+        {
+            Ok(plans) => {
+                let mut live = me.live();
+                for p in plans {
+                    live.fleet.apply_plan(p);
+                }
+            }
+            Err(e) => debug!("no plans from the kbase at start: {e}"),
+        }
+        Ok(me)
+    }
+
+    fn live(&self) -> std::sync::MutexGuard<'_, Live> {
+        self.live.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// One request/reply: the first reply to a `get` on `key`, decoded as `Rep`.
+    async fn ask<Req: Serialize, Rep: DeserializeOwned + Validate>(
+        &self,
+        key: &str,
+        body: &Req,
+        agent: &str,
+    ) -> BackendResult<Rep> {
+        let unavailable = |why: String| {
+            BackendError::Unavailable(format!(
+                "{agent} did not answer on {key} ({why}); is the {agent} agent running?"
+            ))
+        };
+        let replies = self
+            .session
+            .get(key)
+            .payload(umr_msgs::encode(body))
+            .timeout(self.timeout)
+            .await
+            .map_err(|e| unavailable(e.to_string()))?;
+        let reply = replies
+            .recv_async()
+            .await
+            .map_err(|_| unavailable(format!("nothing within {} ms", self.timeout.as_millis())))?;
+        match reply.into_result() {
+            Ok(sample) => umr_msgs::decode::<Rep>(key, sample.payload())
+                .map_err(|e| BackendError::Internal(e.to_string())),
+            Err(e) => Err(BackendError::Internal(format!(
+                "{key} answered with an error: {}",
+                String::from_utf8_lossy(e.payload())
+            ))),
+        }
+    }
+
+    async fn kbase<Req: Serialize, Rep: DeserializeOwned>(
+        &self,
+        suffix: &str,
+        body: &Req,
+    ) -> BackendResult<Rep> {
+        let key = keys::kbase(suffix);
+        let reply: KbaseReply<Rep> = self.ask(&key, body, "kbase").await?;
+        reply.into_result().map_err(|e| kbase_error(&key, e))
+    }
+}
+
+impl Backend for BusBackend {
+    fn now(&self) -> SimTime {
+        self.live()
+            .clock
+            .now(Instant::now())
+            .unwrap_or_else(umr_agent::runtime::wall_now)
+    }
+
+    async fn authenticate(&self, username: &str, password: &str) -> BackendResult<Option<User>> {
+        let req = kb::Authenticate {
+            name: username.to_string(),
+            password: password.to_string(),
+        };
+        match self
+            .kbase::<_, kb::AuthReply>(kb::USERS_AUTHENTICATE, &req)
+            .await?
+        {
+            kb::AuthReply::Accepted { name, admin } => Ok(Some(User { name, admin })),
+            kb::AuthReply::Refused => Ok(None),
+        }
+    }
+
+    async fn quote(&self, req: BookingRequest) -> BackendResult<QuoteReply> {
+        self.ask(keys::SCHEDULING_QUOTE, &req, "scheduling").await
+    }
+
+    async fn book(&self, req: BookingRequest) -> BackendResult<QuoteReply> {
+        self.ask(keys::SCHEDULING_BOOK, &req, "scheduling").await
+    }
+
+    async fn cancel(&self, req: CancelRequest) -> BackendResult<()> {
+        cancel_result(
+            self.ask(keys::SCHEDULING_CANCEL, &req, "scheduling")
+                .await?,
+        )
+    }
+
+    async fn bookings(&self, user: Option<&str>) -> BackendResult<Vec<BookingRecord>> {
+        let req = kb::ListBookings {
+            user: user.map(str::to_string),
+            filter: kb::BookingFilter::All,
+            limit: None,
+        };
+        let list: Vec<kb::Booking> = self.kbase(kb::BOOKINGS_LIST, &req).await?;
+        Ok(list.into_iter().map(record_from_kbase).collect())
+    }
+
+    async fn booking(&self, id: u64) -> BackendResult<Option<BookingRecord>> {
+        let req = kb::GetBooking { booking_id: id };
+        match self
+            .kbase::<_, kb::BookingRecord>(kb::BOOKINGS_GET, &req)
+            .await
+        {
+            Ok(r) => Ok(Some(record_from_kbase(r.booking))),
+            Err(BackendError::NotFound(_)) => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
+
+    fn robots(&self) -> Vec<RobotView> {
+        self.live().fleet.all()
+    }
+
+    fn events(&self) -> broadcast::Receiver<LiveEvent> {
+        self.events.subscribe()
+    }
+
+    fn locations(&self) -> Vec<LocationInfo> {
+        self.locations.clone()
+    }
+
+    fn floors(&self) -> Vec<FloorMap> {
+        self.floors.clone()
+    }
+
+    async fn camera(&self, robot: &str, req: CameraRequest) -> BackendResult<CameraImage> {
+        if !keys::valid_id(robot) {
+            return Err(BackendError::NotFound(format!("no robot {robot:?}")));
+        }
+        self.ask(&keys::robot_camera(robot), &req, "sim").await
+    }
+
+    async fn teleop(&self, robot: &str, cmd: Teleop) -> BackendResult<()> {
+        if !keys::valid_id(robot) {
+            return Err(BackendError::NotFound(format!("no robot {robot:?}")));
+        }
+        self.session
+            .put(keys::robot_teleop(robot), umr_msgs::encode(&cmd))
+            .congestion_control(CongestionControl::Block)
+            .await
+            .map_err(|e| BackendError::Unavailable(format!("cannot send to {robot}: {e}")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use umr_msgs::{BookingStatus, TaskSpec, TimeRequest};
+
+    fn booking(reason: Option<FailureReason>, detail: Option<&str>) -> kb::Booking {
+        kb::Booking {
+            id: 4,
+            user: "alice".into(),
+            spec: TaskSpec::GoToRoom {
+                room: "7005".into(),
+            },
+            when: TimeRequest::Asap,
+            window_start: SimTime(0),
+            window_end: SimTime(10),
+            status: BookingStatus::Failed,
+            robot: Some("cobot2".into()),
+            planned_start: Some(SimTime(1)),
+            planned_end: Some(SimTime(2)),
+            actual_start: Some(SimTime(3)),
+            actual_end: Some(SimTime(4)),
+            failure_reason: reason,
+            failure_detail: detail.map(str::to_string),
+            distance_m: None,
+            created: SimTime(0),
+            updated: SimTime(4),
+        }
+    }
+
+    #[test]
+    fn stored_bookings_keep_planned_and_actual_times_and_say_what_stopped_them() {
+        let r = record_from_kbase(booking(Some(FailureReason::LowBattery), None));
+        assert_eq!(r.outcome.as_deref(), Some("low battery"));
+        assert_eq!(
+            (r.scheduled_start, r.actual_end),
+            (Some(SimTime(1)), Some(SimTime(4)))
+        );
+        let r = record_from_kbase(booking(Some(FailureReason::BlockedPath), Some("near 7010")));
+        assert_eq!(r.outcome.as_deref(), Some("blocked path: near 7010"));
+        assert_eq!(record_from_kbase(booking(None, None)).outcome, None);
+    }
+
+    #[test]
+    fn cancel_refusals_map_to_their_status() {
+        assert!(cancel_result(CancelReply::Cancelled {
+            booking_id: 1,
+            was_executing: true
+        })
+        .is_ok());
+        let r = |kind| {
+            cancel_result(CancelReply::Refused {
+                error: "no".into(),
+                kind,
+            })
+            .unwrap_err()
+        };
+        assert!(matches!(
+            r(CancelRefusal::NotFound),
+            BackendError::NotFound(_)
+        ));
+        assert!(matches!(
+            r(CancelRefusal::AlreadyOver),
+            BackendError::Refused(_)
+        ));
+        assert!(matches!(
+            r(CancelRefusal::Unavailable),
+            BackendError::Unavailable(_)
+        ));
+    }
+
+    #[test]
+    fn kbase_errors_map_to_backend_errors() {
+        let e = |kind| {
+            kbase_error(
+                "k",
+                kb::KbaseError {
+                    kind,
+                    detail: "d".into(),
+                },
+            )
+        };
+        assert!(matches!(
+            e(KbaseErrorKind::NotFound),
+            BackendError::NotFound(_)
+        ));
+        assert!(matches!(
+            e(KbaseErrorKind::Storage),
+            BackendError::Unavailable(_)
+        ));
+        assert!(matches!(
+            e(KbaseErrorKind::BadRequest),
+            BackendError::Internal(_)
+        ));
+        assert!(matches!(
+            e(KbaseErrorKind::Conflict),
+            BackendError::Refused(_)
+        ));
+    }
+}

@@ -1,0 +1,478 @@
+//! The scheduling core against the real KBase core (SQLite in a temp folder), with scripted
+//! robots: booking, conflicts with proposals, cancels, several robots, robots going offline,
+//! overruns, restarts, and bad requests.
+
+use std::collections::VecDeque;
+
+use umr_agent::{Core, Input, Output, Outputs, QueryId};
+use umr_kbase::core::KbaseCore;
+use umr_kbase::store::Store;
+use umr_msgs::kbase::{Booking, KbaseReply};
+use umr_msgs::*;
+use umr_scheduling::travel::Spot;
+use umr_scheduling::{RobotSetup, SchedulingCore, Settings, TravelTable};
+
+fn table() -> TravelTable {
+    let names = ["dock-1", "dock-2", "7705", "7005", "7101"];
+    let pos = [
+        (0.0, 0.0),
+        (80.0, 0.0),
+        (10.0, 0.0),
+        (60.0, 0.0),
+        (30.0, 20.0),
+    ];
+    // A straight corridor-ish floor: 1 m/s, rounded.
+    let secs = pos
+        .iter()
+        .map(|a| {
+            pos.iter()
+                .map(|b| (((a.0 - b.0) as f64).hypot(a.1 - b.1)).round() as i64)
+                .collect()
+        })
+        .collect();
+    TravelTable::new(
+        names.iter().map(|s| s.to_string()).collect(),
+        pos.iter()
+            .map(|p| Spot {
+                floor: 7,
+                x: p.0,
+                y: p.1,
+            })
+            .collect(),
+        secs,
+    )
+}
+
+struct World {
+    sched: SchedulingCore,
+    kbase: KbaseCore,
+    now: SimTime,
+    next_query: u64,
+    replies: Vec<(QueryId, Vec<u8>)>,
+    published: Vec<(String, Vec<u8>)>,
+    _dir: tempfile::TempDir,
+}
+
+const T0: i64 = 1_797_273_300_000; // 2026-12-14 18:35 UTC
+
+fn robots(n: usize) -> Vec<RobotSetup> {
+    (1..=n)
+        .map(|i| RobotSetup {
+            id: format!("cobot{i}"),
+            dock: format!("dock-{i}"),
+        })
+        .collect()
+}
+
+impl World {
+    fn new(n_robots: usize) -> World {
+        let dir = tempfile::tempdir().unwrap();
+        Self::with_dir(dir, n_robots)
+    }
+
+    fn with_dir(dir: tempfile::TempDir, n_robots: usize) -> World {
+        let store = Store::open(&dir.path().join("kbase.sqlite")).unwrap();
+        let mut w = World {
+            sched: SchedulingCore::new(table(), &robots(n_robots), Settings::default()),
+            kbase: KbaseCore::new(store, 0.75),
+            now: SimTime(T0),
+            next_query: 0,
+            replies: Vec::new(),
+            published: Vec::new(),
+            _dir: dir,
+        };
+        w.input(Input::Start);
+        for i in 1..=n_robots {
+            w.set_online(&format!("cobot{i}"), true);
+        }
+        w
+    }
+
+    /// Feeds one input and carries out every output, answering KBase gets with the real core.
+    fn input(&mut self, input: Input) {
+        let mut inputs = VecDeque::from([input]);
+        while let Some(i) = inputs.pop_front() {
+            let mut out = Outputs::new();
+            self.sched.handle(self.now, i, &mut out);
+            for o in out.take() {
+                match o {
+                    Output::Get {
+                        request,
+                        selector,
+                        payload,
+                        ..
+                    } => {
+                        assert!(selector.starts_with("umr/kbase/"), "{selector}");
+                        let reply = self.kbase.handle_key(&selector, &payload, self.now);
+                        inputs.push_back(Input::Reply {
+                            request,
+                            key: selector,
+                            payload: reply,
+                        });
+                        inputs.push_back(Input::RequestDone { request });
+                    }
+                    Output::Reply { query, payload, .. } => self.replies.push((query, payload)),
+                    Output::Publish { key, payload, .. } => self.published.push((key, payload)),
+                    _ => {}
+                }
+            }
+        }
+    }
+
+    fn set_online(&mut self, robot: &str, alive: bool) {
+        self.input(Input::Liveliness {
+            key: keys::alive("robot-manager", robot),
+            alive,
+        });
+    }
+
+    fn ask<T: serde::de::DeserializeOwned>(
+        &mut self,
+        key: &str,
+        body: &impl serde::Serialize,
+    ) -> T {
+        self.next_query += 1;
+        let id = QueryId(self.next_query);
+        self.input(Input::Query {
+            id,
+            key: key.into(),
+            payload: encode(body),
+        });
+        let (_, payload) = self
+            .replies
+            .iter()
+            .rev()
+            .find(|(q, _)| *q == id)
+            .cloned()
+            .unwrap_or_else(|| panic!("no reply to {key}"));
+        serde_json::from_slice(&payload).unwrap()
+    }
+
+    fn book(&mut self, user: &str, spec: TaskSpec, when: TimeRequest) -> QuoteReply {
+        let req = BookingRequest {
+            user: user.into(),
+            spec,
+            when,
+        };
+        self.ask(keys::SCHEDULING_BOOK, &req)
+    }
+
+    fn quote(&mut self, spec: TaskSpec, when: TimeRequest) -> QuoteReply {
+        let req = BookingRequest {
+            user: "alice".into(),
+            spec,
+            when,
+        };
+        self.ask(keys::SCHEDULING_QUOTE, &req)
+    }
+
+    fn cancel(&mut self, user: &str, id: u64, admin: bool) -> CancelReply {
+        self.ask(
+            keys::SCHEDULING_CANCEL,
+            &CancelRequest {
+                booking_id: id,
+                user: user.into(),
+                admin,
+            },
+        )
+    }
+
+    fn stored(&mut self, id: u64) -> Booking {
+        let reply = self.kbase.handle_key(
+            "umr/kbase/bookings/get",
+            &encode(&kbase::GetBooking { booking_id: id }),
+            self.now,
+        );
+        let rec: KbaseReply<kbase::BookingRecord> = serde_json::from_slice(&reply).unwrap();
+        rec.into_result().unwrap().booking
+    }
+
+    fn last_plan(&self, robot: &str) -> RobotPlan {
+        let key = keys::schedule(robot);
+        let (_, p) = self
+            .published
+            .iter()
+            .rev()
+            .find(|(k, _)| *k == key)
+            .expect("a plan was published");
+        serde_json::from_slice(p).unwrap()
+    }
+
+    fn advance(&mut self, secs: f64) {
+        self.now = self.now.plus_secs(secs);
+    }
+}
+
+fn water() -> TaskSpec {
+    TaskSpec::Transport {
+        from: "7705".into(),
+        to: "7005".into(),
+        object: "a bottle of water".into(),
+    }
+}
+
+fn goto(room: &str) -> TaskSpec {
+    TaskSpec::GoToRoom { room: room.into() }
+}
+
+fn fits(r: &QuoteReply) -> (u64, String, SimTime, SimTime) {
+    match r {
+        QuoteReply::Fits {
+            booking_id,
+            robot,
+            start,
+            end,
+        } => (booking_id.unwrap_or(0), robot.clone(), *start, *end),
+        other => panic!("expected fits, got {other:?}"),
+    }
+}
+
+#[test]
+fn the_papers_running_example_is_booked_asap_and_stored() {
+    let mut w = World::new(1);
+    let quote = w.quote(water(), TimeRequest::Asap);
+    let (_, robot, qs, _) = fits(&quote);
+    assert_eq!(robot, "cobot1");
+    let reply = w.book("alice", water(), TimeRequest::Asap);
+    let (id, robot, start, end) = fits(&reply);
+    assert!(id > 0);
+    assert_eq!(robot, "cobot1");
+    assert_eq!(start, qs, "the quote and the booking agree");
+    // ASAP: as soon as the robot can drive from its dock to 7705 (10 s) after the lead (30 s).
+    assert_eq!(start, SimTime(T0).plus_secs(30.0));
+    // Load 90 s + drive 50 s + unload 90 s.
+    assert_eq!(end, start.plus_secs(230.0));
+    let b = w.stored(id);
+    assert_eq!(b.status, BookingStatus::Scheduled);
+    assert_eq!(b.planned_start, Some(start));
+    assert_eq!(b.robot.as_deref(), Some("cobot1"));
+    let plan = w.last_plan("cobot1");
+    assert_eq!(plan.tasks.len(), 1);
+    assert_eq!(plan.tasks[0].booking_id, id);
+    assert_eq!(plan.tasks[0].spec, water());
+    assert_eq!(plan.tasks[0].user, "alice");
+}
+
+#[test]
+fn a_colliding_request_is_refused_with_conflicts_and_proposals_that_fit() {
+    let mut w = World::new(1);
+    let at = SimTime(T0).plus_secs(3600.0);
+    let (first, _, _, _) = fits(&w.book("alice", water(), TimeRequest::At(at)));
+    let second = w.book("bob", goto("7101"), TimeRequest::At(at.plus_secs(60.0)));
+    let QuoteReply::DoesNotFit {
+        reason,
+        conflicts,
+        proposals,
+    } = second
+    else {
+        panic!("expected does-not-fit, got {second:?}");
+    };
+    assert_eq!(conflicts, vec![first]);
+    assert!(reason.contains(&format!("#{first}")), "{reason}");
+    assert!(!proposals.is_empty());
+    assert!(proposals.windows(2).all(|p| p[0] < p[1]), "earliest first");
+    for p in &proposals {
+        assert_eq!(p.0 % 600_000, 0, "on the 10-minute grid");
+        let (_, _, s, _) = fits(&w.quote(goto("7101"), TimeRequest::At(*p)));
+        assert_eq!(s, *p);
+    }
+    // Accepted bookings never move to make room: the first one is still where it was.
+    assert_eq!(w.stored(first).planned_start, Some(at));
+}
+
+#[test]
+fn two_robots_share_simultaneous_requests() {
+    let mut w = World::new(2);
+    let at = SimTime(T0).plus_secs(1800.0);
+    let (_, r1, _, _) = fits(&w.book("alice", goto("7705"), TimeRequest::At(at)));
+    let (_, r2, _, _) = fits(&w.book("bob", goto("7005"), TimeRequest::At(at)));
+    assert_ne!(r1, r2);
+    assert_eq!(w.last_plan("cobot1").tasks.len(), 1);
+    assert_eq!(w.last_plan("cobot2").tasks.len(), 1);
+}
+
+#[test]
+fn cancels_are_checked_and_stored() {
+    let mut w = World::new(1);
+    let (id, _, _, _) = fits(&w.book("alice", water(), TimeRequest::Asap));
+    assert!(matches!(
+        w.cancel("bob", id, false),
+        CancelReply::Refused {
+            kind: CancelRefusal::Forbidden,
+            ..
+        }
+    ));
+    assert_eq!(
+        w.cancel("alice", id, false),
+        CancelReply::Cancelled {
+            booking_id: id,
+            was_executing: false
+        }
+    );
+    assert_eq!(w.stored(id).status, BookingStatus::Cancelled);
+    assert!(w.last_plan("cobot1").tasks.is_empty());
+    assert!(matches!(
+        w.cancel("alice", id, false),
+        CancelReply::Refused {
+            kind: CancelRefusal::AlreadyOver,
+            ..
+        }
+    ));
+    assert!(matches!(
+        w.cancel("alice", 999, false),
+        CancelReply::Refused {
+            kind: CancelRefusal::NotFound,
+            ..
+        }
+    ));
+    // An admin may cancel anyone's.
+    let (id2, _, _, _) = fits(&w.book("bob", goto("7101"), TimeRequest::Asap));
+    assert!(matches!(
+        w.cancel("admin", id2, true),
+        CancelReply::Cancelled { .. }
+    ));
+    // The cancel went out as a booking event (the executing manager aborts on it).
+    let events: Vec<BookingEvent> = w
+        .published
+        .iter()
+        .filter(|(k, _)| k == keys::BOOKING_EVENTS)
+        .map(|(_, p)| serde_json::from_slice(p).unwrap())
+        .collect();
+    assert!(events
+        .iter()
+        .any(|e| e.booking_id == id && e.status == BookingStatus::Cancelled));
+}
+
+#[test]
+fn a_robot_going_offline_moves_its_tasks_or_they_are_abandoned() {
+    let mut w = World::new(2);
+    let at = SimTime(T0).plus_secs(1800.0);
+    let (a, ra, _, _) = fits(&w.book("alice", goto("7705"), TimeRequest::At(at)));
+    let (b, rb, _, _) = fits(&w.book("bob", goto("7005"), TimeRequest::At(at)));
+    assert_ne!(ra, rb);
+    // One robot goes away: within the grace period nothing moves (a restart is not a loss) …
+    w.set_online(&ra, false);
+    assert_eq!(w.stored(a).status, BookingStatus::Scheduled);
+    assert_eq!(w.stored(b).status, BookingStatus::Scheduled);
+    // … after it, only one of the two simultaneous tasks can stay.
+    w.advance(61.0);
+    w.input(Input::Timer { id: 4 });
+    let sa = w.stored(a).status;
+    let sb = w.stored(b).status;
+    let statuses = [sa, sb];
+    assert!(statuses.contains(&BookingStatus::Aborted), "{statuses:?}");
+    assert!(statuses.contains(&BookingStatus::Scheduled), "{statuses:?}");
+    let kept = if sa == BookingStatus::Scheduled { a } else { b };
+    assert_eq!(w.stored(kept).robot.as_deref(), Some(rb.as_str()));
+    // With flexible windows both move to the remaining robot instead.
+    let mut w = World::new(2);
+    let win = TimeRequest::Window(at, at.plus_secs(3600.0));
+    let (a, _, _, _) = fits(&w.book("alice", goto("7705"), win.clone()));
+    let (b, _, _, _) = fits(&w.book("bob", goto("7005"), win));
+    w.set_online("cobot1", false);
+    w.advance(61.0);
+    w.input(Input::Timer { id: 4 });
+    for id in [a, b] {
+        let s = w.stored(id);
+        assert_eq!(s.status, BookingStatus::Scheduled, "#{id}");
+        assert_eq!(s.robot.as_deref(), Some("cobot2"), "#{id}");
+    }
+}
+
+#[test]
+fn an_overrun_reschedules_the_next_task_or_abandons_it() {
+    let mut w = World::new(1);
+    let (first, _, start, end) = fits(&w.book("alice", water(), TimeRequest::Asap));
+    let later = end.plus_secs(120.0);
+    let (flexible, _, _, _) = fits(&w.book(
+        "bob",
+        goto("7101"),
+        TimeRequest::Window(later, later.plus_secs(3600.0)),
+    ));
+    let (exact, _, _, _) = fits(&w.book(
+        "carol",
+        goto("7005"),
+        TimeRequest::At(later.plus_secs(1200.0)),
+    ));
+    w.now = start;
+    w.input(Input::Message {
+        key: keys::robot_task_event("cobot1"),
+        payload: encode(&TaskEvent::Accepted {
+            booking_id: first,
+            stamp: start,
+        }),
+    });
+    // The first task runs 40 minutes over its plan.
+    w.now = end.plus_secs(2400.0);
+    w.input(Input::Timer { id: 1 });
+    let f = w.stored(flexible);
+    assert_eq!(f.status, BookingStatus::Scheduled);
+    assert!(f.planned_start.unwrap() > w.now, "moved after the overrun");
+    assert_eq!(w.stored(exact).status, BookingStatus::Aborted);
+}
+
+#[test]
+fn a_restarted_scheduler_loses_nothing_that_was_confirmed() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().to_path_buf();
+    let at = SimTime(T0).plus_secs(3600.0);
+    let id = {
+        let mut w = World::with_dir(tempfile::TempDir::new_in(&path).unwrap(), 1);
+        let dir_path = w._dir.path().to_path_buf();
+        let (id, _, _, _) = fits(&w.book("alice", water(), TimeRequest::At(at)));
+        drop(w.sched);
+        // A new scheduling core on the same store.
+        let store = Store::open(&dir_path.join("kbase.sqlite")).unwrap();
+        w.kbase = KbaseCore::new(store, 0.75);
+        w.sched = SchedulingCore::new(table(), &robots(1), Settings::default());
+        w.published.clear();
+        w.input(Input::Start);
+        w.set_online("cobot1", true);
+        let plan = w.last_plan("cobot1");
+        assert_eq!(plan.tasks.len(), 1);
+        assert_eq!(plan.tasks[0].booking_id, id);
+        assert_eq!(plan.tasks[0].start, at);
+        // And the slot is still taken.
+        assert!(matches!(
+            w.quote(goto("7101"), TimeRequest::At(at)),
+            QuoteReply::DoesNotFit { .. }
+        ));
+        id
+    };
+    assert!(id > 0);
+}
+
+#[test]
+fn bad_requests_get_clear_errors() {
+    let mut w = World::new(1);
+    let invalid = |r: QuoteReply| match r {
+        QuoteReply::Invalid { error } => error,
+        other => panic!("expected invalid, got {other:?}"),
+    };
+    let e = invalid(w.quote(goto("9999"), TimeRequest::Asap));
+    assert!(e.contains("9999"), "{e}");
+    let e = invalid(w.quote(goto("7705"), TimeRequest::At(SimTime(T0 - 60_000))));
+    assert!(e.contains("past"), "{e}");
+    // A body that is not a booking request at all.
+    w.next_query += 1;
+    let id = QueryId(w.next_query);
+    w.input(Input::Query {
+        id,
+        key: keys::SCHEDULING_BOOK.into(),
+        payload:
+            br#"{"user":"alice","spec":{"kind":"goto","room":"7705"},"when":{"window":[10,5]}}"#
+                .to_vec(),
+    });
+    let (_, p) = w.replies.iter().find(|(q, _)| *q == id).unwrap();
+    let r: QuoteReply = serde_json::from_slice(p).unwrap();
+    assert!(invalid(r).contains("window"));
+    // No robot online: refused, saying so.
+    w.set_online("cobot1", false);
+    w.advance(61.0);
+    match w.quote(goto("7705"), TimeRequest::Asap) {
+        QuoteReply::DoesNotFit { reason, .. } => assert!(reason.contains("no robot"), "{reason}"),
+        other => panic!("{other:?}"),
+    }
+    let _ = w.now;
+    w.advance(1.0);
+}

@@ -8,7 +8,9 @@
 //! What it produces (odometry, scans, collisions, battery, elevator arrivals) is queued as
 //! [`SimOutput`]s for the caller to publish.
 
+pub mod agent;
 pub mod battery;
+pub mod bench;
 pub mod camera;
 pub mod config;
 pub mod people;
@@ -17,6 +19,7 @@ pub mod sensors;
 mod tag;
 mod world;
 
+pub use agent::{run_agent, SimAgent};
 pub use config::SimConfig;
 pub use world::{SimOutput, World};
 

@@ -30,10 +30,11 @@ pub(crate) struct Robot {
     /// Colliders it touches now (a collision event is sent when a contact begins).
     pub touching: Vec<ColliderHandle>,
     pub ride: Option<Ride>,
-    pub next_odom: u64,
-    pub next_scan: u64,
-    pub next_laser: u64,
-    pub next_battery: u64,
+    /// When the next report of each kind is due, in (fractional) physics steps.
+    pub next_odom: f64,
+    pub next_scan: f64,
+    pub next_laser: f64,
+    pub next_battery: f64,
 }
 
 /// An elevator ride in progress.

@@ -115,10 +115,10 @@ struct Obstacle {
 /// Sensor and report periods, in physics steps.
 #[derive(Debug, Clone, Copy)]
 struct Periods {
-    odom: u64,
-    scan: u64,
-    laser: u64,
-    battery: u64,
+    odom: f64,
+    scan: f64,
+    laser: f64,
+    battery: f64,
     cmd_timeout: u64,
 }
 
@@ -152,8 +152,23 @@ fn v(x: f64, y: f64) -> Vector {
     Vector::new(x as f32, y as f32)
 }
 
-fn period(rate_hz: f64, dt: f64) -> u64 {
-    ((1.0 / (rate_hz * dt)).round() as u64).max(1)
+/// A report period in physics steps; fractional, so that 20 Hz on 50 Hz steps is exact on
+/// average (a report every 2 or 3 steps), never faster than one report a step.
+fn period(rate_hz: f64, dt: f64) -> f64 {
+    (1.0 / (rate_hz * dt)).max(1.0)
+}
+
+/// Whether a report is due at `step`; if so, moves `next` on by `period`.
+fn due(next: &mut f64, period: f64, step: u64) -> bool {
+    let now = step as f64;
+    if now + 1e-9 < *next {
+        return false;
+    }
+    *next += period;
+    if *next <= now {
+        *next = now + period;
+    }
+    true
 }
 
 /// A collider for a map shape (segments for walls, boxes, discs, polygon outlines).
@@ -389,10 +404,10 @@ impl World {
                 touching: Vec::new(),
                 ride: None,
                 // Stagger the robots' sensors so their ray casts spread over the steps.
-                next_odom: 0,
-                next_scan: i as u64 % world.periods.scan,
-                next_laser: (i as u64 + 1) % world.periods.laser,
-                next_battery: 0,
+                next_odom: 0.0,
+                next_scan: (i as f64) % world.periods.scan.ceil(),
+                next_laser: (i as f64 + 1.0) % world.periods.laser.ceil(),
+                next_battery: 0.0,
             });
         }
         Ok(world)
@@ -596,8 +611,7 @@ impl World {
     fn sense(&mut self, ri: usize, step: u64, stamp: SimTime) {
         let periods = self.periods;
         let r = &mut self.robots[ri];
-        if step >= r.next_battery {
-            r.next_battery = step + periods.battery;
+        if due(&mut r.next_battery, periods.battery, step) {
             self.outbox.push(SimOutput::Battery {
                 robot: r.id.clone(),
                 state: BatteryState {
@@ -609,8 +623,7 @@ impl World {
         }
         let Some((bh, _)) = r.body else { return };
         let level = self.floors[r.floor].level;
-        if step >= r.next_odom {
-            r.next_odom = step + periods.odom;
+        if due(&mut r.next_odom, periods.odom, step) {
             let (s, c) = r.pose.theta.sin_cos();
             let (vx, vy, w) = r.velocity;
             // Velocity in the robot's own frame.
@@ -639,8 +652,7 @@ impl World {
             });
         }
         let query = self.floors[r.floor].phys.query_pipeline();
-        if step >= r.next_scan {
-            r.next_scan = step + periods.scan;
+        if due(&mut r.next_scan, periods.scan, step) {
             let d = &self.cfg.depth_camera;
             let fan = Fan {
                 fov_rad: d.fov_deg.to_radians(),
@@ -663,8 +675,7 @@ impl World {
                 scan: scan_msg(stamp, &fan, ranges),
             });
         }
-        if self.cfg.laser.enabled && step >= r.next_laser {
-            r.next_laser = step + periods.laser;
+        if self.cfg.laser.enabled && due(&mut r.next_laser, periods.laser, step) {
             let l = &self.cfg.laser;
             let fan = Fan {
                 fov_rad: l.fov_deg.to_radians(),
@@ -836,21 +847,11 @@ impl World {
         }
         let ride_s = e.ride_s_per_floor * f64::from((to_floor - from_level).abs());
         let steps = ((ride_s / self.cfg.physics_dt_s).round() as u64).max(1);
-        let name = e.name.clone();
         self.remove_robot_body(ri);
-        let r = &mut self.robots[ri];
-        r.ride = Some(Ride {
+        self.robots[ri].ride = Some(Ride {
             elevator: ei,
             to_floor: to_fi,
             arrive_step: self.step + steps,
-        });
-        self.outbox.push(SimOutput::Elevator {
-            robot: r.id.clone(),
-            ride: ElevatorRide::Request {
-                elevator: name,
-                from_floor: from_level,
-                to_floor,
-            },
         });
         Ok(SimTime(
             self.now().0 + (steps as f64 * self.cfg.physics_dt_s * 1000.0).round() as i64,

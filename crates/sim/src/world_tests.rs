@@ -4,41 +4,7 @@ use super::*;
 use crate::config::RobotSpawn;
 
 /// Two 10 m × 6 m floors joined by elevator A; a table on floor 1; a dock; a door on floor 2.
-const BUILDING: &str = r#"
-format = 1
-name = "test building"
-
-[[floors]]
-level = 1
-walls = [[0.0, 0.0, 10.0, 0.0], [10.0, 0.0, 10.0, 6.0], [10.0, 6.0, 0.0, 6.0], [0.0, 6.0, 0.0, 0.0]]
-locations = [
-  { name = "dock-1", kind = "dock", x = 1.0, y = 1.0 },
-  { name = "start", kind = "other", x = 2.0, y = 3.0, theta = 3.141592653589793 },
-  { name = "by-table", kind = "other", x = 3.5, y = 2.7 },
-  { name = "east", kind = "other", x = 8.0, y = 1.5 },
-  { name = "lobby-1", kind = "elevator_lobby", x = 8.0, y = 4.2 },
-]
-furniture = [
-  { id = "table-1", kind = "table", rect = [5.0, 2.0, 6.2, 3.4] },
-]
-
-[[floors]]
-level = 2
-walls = [[0.0, 0.0, 10.0, 0.0], [10.0, 0.0, 10.0, 6.0], [10.0, 6.0, 0.0, 6.0], [0.0, 6.0, 0.0, 0.0],
-         [5.0, 0.0, 5.0, 2.0], [5.0, 3.0, 5.0, 6.0]]
-doors = [{ name = "d-2", from = [5.0, 2.0], to = [5.0, 3.0] }]
-locations = [
-  { name = "lobby-2", kind = "elevator_lobby", x = 8.0, y = 4.2, theta = 3.141592653589793 },
-  { name = "west-2", kind = "other", x = 2.0, y = 2.5 },
-]
-
-[[elevators]]
-name = "A"
-shaft = [8.5, 5.0, 9.5, 5.9]
-wait_s = 30.0
-ride_s_per_floor = 8.0
-stops = [{ floor = 1, lobby = "lobby-1" }, { floor = 2, lobby = "lobby-2" }]
-"#;
+const BUILDING: &str = include_str!("../tests/fixtures/two_floors.toml");
 
 fn building() -> Building {
     Building::from_toml_str(BUILDING, "test building").expect("the test building loads")
@@ -385,17 +351,10 @@ fn an_elevator_ride_moves_the_robot_to_the_chosen_floor_after_the_ride_time() {
         .collect();
     assert_eq!(
         rides,
-        vec![
-            ElevatorRide::Request {
-                elevator: "A".into(),
-                from_floor: 1,
-                to_floor: 2
-            },
-            ElevatorRide::Arrived {
-                elevator: "A".into(),
-                floor: 2
-            }
-        ]
+        vec![ElevatorRide::Arrived {
+            elevator: "A".into(),
+            floor: 2
+        }]
     );
     // On floor 2 it drives, faces west (the lobby's heading), and odometry follows.
     drive_for(&mut w, "r1", forward(0.5), 2.0);

@@ -110,8 +110,20 @@ pub async fn site() -> Site {
     backend.add_user("bob", "bob-pass", false);
     backend.add_user("root", "root-pass", true);
     backend.push_state(robot_state("cobot2", 10.0, 5.0, 0));
+    let (addr, stop) = serve_backend(backend.clone()).await;
+    Site {
+        addr,
+        backend,
+        stop: Some(stop),
+    }
+}
+
+/// Serves `backend` on a free port of 127.0.0.1 until the sender is used or dropped.
+pub async fn serve_backend<B: umr_interface::Backend>(
+    backend: Arc<B>,
+) -> (SocketAddr, tokio::sync::oneshot::Sender<()>) {
     let app = App::new(
-        backend.clone(),
+        backend,
         WebConfig {
             onboard_urls: [("cobot2".to_string(), "http://{host}:7461/".to_string())].into(),
             secure_cookies: false,
@@ -128,11 +140,7 @@ pub async fn site() -> Site {
         .await
         .unwrap();
     });
-    Site {
-        addr,
-        backend,
-        stop: Some(tx),
-    }
+    (addr, tx)
 }
 
 #[derive(Debug)]

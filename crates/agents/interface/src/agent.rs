@@ -115,3 +115,67 @@ pub async fn run_agent(
         .await
         .context("interface: the web server failed")
 }
+
+/// `umr agent interface --config FILE`: the interface of the system `system` describes, on the
+/// bus it names, until Ctrl-C or SIGTERM.
+pub async fn run_from_system(system: &umr_config::SystemConfig) -> anyhow::Result<()> {
+    let cfg = InterfaceConfig::from_system(system)?;
+    let session = umr_bus::open(umr_bus::Config::connect(&system.bus.address).name("interface"))
+        .await
+        .context("interface: cannot reach the bus")?;
+    run_agent(cfg, session, umr_agent::runtime::shutdown_signal()).await
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn system(extra: &str) -> umr_config::SystemConfig {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("office.toml"), crate::building::TEST_MAP).unwrap();
+        let text = format!(
+            "[system]\nmap = \"office.toml\"\nutc_offset_hours = -5\n\
+             [web]\nlisten = \"0.0.0.0:8080\"\nonboard_base_port = 7460\n\
+             [[robot]]\nid = \"cobot1\"\ndock = \"dock-1\"\n[[robot]]\nid = \"cobot2\"\ndock = \"dock-2\"\n{extra}"
+        );
+        let path = dir.path().join("test.toml");
+        let cfg = umr_config::SystemConfig::parse(&text, &path).unwrap();
+        // The map is checked at parse time; the config keeps only its path.
+        drop(dir);
+        cfg
+    }
+
+    #[test]
+    fn config_from_the_system_config() {
+        let c = InterfaceConfig::from_system(&system("")).unwrap();
+        assert_eq!(c.listen, "0.0.0.0:8080");
+        assert!(c.map.ends_with("office.toml"), "{}", c.map.display());
+        assert_eq!(c.onboard_urls["cobot1"], "http://{host}:7460/");
+        assert_eq!(c.onboard_urls["cobot2"], "http://{host}:7461/");
+        assert_eq!(c.zone, Zone::hours(-5));
+        assert_eq!(
+            c.request_timeout,
+            Duration::from_millis(DEFAULT_REQUEST_TIMEOUT_MS)
+        );
+        assert!(!c.secure_cookies);
+        let c = InterfaceConfig::from_system(&system(
+            "[agents.interface]\nrequest_timeout_ms = 800\nsecure_cookies = true\n",
+        ))
+        .unwrap();
+        assert_eq!(
+            (c.request_timeout, c.secure_cookies),
+            (Duration::from_millis(800), true)
+        );
+    }
+
+    #[test]
+    fn bad_settings_are_named() {
+        let e =
+            InterfaceConfig::from_system(&system("[agents.interface]\nport = 1\n")).unwrap_err();
+        assert!(e.to_string().contains("port"), "{e}");
+        let e =
+            InterfaceConfig::from_system(&system("[agents.interface]\nrequest_timeout_ms = 0\n"))
+                .unwrap_err();
+        assert!(e.to_string().contains("request_timeout_ms"), "{e}");
+    }
+}

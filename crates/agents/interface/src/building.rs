@@ -66,12 +66,9 @@ fn nest(svg: &str, bounds: [f64; 4], width: f64, height: f64) -> String {
     )
 }
 
+/// A two-floor building for tests.
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use umr_map::Point;
-
-    const MAP: &str = r#"
+pub(crate) const TEST_MAP: &str = r#"
 format = 1
 name = "Two floors"
 
@@ -101,8 +98,13 @@ ride_s_per_floor = 8.0
 stops = [{ floor = 7, lobby = "lift-7" }, { floor = 8, lobby = "lift-8" }]
 "#;
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use umr_map::Point;
+
     fn building() -> Building {
-        Building::from_toml_str(MAP, "test map").unwrap()
+        Building::from_toml_str(TEST_MAP, "test map").unwrap()
     }
 
     #[test]

@@ -21,7 +21,7 @@ pub mod memory;
 pub mod pages;
 pub mod timefmt;
 
-pub use agent::{run_agent, InterfaceConfig};
+pub use agent::{run_agent, run_from_system, InterfaceConfig};
 pub use backend::{
     Backend, BackendError, BookingRecord, FloorMap, LiveEvent, LocationInfo, RobotView, User,
 };

@@ -35,7 +35,7 @@
       g.id = 'robot-' + s.robot;
       node('polyline', { class: 'robot-trail' }, g);
       node('polyline', { class: 'robot-path' }, g);
-      node('circle', { class: 'robot-body', r: '0.35' }, g);
+      node('circle', { class: 'robot-body', r: '0.5' }, g);
       node('line', { class: 'robot-heading' }, g);
       node('text', { class: 'robot-label' }, g).textContent = s.robot;
     }
@@ -50,11 +50,11 @@
     const h = g.querySelector('.robot-heading');
     h.setAttribute('x1', x);
     h.setAttribute('y1', y);
-    h.setAttribute('x2', x + 0.6 * Math.cos(th));
-    h.setAttribute('y2', y - 0.6 * Math.sin(th));
+    h.setAttribute('x2', x + 0.9 * Math.cos(th));
+    h.setAttribute('y2', y - 0.9 * Math.sin(th));
     const label = g.querySelector('.robot-label');
-    label.setAttribute('x', x + 0.45);
-    label.setAttribute('y', y - 0.45);
+    label.setAttribute('x', x + 0.6);
+    label.setAttribute('y', y - 0.6);
     g.dataset.x = s.pose.x;
     g.dataset.y = s.pose.y;
   }

@@ -773,6 +773,20 @@ fn form_post<B: Backend>(
     Ok((s, f))
 }
 
+/// A booking form post turned into the scheduler's request, or the page to answer with
+/// (login, CSRF refusal, or the form again with what was wrong).
+fn booking_form<B: Backend>(
+    app: &App<B>,
+    headers: &HeaderMap,
+    form: Result<Form<BookForm>, FormRejection>,
+) -> Result<(Session, BookForm, umr_msgs::BookingRequest), Response> {
+    let (s, f) = form_post(app, headers, form)?;
+    match f.to_body().and_then(|b| booking_request(app, &s.user, &b)) {
+        Ok(req) => Ok((s, f, req)),
+        Err(e) => Err(book_again(app, &s, &f, &e)),
+    }
+}
+
 fn book_again<B: Backend>(app: &App<B>, s: &Session, f: &BookForm, e: &ApiError) -> Response {
     let b = &app.backend;
     let status = StatusCode::from_u16(e.status).unwrap_or(StatusCode::BAD_REQUEST);
@@ -806,13 +820,9 @@ async fn book_quote<B: Backend>(
     headers: HeaderMap,
     form: Result<Form<BookForm>, FormRejection>,
 ) -> Response {
-    let (s, f) = match form_post(&app, &headers, form) {
+    let (s, f, req) = match booking_form(&app, &headers, form) {
         Ok(x) => x,
         Err(r) => return r,
-    };
-    let req = match f.to_body().and_then(|b| booking_request(&app, &s.user, &b)) {
-        Ok(r) => r,
-        Err(e) => return book_again(&app, &s, &f, &e),
     };
     match app.backend.quote(req).await {
         Ok(reply) => quote_page(&app, &s, &f, reply),
@@ -842,13 +852,9 @@ async fn book_confirm<B: Backend>(
     headers: HeaderMap,
     form: Result<Form<BookForm>, FormRejection>,
 ) -> Response {
-    let (s, f) = match form_post(&app, &headers, form) {
+    let (s, f, req) = match booking_form(&app, &headers, form) {
         Ok(x) => x,
         Err(r) => return r,
-    };
-    let req = match f.to_body().and_then(|b| booking_request(&app, &s.user, &b)) {
-        Ok(r) => r,
-        Err(e) => return book_again(&app, &s, &f, &e),
     };
     match app.backend.book(req).await {
         Ok(QuoteReply::Fits {

@@ -36,7 +36,7 @@ impl Default for NavConfig {
             progress_period_s: 0.5,
             arrive_tolerance_m: 0.12,
             arrive_tolerance_rad: 0.2,
-            lookahead_m: 0.9,
+            lookahead_m: 0.6,
         }
     }
 }
@@ -111,7 +111,7 @@ impl Default for SafetyConfig {
             far_gap_m: 1.5,
             blind_speed_m_s: 0.15,
             seen_half_angle_rad: 25f64.to_radians(),
-            memory_s: 4.0,
+            memory_s: 10.0,
             memory_range_m: 3.0,
             window_samples: 11,
         }
@@ -190,7 +190,7 @@ impl Default for BlockedConfig {
             give_up_s: 20.0,
             retry_s: 2.0,
             obstacle_ttl_s: 120.0,
-            path_corridor_m: 0.6,
+            path_corridor_m: 1.0,
             path_ahead_m: 4.0,
         }
     }

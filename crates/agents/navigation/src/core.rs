@@ -7,9 +7,14 @@
 //! velocity passes the [`SafetyLayer`]. When the robot makes no progress for
 //! `blocked.stall_s`, what it sees on the path ahead becomes temporary obstacles of the
 //! planner and it replans (the corridors form loops, so there is often another way); with no
-//! way through for `blocked.give_up_s` the goal ends `Blocked` with where. A goal inside an
-//! elevator car is reached through the car's lobby and a straight drive in; a robot standing
-//! in a car first drives straight out to the lobby.
+//! way through for `blocked.give_up_s` the goal ends `Blocked` with where.
+//!
+//! Elevators: the behaviour planner sends the robot to the lobby (or to a pose inside the
+//! car, which means the same: the map's and the sim's cars are closed boxes and the sim moves
+//! a robot standing at the lobby), the robot stops there facing the car, and after the ride
+//! odometry restarts at the new floor's lobby, where localization starts again. A robot that
+//! finds itself inside a car's footprint (an open car on a real robot) drives straight out to
+//! the lobby before following its path.
 
 use std::sync::Arc;
 
@@ -46,7 +51,6 @@ struct Run {
     face_goal: bool,
     max_speed: f64,
     follower: PathFollower,
-    /// Where the path enters an elevator car (no map clearance there; the safety layer guards).
     best_left_m: f64,
     progress_at: SimTime,
     /// The first time a replan found no way through.
@@ -174,9 +178,13 @@ impl NavCore {
             }
             (Some(f), Some(prev)) => {
                 let delta = between(self.filter_odom, odom.pose);
-                if delta.x.hypot(delta.y) > 1.0 || odom.floor != prev.floor {
-                    // A jump (an elevator ride, a reset of the base): keep the believed pose
-                    // moved by the jump, spread the particles again, forget the old floor.
+                if odom.floor != prev.floor {
+                    // An elevator ride: odometry restarts at the new floor's lobby.
+                    f.reset(odom.pose);
+                    self.memory.clear();
+                } else if delta.x.hypot(delta.y) > 1.0 {
+                    // A jump of the base's odometry: keep the believed pose moved by the jump
+                    // and spread the particles again.
                     let believed = compose(f.estimate().pose, delta);
                     f.reset(believed);
                     self.memory.clear();
@@ -284,6 +292,27 @@ impl NavCore {
                 (*floor, *pose, true)
             }
         };
+        // A pose inside an elevator car: the map's and the sim's cars are closed boxes the
+        // robot is moved in by the ride from the lobby, so "into the car" is the lobby,
+        // facing the car's door.
+        let (goal, face_goal) = match self.site.elevator_at(goal_floor, point(goal)) {
+            Some(e) => {
+                let lobby = self.site.lobby(e, goal_floor).ok_or_else(|| {
+                    format!("elevator {:?} has no lobby on floor {goal_floor}", e.name)
+                })?;
+                let c = e.shaft.center();
+                let theta = (c.y - lobby.y).atan2(c.x - lobby.x);
+                (
+                    Pose {
+                        x: lobby.x,
+                        y: lobby.y,
+                        theta,
+                    },
+                    true,
+                )
+            }
+            None => (goal, face_goal),
+        };
         if goal_floor != floor {
             return Err(format!(
                 "the goal is on floor {goal_floor} and the robot on floor {floor}: ride an elevator first"
@@ -312,24 +341,16 @@ impl NavCore {
     /// the straight drives into and out of elevator cars.
     fn plan_points(&self, floor: i32, from: Point, to: Point) -> Result<Vec<Point>, String> {
         let site = &self.site;
-        let mut head = Vec::new();
+        let mut pts = Vec::new();
         let mut start = from;
         if let Some(e) = site.elevator_at(floor, from) {
             let lobby = site
                 .lobby(e, floor)
                 .ok_or_else(|| format!("elevator {:?} has no lobby on floor {floor}", e.name))?;
-            head.push(from);
+            pts.push(from);
             start = lobby.point();
         }
-        let mut tail = Vec::new();
-        let mut end = to;
-        if let Some(e) = site.elevator_at(floor, to) {
-            let lobby = site
-                .lobby(e, floor)
-                .ok_or_else(|| format!("elevator {:?} has no lobby on floor {floor}", e.name))?;
-            tail.push(to);
-            end = lobby.point();
-        }
+        let end = to;
         let blockers = self.temporary_obstacles();
         let path = site
             .nav
@@ -339,7 +360,6 @@ impl NavCore {
                 &blockers,
             )
             .map_err(|e| e.to_string())?;
-        let mut pts = head;
         for leg in path.legs {
             if let Leg::Drive { waypoints, .. } = leg {
                 pts.extend(waypoints);
@@ -348,7 +368,6 @@ impl NavCore {
         if pts.is_empty() {
             pts.push(start);
         }
-        pts.extend(tail);
         Ok(pts)
     }
 
@@ -607,12 +626,14 @@ impl NavCore {
                 pts.push(m);
             }
         }
-        let clusters = cluster(&pts, 0.5);
-        for (c, r) in &clusters {
+        // A chain of small overlapping discs along what was seen: it follows the obstacle's
+        // outline without closing gaps that are really there.
+        let clusters = cluster(&pts, BLOCKER_SPACING_M);
+        for (c, _) in &clusters {
             self.temp.push(TempObstacle {
                 blocker: Blocker {
                     floor,
-                    shape: Shape::disc(c.x, c.y, r + 0.05),
+                    shape: Shape::disc(c.x, c.y, BLOCKER_RADIUS_M),
                 },
                 until: now.plus_secs(k.obstacle_ttl_s),
             });
@@ -677,6 +698,10 @@ impl NavCore {
     }
 }
 
+/// Obstacle points seen on the path become discs this far apart, of this radius.
+const BLOCKER_SPACING_M: f64 = 0.15;
+const BLOCKER_RADIUS_M: f64 = 0.12;
+
 /// Greedy clustering: each point joins the first cluster whose centre is within `join_m`.
 /// Returns centres and radii.
 fn cluster(pts: &[Point], join_m: f64) -> Vec<(Point, f64)> {
@@ -694,7 +719,7 @@ fn cluster(pts: &[Point], join_m: f64) -> Vec<(Point, f64)> {
         .iter()
         .map(|g| {
             let c = centre(g);
-            let r = g.iter().map(|p| p.dist(c)).fold(0.15, f64::max);
+            let r = g.iter().map(|p| p.dist(c)).fold(0.0, f64::max);
             (c, r)
         })
         .collect()

@@ -3,6 +3,9 @@
 
 use umr_map::Point;
 
+/// How far past a vertex the carrot may lie while the robot is still before it, metres.
+const CORNER_PASS_M: f64 = 0.2;
+
 /// A polyline being followed, with the robot's progress along it.
 #[derive(Debug, Clone)]
 pub struct PathFollower {
@@ -114,8 +117,12 @@ impl PathFollower {
             self.s = s;
         }
         let left = self.length_m() - self.s;
+        // Aim no further than just past the next vertex, so corners are not cut (the planner
+        // kept its clearance along the polyline, not along a chord).
+        let next_vertex = self.cum[(self.seg + 1).min(n - 1)];
+        let aim = (self.s + lookahead_m).min(next_vertex + CORNER_PASS_M);
         Tracking {
-            carrot: self.point_at(self.s + lookahead_m),
+            carrot: self.point_at(aim),
             distance_left_m: left + off,
             off_path_m: off,
         }
@@ -149,10 +156,10 @@ mod tests {
         let t = f.track(Point::new(1.0, 0.1), 1.0);
         assert!((t.distance_left_m - 6.1).abs() < 1e-9, "{t:?}");
         assert!((t.carrot.x - 2.0).abs() < 1e-9);
-        // The carrot turns the corner.
+        // The carrot turns the corner, but only just (no cutting it).
         let t = f.track(Point::new(3.5, 0.0), 1.0);
         assert!(
-            (t.carrot.x - 4.0).abs() < 1e-9 && (t.carrot.y - 0.5).abs() < 1e-9,
+            (t.carrot.x - 4.0).abs() < 1e-9 && (t.carrot.y - 0.2).abs() < 1e-9,
             "{t:?}"
         );
         let t = f.track(Point::new(4.0, 2.0), 1.0);

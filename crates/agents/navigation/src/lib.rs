@@ -12,6 +12,7 @@
 pub mod config;
 pub mod core;
 pub mod follow;
+pub mod harness;
 pub mod localize;
 pub mod pose;
 pub mod safety;

@@ -11,7 +11,8 @@
 //!
 //! What it knows is [`ObstacleMemory`]: the points of recent scans, kept in the odometry
 //! frame for a few seconds, because the depth camera sees only 57° ahead and nothing closer
-//! than 0.5 m; a fresh scan that sees through a remembered point erases it (people walk on).
+//! than 0.5 m; a fresh scan that sees through a remembered point erases it (people walk on),
+//! and what is too near to be measured again is kept until the robot has moved away from it.
 
 use umr_map::Point;
 use umr_msgs::{Pose, Scan, SimTime, Twist};
@@ -80,11 +81,19 @@ impl ObstacleMemory {
                 r >= seen - 0.15
             });
         }
+        // What is nearer than the sensor's minimum range cannot be seen again (nor seen
+        // gone): it is kept however old, as long as it stays that near.
+        let blind_m = scan.range_min_m + 0.1;
         self.points.retain(|p| {
-            now.secs_since(p.seen) <= cfg.memory_s && p.at.dist(here) <= cfg.memory_range_m
+            let d = p.at.dist(here);
+            (now.secs_since(p.seen) <= cfg.memory_s || d < blind_m) && d <= cfg.memory_range_m
         });
-        let mut taken: std::collections::HashSet<(i64, i64)> =
-            self.points.iter().map(|p| voxel(p.at)).collect();
+        let mut taken: std::collections::HashMap<(i64, i64), usize> = self
+            .points
+            .iter()
+            .enumerate()
+            .map(|(k, p)| (voxel(p.at), k))
+            .collect();
         for (i, r) in scan.ranges.iter().enumerate() {
             let Some(r) = r else { continue };
             let r = *r as f64;
@@ -93,15 +102,18 @@ impl ObstacleMemory {
             }
             let a = scan.angle_min + i as f64 * scan.angle_step;
             let p = to_parent(odom, Point::new(r * a.cos(), r * a.sin()));
-            let v = voxel(p);
-            if taken.insert(v) {
-                self.points.push(SeenPoint {
-                    at: p,
-                    seen: now,
-                    mapped: mapped(p),
-                });
-            } else if let Some(old) = self.points.iter_mut().find(|q| voxel(q.at) == v) {
-                old.seen = now;
+            match taken.entry(voxel(p)) {
+                std::collections::hash_map::Entry::Vacant(e) => {
+                    e.insert(self.points.len());
+                    self.points.push(SeenPoint {
+                        at: p,
+                        seen: now,
+                        mapped: mapped(p),
+                    });
+                }
+                std::collections::hash_map::Entry::Occupied(e) => {
+                    self.points[*e.get()].seen = now;
+                }
             }
         }
     }
@@ -491,7 +503,17 @@ mod tests {
             &cfg,
             |_| false,
         );
-        m.insert(SimTime(9000), turned, &scan(None), &cfg, |_| false);
+        m.insert(SimTime(13000), turned, &scan(None), &cfg, |_| false);
         assert!(m.points().is_empty());
+        // …but not what is too near to be measured again.
+        let at = SimTime(13000);
+        m.insert(at, Pose::default(), &scan(Some(0.55)), &cfg, |_| false);
+        let near = Pose {
+            x: 0.2,
+            y: 0.0,
+            theta: 0.0,
+        };
+        m.insert(SimTime(30000), near, &scan(None), &cfg, |_| false);
+        assert!(!m.points().is_empty());
     }
 }

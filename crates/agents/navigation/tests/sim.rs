@@ -1,0 +1,305 @@
+//! Navigation in the sim, in process and faster than real time (see `harness.rs`): crossing
+//! the default floor among people, a trolley blocking a corridor, a dead end, a table whose
+//! top overhangs its legs, and bad goals.
+
+use std::sync::Arc;
+
+use umr_map::{Building, PlannerConfig};
+use umr_msgs::{NavState, NavTarget, Pose, Twist};
+use umr_navigation::harness::{Ending, Trial};
+use umr_navigation::{NavConfig, SensorChoice, Site};
+use umr_sim::SimConfig;
+
+fn office_floor_7() -> Building {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../maps/office.toml");
+    let mut b = umr_map::load(path).expect("the default map loads");
+    b.floors.retain(|f| f.level == 7);
+    for e in &mut b.elevators {
+        e.stops.retain(|s| s.floor == 7);
+    }
+    b
+}
+
+fn site(b: &Building, cfg: &NavConfig) -> Arc<Site> {
+    Arc::new(Site::build(b.clone(), &PlannerConfig::default(), cfg))
+}
+
+fn go(name: &str) -> NavTarget {
+    NavTarget::Location {
+        name: name.to_string(),
+    }
+}
+
+#[test]
+fn crosses_the_floor_among_people_and_furniture() {
+    let b = office_floor_7();
+    let cfg = NavConfig::default();
+    let s = site(&b, &cfg);
+    let mut t = Trial::new(&b, s, SimConfig::default(), cfg, "cobot1", "7001").unwrap();
+    // People walking the corridors the robot uses, against and across its way.
+    t.add_walker("p1", 7, &[(90.0, 7.2), (10.0, 7.2)]).unwrap();
+    t.add_walker("p2", 7, &[(50.0, 10.0), (50.0, 40.0)])
+        .unwrap();
+    t.add_walker("p3", 7, &[(20.0, 42.8), (95.0, 42.8)])
+        .unwrap();
+    let end = t.drive_to(1, go("7724"), 400.0);
+    let sc = &t.score;
+    eprintln!(
+        "ending {end:?}; sim {:.0} s, collisions {}, min clearance {:.3} m, loc error mean {:.3} max {:.3} m, replans {}, control p99 {:.2} ms, nearest at {:?}",
+        t.world.elapsed_s(),
+        sc.collisions,
+        sc.min_clearance_m,
+        sc.loc_error_mean_m(),
+        sc.loc_error_max_m(),
+        sc.replans,
+        sc.control_quantile_ms(0.99),
+        sc.min_clearance_at
+    );
+    eprintln!(
+        "control p50 {:.3} p90 {:.3} max {:.3} ms over {}",
+        sc.control_quantile_ms(0.5),
+        sc.control_quantile_ms(0.9),
+        sc.control_quantile_ms(1.0),
+        sc.control_ms.len()
+    );
+    assert_eq!(end, Ending::Status(NavState::Arrived));
+    assert_eq!(sc.collisions, 0, "hit {:?}", sc.hit);
+    assert!(sc.min_clearance_m > 0.0);
+    assert!(
+        sc.loc_error_max_m() < 0.2,
+        "max error {:.3}",
+        sc.loc_error_max_m()
+    );
+    let (_, at) = t.truth();
+    assert!(at.dist(umr_map::Point::new(97.1, 45.4)) < 0.3, "{at:?}");
+    // Progress was reported along the way, with the distance left falling.
+    let lefts: Vec<f64> = sc
+        .statuses
+        .iter()
+        .filter_map(|s| match s.state {
+            NavState::Progress {
+                distance_left_m, ..
+            } => Some(distance_left_m),
+            _ => None,
+        })
+        .collect();
+    assert!(lefts.len() > 20);
+    assert!(
+        lefts[0] > 100.0 && *lefts.last().unwrap() < 5.0,
+        "{lefts:?}"
+    );
+}
+
+/// Seconds from the first moment the robot came within `m` metres of `(x, y)` to the end.
+fn since_near(t: &Trial, x: f64, y: f64, m: f64) -> Option<f64> {
+    let first = t
+        .score
+        .trail
+        .iter()
+        .find(|(_, px, py)| (px - x).hypot(py - y) < m)?;
+    Some(t.world.elapsed_s() - first.0)
+}
+
+#[test]
+fn a_trolley_in_the_corridor_is_driven_around_the_loop() {
+    let b = office_floor_7();
+    let cfg = NavConfig::default();
+    let s = site(&b, &cfg);
+    let mut t = Trial::new(&b, s, SimConfig::default(), cfg, "cobot1", "7005").unwrap();
+    // The trolley fills the south corridor between 7005 and 7010.
+    t.place_box("trolley", 7, (30.0, 6.0), (31.0, 8.4)).unwrap();
+    let end = t.drive_to(1, go("7010"), 400.0);
+    let sc = &t.score;
+    eprintln!(
+        "ending {end:?}; sim {:.0} s, replans {}, collisions {}, min clearance {:.3} m at {:?}",
+        t.world.elapsed_s(),
+        sc.replans,
+        sc.collisions,
+        sc.min_clearance_m,
+        sc.min_clearance_at
+    );
+    assert_eq!(end, Ending::Status(NavState::Arrived));
+    assert!(sc.replans >= 1);
+    assert_eq!(sc.collisions, 0, "hit {:?}", sc.hit);
+    // It went round by the core corridor (y 23.8–26.2), not through the trolley.
+    let max_y = sc.trail.iter().map(|p| p.2).fold(f64::MIN, f64::max);
+    assert!(max_y > 20.0, "never left the south side: max y {max_y:.1}");
+    assert!(!sc
+        .trail
+        .iter()
+        .any(|p| (29.7..31.3).contains(&p.1) && p.2 > 5.9 && p.2 < 8.5));
+}
+
+#[test]
+fn a_blocked_dead_end_is_reported_within_the_configured_time() {
+    let b = office_floor_7();
+    let mut cfg = NavConfig::default();
+    cfg.blocked.give_up_s = 8.0;
+    let (stall, give_up, retry) = (
+        cfg.blocked.stall_s,
+        cfg.blocked.give_up_s,
+        cfg.blocked.retry_s,
+    );
+    let s = site(&b, &cfg);
+    let mut t = Trial::new(&b, s, SimConfig::default(), cfg, "cobot1", "kitchen-7").unwrap();
+    // A trolley across the alcove (x 40–42, the only way to its end and the printer room).
+    t.place_box("trolley", 7, (40.0, 20.0), (42.0, 20.8))
+        .unwrap();
+    let end = t.drive_to(1, go("alcove-7"), 200.0);
+    let waited = since_near(&t, 41.0, 21.5, 1.6).expect("the robot reached the trolley");
+    eprintln!(
+        "ending {end:?}; waited {waited:.1} s; replans {}",
+        t.score.replans
+    );
+
+    let Ending::Status(NavState::Blocked {
+        floor,
+        x,
+        y,
+        detail,
+    }) = end
+    else {
+        panic!("expected blocked, got {end:?}");
+    };
+    assert_eq!(floor, 7);
+    assert!(
+        (x - 41.0).abs() < 1.5 && (21.0..23.5).contains(&y),
+        "blocked at ({x:.2}, {y:.2})"
+    );
+    assert!(detail.contains("no way through"), "{detail}");
+    // From reaching the trolley: slowing and stopping in front of it, `stall_s` without
+    // progress, replanning finds no way, then `give_up_s` of retries every `retry_s`.
+    assert!(
+        waited <= stall + give_up + retry + 5.0,
+        "took {waited:.1} s after reaching the trolley"
+    );
+    assert!(waited >= give_up, "gave up after only {waited:.1} s");
+    assert_eq!(t.score.collisions, 0, "hit {:?}", t.score.hit);
+}
+
+fn table_room() -> (Building, Building) {
+    let text = include_str!("fixtures/table_room.toml");
+    let with_table = Building::from_toml_str(text, "table_room.toml").unwrap();
+    let mut without = with_table.clone();
+    without.floors[0].furniture.clear();
+    (with_table, without)
+}
+
+/// Distance from `(x, y)` to the table top's footprint.
+fn to_table_top(x: f64, y: f64) -> f64 {
+    umr_map::Rect::from_corners(umr_map::Point::new(5.0, 1.6), umr_map::Point::new(6.8, 6.4))
+        .distance(umr_map::Point::new(x, y))
+}
+
+#[test]
+fn a_table_the_map_lacks_is_driven_around_not_under() {
+    // The sim has the table; navigation's map does not (it was moved in).
+    let (sim_b, nav_b) = table_room();
+    let cfg = NavConfig::default();
+    let s = site(&nav_b, &cfg);
+    let mut t = Trial::new(&sim_b, s, SimConfig::default(), cfg, "cobot1", "west").unwrap();
+    let end = t.drive_to(1, go("east"), 120.0);
+    let sc = &t.score;
+    let closest = sc
+        .trail
+        .iter()
+        .map(|p| to_table_top(p.1, p.2))
+        .fold(f64::MAX, f64::min);
+    eprintln!(
+        "ending {end:?}; replans {}, collisions {}, closest to the top {closest:.2} m",
+        sc.replans, sc.collisions
+    );
+    assert_eq!(end, Ending::Status(NavState::Arrived));
+    assert_eq!(sc.collisions, 0, "hit {:?}", sc.hit);
+    assert!(
+        closest > 0.25,
+        "the robot's centre came {closest:.2} m from the top"
+    );
+    assert!(sc.replans >= 1);
+}
+
+/// Telepresence drive commands straight at the table, through the safety layer.
+fn teleop_at_table(sensor: SensorChoice) -> Trial {
+    let (sim_b, nav_b) = table_room();
+    let cfg = NavConfig {
+        sensor,
+        ..NavConfig::default()
+    };
+    let mut sim_cfg = SimConfig::default();
+    sim_cfg.laser.enabled = sensor == SensorChoice::Laser;
+    let s = site(&nav_b, &cfg);
+    let mut t = Trial::new(&sim_b, s, sim_cfg, cfg, "cobot1", "west").unwrap();
+    for _ in 0..40 {
+        t.teleop(
+            Twist {
+                vx: 0.5,
+                vy: 0.0,
+                omega: 0.0,
+            },
+            0.5,
+        );
+        t.run_for(0.3);
+    }
+    t
+}
+
+#[test]
+fn teleop_stops_at_an_overhanging_table_top_with_the_depth_camera_not_with_a_laser() {
+    let depth = teleop_at_table(SensorChoice::Scan);
+    let (_, at) = depth.truth();
+    eprintln!(
+        "depth camera: stopped at x {:.2}, collisions {} {:?}",
+        at.x, depth.score.collisions, depth.score.hit
+    );
+    assert_eq!(depth.score.collisions, 0, "hit {:?}", depth.score.hit);
+    assert!(at.x > 3.0, "it did drive toward the table: x {:.2}", at.x);
+    assert!(to_table_top(at.x, at.y) > 0.25);
+    // For comparison: a planar laser sees only the legs, so the same commands drive the robot
+    // under the top, into its edge.
+    let laser = teleop_at_table(SensorChoice::Laser);
+    let (_, at) = laser.truth();
+    eprintln!(
+        "laser: stopped at x {:.2}, collisions {} {:?}",
+        at.x, laser.score.collisions, laser.score.hit
+    );
+    assert!(laser.score.collisions > 0);
+    assert!(
+        laser.score.hit.iter().any(|h| h.contains("long-table")),
+        "{:?}",
+        laser.score.hit
+    );
+}
+
+#[test]
+fn bad_goals_are_refused_with_a_reason() {
+    let (b, _) = table_room();
+    let cfg = NavConfig::default();
+    let s = site(&b, &cfg);
+    let mut t = Trial::new(&b, s, SimConfig::default(), cfg, "cobot1", "west").unwrap();
+    let refused = |t: &mut Trial, id: u64, target: NavTarget| match t.drive_to(id, target, 1.0) {
+        Ending::Status(NavState::Refused { reason }) => reason,
+        other => panic!("goal {id}: expected refused, got {other:?}"),
+    };
+    let r = refused(&mut t, 1, go("nowhere"));
+    assert!(
+        r.contains("unknown location") && r.contains("nowhere"),
+        "{r}"
+    );
+    let pose = |floor, x, y| NavTarget::Pose {
+        floor,
+        pose: Pose { x, y, theta: 0.0 },
+    };
+    let r = refused(&mut t, 2, pose(3, 2.0, 2.0));
+    assert!(r.contains("no floor 3"), "{r}");
+    // Inside the table's legs/top: not free space.
+    let r = refused(&mut t, 3, pose(1, 5.9, 4.0));
+    assert!(r.contains("not free space"), "{r}");
+    // Inside the closet with no door: free, but no path reaches it.
+    let r = refused(&mut t, 4, pose(1, 10.0, 6.9));
+    assert!(r.contains("no driveable path"), "{r}");
+    let r = refused(&mut t, 5, pose(1, 200.0, 4.0));
+    assert!(!r.is_empty());
+    // The robot did not move for any of them.
+    let (_, at) = t.truth();
+    assert!(at.dist(umr_map::Point::new(1.5, 4.0)) < 0.05);
+}

@@ -328,6 +328,14 @@ paths:
         "403": {$ref: "#/components/responses/Error"}
         "404": {$ref: "#/components/responses/Error"}
         "503": {$ref: "#/components/responses/Error"}
+  /api/robots/{id}/obstacles:
+    parameters: [{$ref: "#/components/parameters/robotId"}]
+    get:
+      summary: What the robot's depth camera sees, map frame ({robot, floor, stamp, points}), or null.
+      responses:
+        "200": {description: The obstacle points.}
+        "401": {$ref: "#/components/responses/Error"}
+        "404": {$ref: "#/components/responses/Error"}
   /api/events:
     get:
       summary: Server-sent events — robot (every robot), booking (yours; all for an admin), lagged.

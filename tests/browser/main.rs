@@ -273,6 +273,22 @@ async fn scenario(chromium: PathBuf, chromedriver: PathBuf) {
         (x - 25.0).abs() < 0.2 && (y - want_y).abs() < 0.2,
         "({x}, {y}) for y {want_y}"
     );
+    // What the depth camera sees shows on the map.
+    s.backend.push_scan(
+        "cobot1",
+        &umr_msgs::Scan {
+            stamp: now(),
+            angle_min: -0.5,
+            angle_step: 0.1,
+            range_min_m: 0.1,
+            range_max_m: 5.0,
+            ranges: vec![Some(1.5); 11],
+        },
+    );
+    d.wait_for("the obstacles", || async {
+        d.exists("#obstacles circle.obstacle").await.then_some(())
+    })
+    .await;
     // The camera image loaded (the memory backend's is 2×2).
     let w = d
         .wait_for("the camera image", || async {

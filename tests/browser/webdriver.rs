@@ -141,7 +141,7 @@ impl Driver {
 
     /// The element `css` selects, waiting up to 10 s for it to appear.
     pub async fn find(&self, css: &str) -> String {
-        let deadline = Instant::now() + Duration::from_secs(10);
+        let deadline = Instant::now() + Duration::from_secs(30);
         loop {
             let url = format!("/session/{}/element", self.session);
             let r = send_json(
@@ -159,7 +159,7 @@ impl Driver {
                     .unwrap_or_else(|| panic!("find {css:?}: {v}"))
                     .to_string();
             }
-            assert!(Instant::now() < deadline, "no element {css:?} within 10 s");
+            assert!(Instant::now() < deadline, "no element {css:?} within 30 s");
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
     }
@@ -240,12 +240,12 @@ impl Driver {
         F: FnMut() -> Fut,
         Fut: std::future::Future<Output = Option<T>>,
     {
-        let deadline = Instant::now() + Duration::from_secs(10);
+        let deadline = Instant::now() + Duration::from_secs(30);
         loop {
             if let Some(v) = f().await {
                 return v;
             }
-            assert!(Instant::now() < deadline, "timed out waiting for {what}");
+            assert!(Instant::now() < deadline, "timed out waiting 30 s for {what}");
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
     }

@@ -130,6 +130,8 @@ pub trait Backend: Send + Sync + 'static {
         -> impl Future<Output = BackendResult<Option<BookingRecord>>> + Send;
     /// Every robot heard from, by id.
     fn robots(&self) -> Vec<RobotView>;
+    /// What a robot's depth camera sees now (for the telepresence map), if it has reported.
+    fn obstacles(&self, robot: &str) -> Option<crate::fleet::Obstacles>;
     /// Robot and booking changes from now on.
     fn events(&self) -> broadcast::Receiver<LiveEvent>;
     /// The places of the building.

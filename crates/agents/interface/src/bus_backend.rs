@@ -2,9 +2,9 @@
 //!
 //! - bookings: `get`s to the scheduling agent (`umr/scheduling/{quote,book,cancel}`) and to the
 //!   kbase (`umr/kbase/bookings/{list,get}`, `umr/kbase/users/authenticate`);
-//! - robots: subscriptions to `umr/robot/*/state` and `umr/schedule/*` fill a [`Fleet`], and the
-//!   robot managers' liveliness tokens (`umr/alive/robot-manager/*`) mark a vanished robot
-//!   offline;
+//! - robots: subscriptions to `umr/robot/*/state` and `umr/schedule/*` fill a [`Fleet`], the
+//!   depth scans (`umr/robot/*/scan`) give the telepresence map its obstacles, and the robot
+//!   managers' liveliness tokens (`umr/alive/robot-manager/*`) mark a vanished robot offline;
 //! - booking changes: `umr/booking/event` (each one re-read from the kbase, which holds the
 //!   actual times);
 //! - telepresence: `put` on `umr/robot/{id}/teleop`, `get` on `umr/robot/{id}/camera`;
@@ -26,8 +26,8 @@ use umr_bus::{CongestionControl, SampleKind, Session};
 use umr_msgs::kbase::{self as kb, KbaseErrorKind, KbaseReply};
 use umr_msgs::{
     keys, BookingEvent, BookingRequest, CameraImage, CameraRequest, CancelRefusal, CancelReply,
-    CancelRequest, ClockTick, FailureReason, QuoteReply, RobotPlan, RobotState, SimTime, Teleop,
-    Validate,
+    CancelRequest, ClockTick, FailureReason, QuoteReply, RobotPlan, RobotState, Scan, SimTime,
+    Teleop, Validate,
 };
 
 use crate::backend::{
@@ -142,6 +142,11 @@ impl BusBackend {
         let clock = subscribe::<ClockTick>(&session, keys::CLOCK).await?;
         let states = subscribe::<RobotState>(&session, keys::ALL_ROBOT_STATES).await?;
         let plans = subscribe::<RobotPlan>(&session, keys::ALL_SCHEDULES).await?;
+        // Depth scans, for the obstacles on the telepresence map: only the latest matters.
+        let scans = session
+            .declare_subscriber("umr/robot/*/scan")
+            .capacity(8)
+            .await?;
         let bookings = subscribe::<BookingEvent>(&session, keys::BOOKING_EVENTS).await?;
         let alive = session
             .liveliness()
@@ -218,12 +223,27 @@ impl BusBackend {
                 }
             }
         });
+        let w = Arc::downgrade(&me);
+        let scans_task = tokio::spawn(async move {
+            while let Ok(s) = scans.recv_async().await {
+                let Some(me) = w.upgrade() else { return };
+                let key = s.key_expr().as_str();
+                let Some(robot) = keys::robot_id_of(key) else {
+                    continue;
+                };
+                match umr_msgs::decode::<Scan>(key, s.payload()) {
+                    Ok(scan) => me.live().fleet.apply_scan(robot, &scan),
+                    Err(e) => debug!("{e}"),
+                }
+            }
+        });
         let tasks = vec![
             clock_task,
             states_task,
             plans_task,
             alive_task,
             bookings_task,
+            scans_task,
         ];
         *me.tasks.lock().unwrap_or_else(|e| e.into_inner()) = tasks;
         // The robots' plans as they stand, so the monitor shows them before the next change.
@@ -351,6 +371,10 @@ impl Backend for BusBackend {
 
     fn robots(&self) -> Vec<RobotView> {
         self.live().fleet.all()
+    }
+
+    fn obstacles(&self, robot: &str) -> Option<crate::fleet::Obstacles> {
+        self.live().fleet.obstacles(robot).cloned()
     }
 
     fn events(&self) -> broadcast::Receiver<LiveEvent> {

@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use umr_msgs::{RobotPlan, RobotState};
+use umr_msgs::{RobotPlan, RobotState, Scan};
 
 use crate::backend::RobotView;
 
@@ -12,9 +12,39 @@ pub const TRAIL_SPACING_M: f64 = 0.25;
 /// Trail points kept per robot (the oldest go first).
 pub const TRAIL_POINTS: usize = 400;
 
+/// Obstacle points kept per robot from its latest depth scan.
+pub const OBSTACLE_POINTS: usize = 180;
+
+/// What a robot's depth camera sees, in the map frame of its floor.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Obstacles {
+    pub robot: String,
+    pub floor: i32,
+    pub stamp: umr_msgs::SimTime,
+    pub points: Vec<[f64; 2]>,
+}
+
 #[derive(Debug, Default, Clone)]
 pub struct Fleet {
     robots: BTreeMap<String, RobotView>,
+    obstacles: BTreeMap<String, Obstacles>,
+}
+
+/// The scan's hits as map points, seen from `state`'s pose; at most [`OBSTACLE_POINTS`]
+/// (every k-th ray).
+pub fn scan_points(scan: &Scan, state: &RobotState) -> Vec<[f64; 2]> {
+    let every = scan.ranges.len().div_ceil(OBSTACLE_POINTS).max(1);
+    let p = state.pose;
+    scan.ranges
+        .iter()
+        .enumerate()
+        .step_by(every)
+        .filter_map(|(i, r)| {
+            let r = f64::from((*r)?);
+            let a = p.theta + scan.angle_min + i as f64 * scan.angle_step;
+            (r.is_finite() && r >= scan.range_min_m).then(|| [p.x + r * a.cos(), p.y + r * a.sin()])
+        })
+        .collect()
 }
 
 impl Fleet {
@@ -69,6 +99,27 @@ impl Fleet {
         view.state.status = umr_msgs::RobotStatus::Offline;
         view.state.path.clear();
         Some(view)
+    }
+
+    /// Takes a robot's depth scan (ignored until the robot has reported a state).
+    pub fn apply_scan(&mut self, robot: &str, scan: &Scan) {
+        let Some(view) = self.robots.get(robot) else {
+            return;
+        };
+        let points = scan_points(scan, &view.state);
+        self.obstacles.insert(
+            robot.to_string(),
+            Obstacles {
+                robot: robot.to_string(),
+                floor: view.state.floor,
+                stamp: scan.stamp,
+                points,
+            },
+        );
+    }
+
+    pub fn obstacles(&self, robot: &str) -> Option<&Obstacles> {
+        self.obstacles.get(robot)
     }
 
     pub fn get(&self, id: &str) -> Option<&RobotView> {
@@ -145,6 +196,40 @@ mod tests {
         );
         f.apply_state(state(1.0, 7, 1));
         assert_eq!(f.get("cobot2").unwrap().state.status, RobotStatus::Idle);
+    }
+
+    #[test]
+    fn scan_hits_become_map_points_around_the_robot() {
+        let mut f = Fleet::new();
+        let scan = Scan {
+            stamp: SimTime(5),
+            angle_min: -std::f64::consts::FRAC_PI_2,
+            angle_step: std::f64::consts::FRAC_PI_2,
+            range_min_m: 0.1,
+            range_max_m: 5.0,
+            ranges: vec![Some(1.0), None, Some(2.0), Some(0.05)],
+        };
+        f.apply_scan("cobot2", &scan);
+        assert!(f.obstacles("cobot2").is_none(), "no state yet");
+        let mut st = state(3.0, 7, 0);
+        st.pose.theta = std::f64::consts::FRAC_PI_2; // facing north
+        f.apply_state(st);
+        f.apply_scan("cobot2", &scan);
+        let o = f.obstacles("cobot2").unwrap();
+        assert_eq!((o.floor, o.stamp), (7, SimTime(5)));
+        // right of the robot (east) at 1 m, left (west) at 2 m; the miss and the too-near hit
+        // are dropped
+        assert_eq!(o.points.len(), 2);
+        assert!((o.points[0][0] - 4.0).abs() < 1e-9 && o.points[0][1].abs() < 1e-9);
+        assert!((o.points[1][0] - 1.0).abs() < 1e-9 && o.points[1][1].abs() < 1e-9);
+        let dense = Scan {
+            ranges: vec![Some(1.0); 1000],
+            ..scan
+        };
+        assert!(
+            scan_points(&dense, f.get("cobot2").map(|v| &v.state).unwrap()).len()
+                <= OBSTACLE_POINTS
+        );
     }
 
     #[test]

@@ -151,6 +151,7 @@ pub fn router<B: Backend>(app: Arc<App<B>>) -> Router {
         .route("/api/robots", get(api_robots::<B>))
         .route("/api/robots/{id}/teleop", post(api_teleop::<B>))
         .route("/api/robots/{id}/camera", get(api_camera::<B>))
+        .route("/api/robots/{id}/obstacles", get(api_obstacles::<B>))
         .route("/api/events", get(api_events::<B>))
         .route("/maps/{file}", get(map_svg::<B>))
         // pages
@@ -492,6 +493,22 @@ async fn api_robots<B: Backend>(State(app): AppState<B>, headers: HeaderMap) -> 
     Ok(json(
         StatusCode::OK,
         json!({"robots": app.backend.robots()}),
+    ))
+}
+
+async fn api_obstacles<B: Backend>(
+    State(app): AppState<B>,
+    headers: HeaderMap,
+    Path(robot): Path<String>,
+) -> ApiResult {
+    app.caller(&headers)?;
+    if !app.backend.robots().iter().any(|r| r.state.robot == robot) {
+        return Err(ApiError::not_found("there is no such robot"));
+    }
+    let o = app.backend.obstacles(&robot);
+    Ok(json(
+        StatusCode::OK,
+        serde_json::to_value(o).unwrap_or_default(),
     ))
 }
 

@@ -120,6 +120,11 @@ impl MemoryBackend {
         }
     }
 
+    /// A robot's depth scan arrives (as the sim would send it).
+    pub fn push_scan(&self, robot: &str, scan: &umr_msgs::Scan) {
+        self.lock().fleet.apply_scan(robot, scan);
+    }
+
     pub fn push_plan(&self, plan: RobotPlan) {
         let view = self.lock().fleet.apply_plan(plan).cloned();
         if let Some(v) = view {
@@ -362,6 +367,10 @@ impl Backend for MemoryBackend {
 
     fn robots(&self) -> Vec<crate::backend::RobotView> {
         self.lock().fleet.all()
+    }
+
+    fn obstacles(&self, robot: &str) -> Option<crate::fleet::Obstacles> {
+        self.lock().fleet.obstacles(robot).cloned()
     }
 
     fn events(&self) -> broadcast::Receiver<LiveEvent> {

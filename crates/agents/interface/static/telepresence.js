@@ -79,3 +79,36 @@
     });
   }
 })();
+
+// What the depth camera sees, as dots on the map (polled twice a second).
+(function () {
+  const root = document.querySelector('.telepresence');
+  const svg = document.getElementById('map');
+  if (!root || !svg) return;
+  const NS = 'http://www.w3.org/2000/svg';
+  const flip = Number(svg.dataset.flip);
+  const floor = Number(svg.dataset.floor);
+  const layer = document.createElementNS(NS, 'g');
+  layer.setAttribute('id', 'obstacles');
+  svg.querySelector('#overlay').appendChild(layer);
+  function draw(o) {
+    while (layer.firstChild) layer.removeChild(layer.firstChild);
+    if (!o || o.floor !== floor) return;
+    o.points.forEach(function (p) {
+      const c = document.createElementNS(NS, 'circle');
+      c.setAttribute('class', 'obstacle');
+      c.setAttribute('r', '0.12');
+      c.setAttribute('cx', p[0]);
+      c.setAttribute('cy', flip - p[1]);
+      layer.appendChild(c);
+    });
+  }
+  function poll() {
+    fetch('/api/robots/' + encodeURIComponent(root.dataset.robot) + '/obstacles', { credentials: 'same-origin' })
+      .then(function (r) { return r.ok ? r.json() : null; })
+      .then(draw)
+      .catch(function () {})
+      .then(function () { setTimeout(poll, 500); });
+  }
+  poll();
+})();

@@ -1072,3 +1072,41 @@ async fn the_telepresence_page_shows_controls_only_to_the_slot_owner() {
     .text();
     assert!(idx.contains("your slot"), "{idx}");
 }
+
+#[tokio::test]
+async fn obstacles_from_the_depth_scan_in_map_coordinates() {
+    let s = site().await;
+    let t = login(s.addr, "bob", "bob-pass").await;
+    let none = get(s.addr, "/api/robots/cobot2/obstacles", Some(&t)).await;
+    assert_eq!(none.status, 200);
+    assert_eq!(none.json(), Value::Null);
+    s.backend.push_scan(
+        "cobot2",
+        &umr_msgs::Scan {
+            stamp: now(),
+            angle_min: 0.0,
+            angle_step: 0.1,
+            range_min_m: 0.1,
+            range_max_m: 5.0,
+            ranges: vec![Some(2.0), None],
+        },
+    );
+    let o = get(s.addr, "/api/robots/cobot2/obstacles", Some(&t))
+        .await
+        .json();
+    assert_eq!(o["floor"], 7);
+    assert_eq!(o["points"].as_array().unwrap().len(), 1);
+    // cobot2 is at (10, 5) facing 0.5 rad
+    let x = o["points"][0][0].as_f64().unwrap();
+    assert!((x - (10.0 + 2.0 * 0.5f64.cos())).abs() < 1e-9, "{o}");
+    assert_error(
+        &get(s.addr, "/api/robots/cobot9/obstacles", Some(&t)).await,
+        404,
+        "no such robot",
+    );
+    assert_error(
+        &get(s.addr, "/api/robots/cobot2/obstacles", None).await,
+        401,
+        "log in",
+    );
+}

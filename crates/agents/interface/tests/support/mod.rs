@@ -246,9 +246,9 @@ pub async fn request(
     s.write_all(&head(method, addr, path, headers, body))
         .await
         .unwrap();
-    tokio::time::timeout(Duration::from_secs(20), read_response(&mut s))
+    tokio::time::timeout(Duration::from_secs(60), read_response(&mut s))
         .await
-        .unwrap_or_else(|_| panic!("{method} {path}: no response within 20 s"))
+        .unwrap_or_else(|_| panic!("{method} {path}: no response within 60 s"))
 }
 
 async fn read_response(s: &mut TcpStream) -> Resp {

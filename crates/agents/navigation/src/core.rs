@@ -55,6 +55,8 @@ struct Run {
     progress_at: SimTime,
     /// The first time a replan found no way through.
     no_way_since: Option<SimTime>,
+    /// Why the last replan found no way.
+    no_way: Option<String>,
     last_report: Option<SimTime>,
 }
 
@@ -333,6 +335,7 @@ impl NavCore {
             follower,
             progress_at: now,
             no_way_since: None,
+            no_way: None,
             last_report: Some(now),
         })
     }
@@ -531,6 +534,7 @@ impl NavCore {
             run.best_left_m = t.distance_left_m;
             run.progress_at = now;
             run.no_way_since = None;
+            run.no_way = None;
         }
         let cruise = self.site.nav.config().speed_m_s.min(run.max_speed);
         if run
@@ -629,7 +633,16 @@ impl NavCore {
         // A chain of small overlapping discs along what was seen: it follows the obstacle's
         // outline without closing gaps that are really there.
         let clusters = cluster(&pts, BLOCKER_SPACING_M);
+        let known = |c: Point, temp: &[TempObstacle]| {
+            temp.iter()
+                .any(|t| t.blocker.floor == floor && t.blocker.shape.distance(c) < 0.05)
+        };
+        let mut new_seen = 0;
         for (c, _) in &clusters {
+            if known(*c, &self.temp) {
+                continue;
+            }
+            new_seen += 1;
             self.temp.push(TempObstacle {
                 blocker: Blocker {
                     floor,
@@ -638,13 +651,27 @@ impl NavCore {
                 until: now.plus_secs(k.obstacle_ttl_s),
             });
         }
+        if clusters.is_empty() && run.no_way_since.is_some() {
+            // What blocked the way is not seen any more (it went, or was taken away):
+            // forget the temporary obstacles around here and try the way again.
+            let r = k.path_ahead_m;
+            self.temp
+                .retain(|t| t.blocker.floor != floor || t.blocker.shape.distance(here) > r);
+        }
         let goal = run.goal;
         let id = run.goal_id;
         let give_up_s = k.give_up_s;
         let retry_s = k.retry_s;
         let stall_s = k.stall_s;
-        let planned = self.plan_points(floor, here, point(goal));
-        self.info.replans += 1;
+        // Planning that finds no way searches the whole floor, which is slow: while the
+        // same obstacles are seen and nothing new, the answer is the same.
+        let planned = match &run.no_way {
+            Some(why) if new_seen == 0 && !clusters.is_empty() => Err(why.clone()),
+            _ => {
+                self.info.replans += 1;
+                self.plan_points(floor, here, point(goal))
+            }
+        };
         let Mode::Goal(run) = &mut self.mode else {
             return None;
         };
@@ -662,9 +689,11 @@ impl NavCore {
                 run.best_left_m = run.follower.length_m();
                 run.progress_at = now;
                 run.no_way_since = None;
+                run.no_way = None;
                 Some((Twist::default(), run.max_speed))
             }
             Err(why) => {
+                run.no_way = Some(why.clone());
                 let since = *run.no_way_since.get_or_insert(now);
                 if now.secs_since(since) >= give_up_s {
                     let what = clusters

@@ -64,26 +64,40 @@ impl ObstacleMemory {
     ) {
         let n = scan.ranges.len();
         let here = Point::new(odom.x, odom.y);
-        // Carve: a remembered point inside the field of view, nearer than what its ray sees
-        // now (by a margin), is gone.
-        if n > 0 && scan.angle_step.abs() > 0.0 {
-            self.points.retain(|p| {
-                let l = to_local(odom, p.at);
-                let r = l.x.hypot(l.y);
-                let a = l.y.atan2(l.x);
-                let k = ((a - scan.angle_min) / scan.angle_step).round();
-                if k < 0.0 || k >= n as f64 || r < scan.range_min_m {
-                    return true;
-                }
-                let seen = scan.ranges[k as usize]
-                    .map(|v| v as f64)
-                    .unwrap_or(scan.range_max_m);
-                r >= seen - 0.15
-            });
-        }
         // What is nearer than the sensor's minimum range cannot be seen again (nor seen
         // gone): it is kept however old, as long as it stays that near.
         let blind_m = scan.range_min_m + 0.1;
+        // Carve: a remembered point inside the field of view, nearer than what its ray sees
+        // now (by a margin), is gone. A ray reading nothing may also mean "too near to
+        // measure": it carves only when nothing is remembered that near along it.
+        if n > 0 && scan.angle_step.abs() > 0.0 {
+            let ray_of = |p: &SeenPoint| {
+                let l = to_local(odom, p.at);
+                let r = l.x.hypot(l.y);
+                let k = ((l.y.atan2(l.x) - scan.angle_min) / scan.angle_step).round();
+                (k >= 0.0 && k < n as f64).then_some((k as usize, r))
+            };
+            let mut near_known = vec![false; n];
+            for p in &self.points {
+                if let Some((k, r)) = ray_of(p) {
+                    if r < blind_m {
+                        near_known[k] = true;
+                    }
+                }
+            }
+            self.points.retain(|p| {
+                let Some((k, r)) = ray_of(p) else {
+                    return true;
+                };
+                if r < scan.range_min_m {
+                    return true;
+                }
+                match scan.ranges[k] {
+                    Some(v) => r >= v as f64 - 0.15,
+                    None => near_known[k] || r >= scan.range_max_m - 0.15,
+                }
+            });
+        }
         self.points.retain(|p| {
             let d = p.at.dist(here);
             (now.secs_since(p.seen) <= cfg.memory_s || d < blind_m) && d <= cfg.memory_range_m

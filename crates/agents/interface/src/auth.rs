@@ -132,6 +132,13 @@ impl Sessions {
         Some(s.clone())
     }
 
+    /// Whether `token`'s session is live, without counting this as a use.
+    pub fn is_open(&self, token: &str, now: Instant) -> bool {
+        self.by_token
+            .get(token)
+            .is_some_and(|s| now.duration_since(s.last_used) < SESSION_IDLE)
+    }
+
     pub fn close(&mut self, token: &str) -> bool {
         self.by_token.remove(token).is_some()
     }

@@ -593,7 +593,11 @@ async fn api_events<B: Backend>(
     State(app): AppState<B>,
     headers: HeaderMap,
 ) -> Result<Sse<impl Stream<Item = Result<Event, std::convert::Infallible>>>, ApiError> {
-    let (s, _) = app.caller(&headers)?;
+    let (s, presented) = app.caller(&headers)?;
+    let token = match presented {
+        Presented::Bearer(t) | Presented::Cookie(t) => t,
+        Presented::None => String::new(),
+    };
     let user = s.user;
     // Subscribe before the snapshot, so nothing between the two is missed.
     let rx = app.backend.events();
@@ -604,22 +608,28 @@ async fn api_events<B: Backend>(
         .filter_map(|v| sse_event(&user, LiveEvent::Robot(Box::new(v))))
         .map(Ok)
         .collect();
-    let live = stream::unfold((rx, user), |(mut rx, user)| async move {
-        loop {
-            match rx.recv().await {
-                Ok(ev) => {
-                    if let Some(e) = sse_event(&user, ev) {
-                        return Some((Ok(e), (rx, user)));
+    // The stream ends at the first event after its session was closed (logout, expiry).
+    let live = stream::unfold(
+        (rx, user, app, token),
+        |(mut rx, user, app, token)| async move {
+            loop {
+                let e = match rx.recv().await {
+                    Ok(ev) => match sse_event(&user, ev) {
+                        Some(e) => e,
+                        None => continue,
+                    },
+                    Err(RecvError::Lagged(n)) => {
+                        Event::default().event("lagged").data(n.to_string())
                     }
+                    Err(RecvError::Closed) => return None,
+                };
+                if !app.sessions().is_open(&token, Instant::now()) {
+                    return None;
                 }
-                Err(RecvError::Lagged(n)) => {
-                    let e = Event::default().event("lagged").data(n.to_string());
-                    return Some((Ok(e), (rx, user)));
-                }
-                Err(RecvError::Closed) => return None,
+                return Some((Ok(e), (rx, user, app, token)));
             }
-        }
-    });
+        },
+    );
     Ok(Sse::new(stream::iter(snapshot).chain(live)).keep_alive(KeepAlive::default()))
 }
 

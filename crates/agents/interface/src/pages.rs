@@ -434,6 +434,8 @@ pub fn bookings(
             h2 { "Past" }
             @if past.is_empty() { p #no-past { "No past bookings." } }
             @else { (bookings_table("past", &past, ctx, true, admin_view)) }
+            // Statuses follow the booking events live.
+            script src="/static/live.js" {}
         },
     )
 }

@@ -660,6 +660,16 @@ async fn events_stream_robot_states_and_only_the_callers_bookings() {
     let b: Value = serde_json::from_str(&data).unwrap();
     assert_eq!(b["id"], id);
     assert_eq!(b["user"], "alice");
+
+    // After logout the stream ends at the next event.
+    assert_eq!(
+        send_json(s.addr, "POST", "/api/logout", Some(&alice), &json!(null))
+            .await
+            .status,
+        200
+    );
+    s.backend.push_state(robot_state("cobot2", 13.0, 5.0, 3000));
+    assert_eq!(ev.next(Duration::from_secs(5)).await, None);
 }
 
 #[tokio::test]

@@ -360,16 +360,17 @@ impl SseReader {
                 r.in_body = true;
                 break status;
             }
-            r.fill().await;
+            assert!(r.fill().await, "the event stream closed before its head");
         };
         (status, r)
     }
 
-    async fn fill(&mut self) {
+    /// Reads more; false when the server closed the stream.
+    async fn fill(&mut self) -> bool {
         let mut buf = vec![0u8; 4096];
         let n = self.stream.read(&mut buf).await.unwrap();
-        assert!(n > 0, "the event stream closed");
         self.raw.extend_from_slice(&buf[..n]);
+        n > 0
     }
 
     /// Moves whole chunks from `raw` into `body`.
@@ -390,7 +391,8 @@ impl SseReader {
         }
     }
 
-    /// The next event other than keep-alive comments: (event name, data).
+    /// The next event other than keep-alive comments: (event name, data); `None` when none
+    /// came within `within` or the stream ended.
     pub async fn next(&mut self, within: Duration) -> Option<(String, String)> {
         tokio::time::timeout(within, async {
             loop {
@@ -408,14 +410,17 @@ impl SseReader {
                         }
                     }
                     if !data.is_empty() {
-                        return (event, data);
+                        return Some((event, data));
                     }
                     continue;
                 }
-                self.fill().await;
+                if !self.fill().await {
+                    return None;
+                }
             }
         })
         .await
         .ok()
+        .flatten()
     }
 }

@@ -21,6 +21,8 @@ enum Command {
     User(cmd::user::UserArgs),
     /// Look into the kbase: travel-time calibration from recorded legs.
     Kbase(cmd::kbase::KbaseArgs),
+    /// Building maps: check, render, route, generate the default map, benchmark.
+    Map(cmd::map::MapArgs),
 }
 
 #[tokio::main]
@@ -36,6 +38,7 @@ async fn main() -> std::process::ExitCode {
     let result: anyhow::Result<std::process::ExitCode> = match cli.command {
         Command::User(args) => cmd::user::run(args),
         Command::Kbase(args) => cmd::kbase::run(args),
+        Command::Map(args) => cmd::map::run(args),
     };
     match result {
         Ok(code) => code,

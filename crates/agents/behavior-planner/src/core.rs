@@ -14,7 +14,7 @@ use umr_msgs::{
 };
 
 use crate::config::PlannerConfig;
-use crate::plan::{plan_task, plan_trip, Action, Plan, TaskOptions};
+use crate::plan::{plan_task, plan_trip, Action, Plan, PlanError, TaskOptions};
 use crate::site::Site;
 
 /// Timer id of the periodic status; wait timers count up from 1.
@@ -105,6 +105,15 @@ struct Run {
     progress: String,
 }
 
+/// A task accepted while the robot rides an elevator on its way home: it starts when the ride
+/// ends (a plan made before would start on the wrong floor).
+#[derive(Debug, Clone)]
+struct Deferred {
+    booking_id: u64,
+    spec: TaskSpec,
+    user: String,
+}
+
 #[derive(Debug, Clone)]
 enum Phase {
     Idle,
@@ -127,6 +136,7 @@ pub struct BehaviorPlanner {
     charge_retry_at: Option<SimTime>,
     /// Why the robot is idle away from home (a trip home failed), for the status.
     stranded: Option<String>,
+    deferred: Option<Deferred>,
     last_status: Option<PlanStatus>,
 }
 
@@ -149,6 +159,7 @@ impl BehaviorPlanner {
             next_timer: 1,
             charge_retry_at: None,
             stranded: None,
+            deferred: None,
             last_status: None,
         }
     }
@@ -165,6 +176,15 @@ impl BehaviorPlanner {
 
     /// What the planner is doing, as it reports it.
     pub fn status(&self, now: SimTime) -> PlanStatus {
+        if let (Some(d), Phase::Run(run)) = (&self.deferred, &self.phase) {
+            return PlanStatus {
+                stamp: now,
+                mode: PlanMode::Executing,
+                booking_id: Some(d.booking_id),
+                step: Some("wait for the elevator ride to end".into()),
+                progress: Some(run.progress.clone()).filter(|p| !p.is_empty()),
+            };
+        }
         let (mode, booking_id, step, progress) = match &self.phase {
             Phase::Idle => (PlanMode::Idle, None, None, self.stranded.clone()),
             Phase::Charging => (
@@ -270,7 +290,23 @@ impl BehaviorPlanner {
             TaskCommand::Abort { booking_id, reason } => {
                 let current = matches!(&self.phase, Phase::Run(r)
                     if matches!(r.purpose, Purpose::Task { booking_id: b, .. } if b == booking_id));
-                if current {
+                if self
+                    .deferred
+                    .as_ref()
+                    .is_some_and(|d| d.booking_id == booking_id)
+                {
+                    self.deferred = None;
+                    self.event(
+                        TaskEvent::Failed {
+                            booking_id,
+                            stamp: now,
+                            reason: FailureReason::Aborted,
+                            detail: reason,
+                            distance_m: 0.0,
+                        },
+                        out,
+                    );
+                } else if current {
                     let why = format!("This task was aborted: {reason}.");
                     self.fail(now, FailureReason::Aborted, reason, &why, out);
                 } else {
@@ -329,18 +365,25 @@ impl BehaviorPlanner {
                 return;
             }
         }
-        let opts = TaskOptions {
-            escort_speed_mps: self.cfg.escort_speed_mps,
+        if let Some(d) = &self.deferred {
+            if d.booking_id != booking_id {
+                let detail = format!("busy with booking {}", d.booking_id);
+                self.refuse(now, booking_id, detail, out);
+            }
+            return;
+        }
+        // Riding an elevator home: the task starts on the floor the ride ends on.
+        let riding_to = match &self.phase {
+            Phase::Run(run) => match run.wait {
+                Wait::Ride { to_floor, .. } => Some(to_floor),
+                _ => None,
+            },
+            _ => None,
         };
-        let plan = match plan_task(spec, user, self.floor, &self.site, opts) {
+        let plan = match self.plan_for(spec, user, riding_to.unwrap_or(self.floor)) {
             Ok(plan) => plan,
             Err(e) => return self.refuse(now, booking_id, e.to_string(), out),
         };
-        // A trip home (or to charge with enough battery left) gives way to the new task.
-        if let Some(run) = self.take_run() {
-            self.stop_wait(now, &run, out);
-        }
-        self.stranded = None;
         self.event(
             TaskEvent::Accepted {
                 booking_id,
@@ -348,6 +391,41 @@ impl BehaviorPlanner {
             },
             out,
         );
+        if riding_to.is_some() {
+            out.log(
+                Level::INFO,
+                format!("booking {booking_id} starts when the elevator ride ends"),
+            );
+            self.deferred = Some(Deferred {
+                booking_id,
+                spec: spec.clone(),
+                user: user.to_string(),
+            });
+            return;
+        }
+        self.begin_task(now, booking_id, user, plan, out);
+    }
+
+    fn plan_for(&self, spec: &TaskSpec, user: &str, floor: i32) -> Result<Plan, PlanError> {
+        let opts = TaskOptions {
+            escort_speed_mps: self.cfg.escort_speed_mps,
+        };
+        plan_task(spec, user, floor, &self.site, opts)
+    }
+
+    /// Starts an accepted task, cutting short a trip home or to charge.
+    fn begin_task(
+        &mut self,
+        now: SimTime,
+        booking_id: u64,
+        user: &str,
+        plan: Plan,
+        out: &mut Outputs,
+    ) {
+        if let Some(run) = self.take_run() {
+            self.stop_wait(now, &run, out);
+        }
+        self.stranded = None;
         self.phase = Phase::Run(Box::new(Run {
             purpose: Purpose::Task {
                 booking_id,
@@ -360,6 +438,45 @@ impl BehaviorPlanner {
             progress: String::new(),
         }));
         self.advance(now, out);
+    }
+
+    /// Starts the task that waited for an elevator ride, from the floor the robot is on now.
+    fn start_deferred(&mut self, now: SimTime, out: &mut Outputs) {
+        let Some(d) = self.deferred.take() else {
+            return;
+        };
+        if let Some(b) = self
+            .battery
+            .as_ref()
+            .filter(|b| b.charge < self.cfg.min_start_battery)
+        {
+            let detail = format!(
+                "battery at {:.0}% is below the {:.0}% needed to start a task",
+                b.charge * 100.0,
+                self.cfg.min_start_battery * 100.0
+            );
+            let failed = TaskEvent::Failed {
+                booking_id: d.booking_id,
+                stamp: now,
+                reason: FailureReason::LowBattery,
+                detail,
+                distance_m: 0.0,
+            };
+            return self.event(failed, out);
+        }
+        match self.plan_for(&d.spec, &d.user, self.floor) {
+            Ok(plan) => self.begin_task(now, d.booking_id, &d.user, plan, out),
+            Err(e) => self.event(
+                TaskEvent::Failed {
+                    booking_id: d.booking_id,
+                    stamp: now,
+                    reason: FailureReason::Refused,
+                    detail: e.to_string(),
+                    distance_m: 0.0,
+                },
+                out,
+            ),
+        }
     }
 
     // ---- executing the plan --------------------------------------------------------------
@@ -586,6 +703,20 @@ impl BehaviorPlanner {
                 }
             }
             Purpose::Home | Purpose::Charge => {
+                if reason == FailureReason::LowBattery {
+                    if let Some(d) = self.deferred.take() {
+                        self.event(
+                            TaskEvent::Failed {
+                                booking_id: d.booking_id,
+                                stamp: now,
+                                reason: FailureReason::LowBattery,
+                                detail: detail.clone(),
+                                distance_m: 0.0,
+                            },
+                            out,
+                        );
+                    }
+                }
                 if reason == FailureReason::LowBattery && run.purpose == Purpose::Home {
                     return self.go_charge(now, why, out);
                 }
@@ -608,6 +739,7 @@ impl BehaviorPlanner {
                     out,
                 );
                 self.stranded = Some(format!("Could not get to {place}: {detail}"));
+                self.start_deferred(now, out);
             }
         }
     }
@@ -792,6 +924,12 @@ impl BehaviorPlanner {
                 out.cancel_timer(*timer);
                 self.floor = floor;
                 self.last_pose = None;
+                if self.deferred.is_some() {
+                    if let Phase::Run(run) = &mut self.phase {
+                        run.wait = Wait::Nothing;
+                    }
+                    return self.start_deferred(now, out);
+                }
                 self.step_done(now, out);
             }
         }

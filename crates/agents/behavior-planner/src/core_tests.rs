@@ -1068,3 +1068,121 @@ fn status_is_repeated_and_published_on_change() {
     assert_eq!(last.mode, PlanMode::Executing);
     assert_eq!(last.booking_id, Some(40));
 }
+
+/// A robot on floor 5 after a task, riding the elevator home to floor 7.
+fn riding_home() -> World {
+    let mut w = World::new();
+    w.start(
+        50,
+        TaskSpec::GoToRoom {
+            room: "5101".into(),
+        },
+        "bob",
+    );
+    while w.done().is_none() {
+        w.respond();
+    }
+    assert_eq!(w.p.floor(), 5);
+    while w.wait_kind() != "ride" {
+        w.respond();
+    }
+    w
+}
+
+#[test]
+fn a_task_booked_during_the_ride_home_starts_when_the_ride_ends() {
+    let mut w = riding_home();
+    let goals = w.nav().len();
+    w.start(
+        51,
+        TaskSpec::GoToRoom {
+            room: "7412".into(),
+        },
+        "carol",
+    );
+    assert!(w
+        .events()
+        .iter()
+        .any(|e| matches!(e, TaskEvent::Accepted { booking_id: 51, .. })));
+    assert_eq!(w.nav().len(), goals, "nothing moves during the ride");
+    let s = w.status();
+    assert_eq!((s.mode, s.booking_id), (PlanMode::Executing, Some(51)));
+    // Another booking meanwhile is refused, a repeat ignored.
+    w.start(
+        52,
+        TaskSpec::GoToRoom {
+            room: "7005".into(),
+        },
+        "dan",
+    );
+    w.start(
+        51,
+        TaskSpec::GoToRoom {
+            room: "7412".into(),
+        },
+        "carol",
+    );
+    let refused: Vec<u64> = w
+        .events()
+        .iter()
+        .filter_map(|e| match e {
+            TaskEvent::Failed {
+                booking_id,
+                reason: FailureReason::Refused,
+                ..
+            } => Some(*booking_id),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(refused, [52]);
+    // The ride ends on floor 7: the task starts there, straight to 7412.
+    w.arrive_floor(7);
+    assert_eq!(w.goal_name(), "7412");
+    assert_eq!(w.texts().last().unwrap(), "Going to 7412");
+    w.drive_and_arrive(5.0, 10.0);
+    assert_eq!(
+        w.done().map(|d| d.0),
+        Some(50),
+        "the first task's Done is still first"
+    );
+    assert!(w
+        .events()
+        .iter()
+        .any(|e| matches!(e, TaskEvent::Done { booking_id: 51, .. })));
+}
+
+#[test]
+fn a_deferred_task_can_be_aborted_and_survives_a_stuck_elevator() {
+    let mut w = riding_home();
+    w.start(
+        53,
+        TaskSpec::GoToRoom {
+            room: "7412".into(),
+        },
+        "carol",
+    );
+    w.abort(53);
+    assert!(w.events().iter().any(|e| matches!(
+        e,
+        TaskEvent::Failed {
+            booking_id: 53,
+            reason: FailureReason::Aborted,
+            ..
+        }
+    )));
+    w.arrive_floor(7);
+    assert_eq!(w.goal_name(), "lobby-A-7", "the trip home goes on");
+
+    let mut w = riding_home();
+    w.start(
+        54,
+        TaskSpec::GoToRoom {
+            room: "5101".into(),
+        },
+        "carol",
+    );
+    w.wait(181.0); // the elevator never arrives: still on floor 5
+    assert_eq!(w.p.floor(), 5);
+    assert_eq!(w.goal_name(), "5101", "the task starts where the robot is");
+    assert_eq!(w.status().booking_id, Some(54));
+}

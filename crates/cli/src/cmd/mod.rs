@@ -1,3 +1,4 @@
 //! One module per verb of `umr`.
 pub mod kbase;
+pub mod map;
 pub mod user;

@@ -6,6 +6,7 @@
 //! core on the bus ([`run_agent`] is `umr agent kbase`). See `docs/kbase.md`.
 
 pub mod agent;
+pub mod bench;
 pub mod calibration;
 pub mod core;
 pub mod migrations;

@@ -1,4 +1,4 @@
-//! `umr kbase`: look into the kbase file (travel-time calibration, for now).
+//! `umr kbase`: look into the kbase file (travel-time calibration) and measure the store.
 
 use std::process::ExitCode;
 
@@ -32,10 +32,37 @@ enum KbaseCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Measure the store: durable booking writes, reads, state recording, fitting, login.
+    /// Build with --release for meaningful figures.
+    Bench {
+        /// Bookings to write.
+        #[arg(long, default_value_t = 200)]
+        bookings: usize,
+        /// Where to put the scratch file (the disk under test).
+        #[arg(long, default_value_os_t = std::env::temp_dir())]
+        dir: std::path::PathBuf,
+    },
 }
 
 pub fn run(args: KbaseArgs) -> anyhow::Result<ExitCode> {
     match args.command {
+        KbaseCommand::Bench { bookings, dir } => {
+            let results = umr_kbase::bench::run(&dir, bookings)?;
+            println!(
+                "kbase bench: {bookings} bookings, scratch file in {}",
+                dir.display()
+            );
+            println!(
+                "{:<46} {:>7} {:>10} {:>10} {:>10}",
+                "OPERATION", "N", "p50", "p95", "max"
+            );
+            for t in results {
+                println!(
+                    "{:<46} {:>7} {:>10.3?} {:>10.3?} {:>10.3?}",
+                    t.what, t.count, t.p50, t.p95, t.max
+                );
+            }
+        }
         KbaseCommand::Legs {
             robot,
             nominal_speed,
@@ -76,10 +103,12 @@ pub fn run(args: KbaseArgs) -> anyhow::Result<ExitCode> {
                     "{}: duration = {:.1} s + distance / {:.3} m/s  ({method}; {} legs, {} fitted, {} outliers)",
                     f.robot, f.intercept_s, f.speed_mps, f.legs_total, f.legs_used, f.outliers
                 );
-                println!(
-                    "  median |error| {:.1} s (nominal model: {:.1} s), inlier RMSE {:.1} s",
-                    f.median_abs_error_s, f.nominal_median_abs_error_s, f.inlier_rmse_s
-                );
+                if f.legs_used > 0 {
+                    println!(
+                        "  median |error| {:.1} s (nominal model: {:.1} s), inlier RMSE {:.1} s",
+                        f.median_abs_error_s, f.nominal_median_abs_error_s, f.inlier_rmse_s
+                    );
+                }
                 if let Some(note) = &f.note {
                     println!("  {note}");
                 }

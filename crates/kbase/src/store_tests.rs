@@ -1003,3 +1003,33 @@ fn legs_are_recorded_and_listed_newest_first() {
         Err(StoreError::Invalid { .. })
     ));
 }
+
+#[test]
+fn two_handles_on_one_file_see_each_others_commits() {
+    // The agent and a `umr user` command open the same file at once.
+    let (_d, path) = tmp();
+    let mut agent = Store::open(&path).unwrap();
+    let mut cli = Store::open(&path).unwrap();
+    let mut ids = vec![];
+    for i in 0..10 {
+        let store = if i % 2 == 0 { &mut agent } else { &mut cli };
+        ids.push(
+            store
+                .create_booking(&request("ann", transport("x"), None), SimTime(i))
+                .unwrap()
+                .id,
+        );
+    }
+    ids.sort();
+    ids.dedup();
+    assert_eq!(ids.len(), 10, "ids collided");
+    cli.add_user("bob", "pw", false, false).unwrap();
+    assert!(matches!(
+        agent.authenticate("bob", "pw").unwrap(),
+        AuthReply::Accepted { .. }
+    ));
+    assert_eq!(
+        agent.list_bookings(&ListBookings::default()).unwrap().len(),
+        10
+    );
+}

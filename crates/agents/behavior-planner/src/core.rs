@@ -426,11 +426,17 @@ impl BehaviorPlanner {
             self.stop_wait(now, &run, out);
         }
         self.stranded = None;
+        let purpose = Purpose::Task {
+            booking_id,
+            user: user.to_string(),
+        };
+        self.run(now, purpose, plan, out);
+    }
+
+    /// Starts carrying out `plan`.
+    fn run(&mut self, now: SimTime, purpose: Purpose, plan: Plan, out: &mut Outputs) {
         self.phase = Phase::Run(Box::new(Run {
-            purpose: Purpose::Task {
-                booking_id,
-                user: user.to_string(),
-            },
+            purpose,
             plan,
             index: 0,
             wait: Wait::Nothing,
@@ -773,17 +779,7 @@ impl BehaviorPlanner {
         out: &mut Outputs,
     ) {
         match plan_trip(place, announce, self.floor, &self.site) {
-            Ok(plan) => {
-                self.phase = Phase::Run(Box::new(Run {
-                    purpose,
-                    plan,
-                    index: 0,
-                    wait: Wait::Nothing,
-                    odometer_at_start_m: self.odometer_m,
-                    progress: String::new(),
-                }));
-                self.advance(now, out);
-            }
+            Ok(plan) => self.run(now, purpose, plan, out),
             Err(e) => {
                 out.log(Level::ERROR, format!("cannot plan a trip to {place}: {e}"));
                 self.phase = Phase::Idle;

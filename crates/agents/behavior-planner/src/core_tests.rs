@@ -6,32 +6,15 @@ use serde::Serialize;
 use umr_agent::Output;
 
 use super::*;
-use crate::site::{ElevatorStop, SiteElevator};
 
 const R: &str = "cobot2";
 
 fn site() -> Site {
-    Site::default()
-        .with_place("7705", 7)
-        .with_place("7005", 7)
-        .with_place("7412", 7)
-        .with_place("dock-7", 7)
-        .with_place("5101", 5)
-        .with_elevator(SiteElevator {
-            name: "A".into(),
-            stops: [7, 5]
-                .into_iter()
-                .map(|floor| ElevatorStop {
-                    floor,
-                    lobby: format!("lobby-A-{floor}"),
-                    car: Some(Pose {
-                        x: 10.0,
-                        y: 2.0,
-                        theta: 0.0,
-                    }),
-                })
-                .collect(),
-        })
+    crate::site::fixture()
+}
+
+fn goto(room: &str) -> TaskSpec {
+    TaskSpec::GoToRoom { room: room.into() }
 }
 
 fn transport(from: &str, to: &str) -> TaskSpec {
@@ -448,13 +431,7 @@ fn running_example_step_by_step() {
 #[test]
 fn go_to_room() {
     let mut w = World::new();
-    w.start(
-        1,
-        TaskSpec::GoToRoom {
-            room: "7412".into(),
-        },
-        "bob",
-    );
+    w.start(1, goto("7412"), "bob");
     assert_eq!(w.texts(), ["Going to 7412"]);
     assert_eq!(w.goal_name(), "7412");
     w.drive_and_arrive(12.0, 20.0);
@@ -762,13 +739,7 @@ fn a_blocked_path_fails_and_goes_home() {
 #[test]
 fn a_leg_that_never_ends_times_out() {
     let mut w = World::new();
-    w.start(
-        6,
-        TaskSpec::GoToRoom {
-            room: "7412".into(),
-        },
-        "bob",
-    );
+    w.start(6, goto("7412"), "bob");
     let goal = w.goal().0;
     w.wait(901.0);
     let (_, reason, _) = w.failure().unwrap();
@@ -780,13 +751,7 @@ fn a_leg_that_never_ends_times_out() {
 #[test]
 fn an_elevator_that_never_arrives_times_out() {
     let mut w = World::new();
-    w.start(
-        8,
-        TaskSpec::GoToRoom {
-            room: "5101".into(),
-        },
-        "bob",
-    );
+    w.start(8, goto("5101"), "bob");
     for _ in 0..4 {
         w.respond(); // lobby, call button, into the car, floor button
     }
@@ -819,13 +784,7 @@ fn low_battery_abandons_the_task_and_charges() {
     w.drive_and_arrive(10.0, 20.0);
     assert_eq!(w.status().mode, PlanMode::Charging);
     // A task now is refused: not enough charge.
-    w.start(
-        11,
-        TaskSpec::GoToRoom {
-            room: "7412".into(),
-        },
-        "bob",
-    );
+    w.start(11, goto("7412"), "bob");
     let refused = w.events().into_iter().any(|e| {
         matches!(
             e,
@@ -960,27 +919,9 @@ fn abort_during_telepresence_stops_driving() {
 #[test]
 fn refuses_while_busy_or_for_unknown_places_and_ignores_stale_aborts() {
     let mut w = World::new();
-    w.start(
-        20,
-        TaskSpec::GoToRoom {
-            room: "7412".into(),
-        },
-        "bob",
-    );
-    w.start(
-        21,
-        TaskSpec::GoToRoom {
-            room: "7005".into(),
-        },
-        "carol",
-    );
-    w.start(
-        20,
-        TaskSpec::GoToRoom {
-            room: "7412".into(),
-        },
-        "bob",
-    ); // a repeat: ignored
+    w.start(20, goto("7412"), "bob");
+    w.start(21, goto("7005"), "carol");
+    w.start(20, goto("7412"), "bob"); // a repeat: ignored
     let failed: Vec<(u64, FailureReason)> = w
         .events()
         .into_iter()
@@ -1007,23 +948,11 @@ fn refuses_while_busy_or_for_unknown_places_and_ignores_stale_aborts() {
 #[test]
 fn a_task_preempts_the_trip_home() {
     let mut w = World::new();
-    w.start(
-        30,
-        TaskSpec::GoToRoom {
-            room: "7412".into(),
-        },
-        "bob",
-    );
+    w.start(30, goto("7412"), "bob");
     w.drive_and_arrive(10.0, 20.0);
     assert_eq!(w.goal_name(), "dock-7");
     let home = w.goal().0;
-    w.start(
-        31,
-        TaskSpec::GoToRoom {
-            room: "7005".into(),
-        },
-        "bob",
-    );
+    w.start(31, goto("7005"), "bob");
     assert!(w.nav().contains(&NavCommand::Cancel { goal_id: home }));
     assert_eq!(w.goal_name(), "7005");
     assert_eq!(w.status().booking_id, Some(31));
@@ -1057,13 +986,7 @@ fn status_is_repeated_and_published_on_change() {
     assert_eq!(n, 1);
     w.wait(3.5);
     assert_eq!(w.published::<PlanStatus>(&w.keys.status).len(), 4);
-    w.start(
-        40,
-        TaskSpec::GoToRoom {
-            room: "7412".into(),
-        },
-        "bob",
-    );
+    w.start(40, goto("7412"), "bob");
     let last = w.published::<PlanStatus>(&w.keys.status).pop().unwrap();
     assert_eq!(last.mode, PlanMode::Executing);
     assert_eq!(last.booking_id, Some(40));
@@ -1072,13 +995,7 @@ fn status_is_repeated_and_published_on_change() {
 /// A robot on floor 5 after a task, riding the elevator home to floor 7.
 fn riding_home() -> World {
     let mut w = World::new();
-    w.start(
-        50,
-        TaskSpec::GoToRoom {
-            room: "5101".into(),
-        },
-        "bob",
-    );
+    w.start(50, goto("5101"), "bob");
     while w.done().is_none() {
         w.respond();
     }
@@ -1093,13 +1010,7 @@ fn riding_home() -> World {
 fn a_task_booked_during_the_ride_home_starts_when_the_ride_ends() {
     let mut w = riding_home();
     let goals = w.nav().len();
-    w.start(
-        51,
-        TaskSpec::GoToRoom {
-            room: "7412".into(),
-        },
-        "carol",
-    );
+    w.start(51, goto("7412"), "carol");
     assert!(w
         .events()
         .iter()
@@ -1108,20 +1019,8 @@ fn a_task_booked_during_the_ride_home_starts_when_the_ride_ends() {
     let s = w.status();
     assert_eq!((s.mode, s.booking_id), (PlanMode::Executing, Some(51)));
     // Another booking meanwhile is refused, a repeat ignored.
-    w.start(
-        52,
-        TaskSpec::GoToRoom {
-            room: "7005".into(),
-        },
-        "dan",
-    );
-    w.start(
-        51,
-        TaskSpec::GoToRoom {
-            room: "7412".into(),
-        },
-        "carol",
-    );
+    w.start(52, goto("7005"), "dan");
+    w.start(51, goto("7412"), "carol");
     let refused: Vec<u64> = w
         .events()
         .iter()
@@ -1154,13 +1053,7 @@ fn a_task_booked_during_the_ride_home_starts_when_the_ride_ends() {
 #[test]
 fn a_deferred_task_can_be_aborted_and_survives_a_stuck_elevator() {
     let mut w = riding_home();
-    w.start(
-        53,
-        TaskSpec::GoToRoom {
-            room: "7412".into(),
-        },
-        "carol",
-    );
+    w.start(53, goto("7412"), "carol");
     w.abort(53);
     assert!(w.events().iter().any(|e| matches!(
         e,
@@ -1174,13 +1067,7 @@ fn a_deferred_task_can_be_aborted_and_survives_a_stuck_elevator() {
     assert_eq!(w.goal_name(), "lobby-A-7", "the trip home goes on");
 
     let mut w = riding_home();
-    w.start(
-        54,
-        TaskSpec::GoToRoom {
-            room: "5101".into(),
-        },
-        "carol",
-    );
+    w.start(54, goto("5101"), "carol");
     w.wait(181.0); // the elevator never arrives: still on floor 5
     assert_eq!(w.p.floor(), 5);
     assert_eq!(w.goal_name(), "5101", "the task starts where the robot is");

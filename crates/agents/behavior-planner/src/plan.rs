@@ -447,30 +447,10 @@ pub fn plan_trip(place: &str, announce: &str, floor: i32, site: &Site) -> Result
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::site::{ElevatorStop, SiteElevator};
     use umr_msgs::Pose;
 
-    pub(crate) fn site() -> Site {
-        Site::default()
-            .with_place("7705", 7)
-            .with_place("7005", 7)
-            .with_place("dock-7", 7)
-            .with_place("5101", 5)
-            .with_elevator(SiteElevator {
-                name: "A".into(),
-                stops: [7, 5]
-                    .into_iter()
-                    .map(|floor| ElevatorStop {
-                        floor,
-                        lobby: format!("lobby-A-{floor}"),
-                        car: Some(Pose {
-                            x: 10.0,
-                            y: 2.0,
-                            theta: 0.0,
-                        }),
-                    })
-                    .collect(),
-            })
+    fn site() -> Site {
+        crate::site::fixture()
     }
 
     const OPTS: TaskOptions = TaskOptions {

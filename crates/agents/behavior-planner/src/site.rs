@@ -147,36 +147,41 @@ impl Site {
     }
 }
 
+/// The site the planner's unit tests use: floors 7 and 5 joined by elevator A (lobbies
+/// `lobby-A-7`, `lobby-A-5`, the car at (10, 2)), offices 7705, 7005, 7412 and 5101, the dock
+/// `dock-7`.
+#[cfg(test)]
+pub(crate) fn fixture() -> Site {
+    Site::default()
+        .with_place("7705", 7)
+        .with_place("7005", 7)
+        .with_place("7412", 7)
+        .with_place("dock-7", 7)
+        .with_place("5101", 5)
+        .with_elevator(SiteElevator {
+            name: "A".into(),
+            stops: [7, 5]
+                .into_iter()
+                .map(|floor| ElevatorStop {
+                    floor,
+                    lobby: format!("lobby-A-{floor}"),
+                    car: Some(Pose {
+                        x: 10.0,
+                        y: 2.0,
+                        theta: 0.0,
+                    }),
+                })
+                .collect(),
+        })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    pub(crate) fn two_floors() -> Site {
-        Site::default()
-            .with_place("7705", 7)
-            .with_place("7005", 7)
-            .with_place("dock-7", 7)
-            .with_place("5101", 5)
-            .with_elevator(SiteElevator {
-                name: "A".into(),
-                stops: vec![
-                    ElevatorStop {
-                        floor: 7,
-                        lobby: "lobby-A-7".into(),
-                        car: Some(Pose::default()),
-                    },
-                    ElevatorStop {
-                        floor: 5,
-                        lobby: "lobby-A-5".into(),
-                        car: Some(Pose::default()),
-                    },
-                ],
-            })
-    }
-
     #[test]
     fn floors_and_rides() {
-        let site = two_floors();
+        let site = fixture();
         assert_eq!(site.floor_of("5101"), Ok(5));
         assert_eq!(site.floor_of("lobby-A-7"), Ok(7));
         assert!(matches!(site.floor_of("9999"), Err(SiteError::UnknownPlace(p)) if p == "9999"));

@@ -194,6 +194,17 @@ impl Trial {
         Ok(())
     }
 
+    /// Adds a person wandering between the locations of `floor` in the sim.
+    pub fn add_wanderer(&mut self, id: &str, floor: i32) -> Result<(), SimError> {
+        self.world.command(&SimCommand::AddWanderer {
+            id: id.to_string(),
+            floor,
+            locations: Vec::new(),
+        })?;
+        self.people.push(id.to_string());
+        Ok(())
+    }
+
     fn feed(&mut self, key: String, payload: Vec<u8>, timed: bool) {
         let now = self.world.now();
         let t0 = Instant::now();

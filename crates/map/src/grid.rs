@@ -4,13 +4,14 @@
 //! planner needs. A cell is *traversable* when that distance is at least the required
 //! clearance (robot radius + margin).
 //!
-//! Guarantee for segments checked by [`FloorGrid::segment_free`]: samples are taken every half
-//! cell and each must fall in a traversable cell. The distance to obstacles is 1-Lipschitz, a
-//! sample is at most `cell·√2/2` from its cell's centre and any point of the segment at most
-//! `cell/4` from a sample, so every point of an accepted segment keeps at least
-//! `required − cell·(√2/2 + 1/4)` from every obstacle (0.35 − 0.096 = 0.254 m with the
-//! defaults: more than the robot's 0.25 m radius). [`FloorGrid::guaranteed_clearance_m`]
-//! returns that figure.
+//! Guarantee for segments checked by [`FloorGrid::segment_free`]: it walks every cell the
+//! segment crosses; in each, the stored distance minus the farthest the segment comes from
+//! that cell's centre is a lower bound of the clearance of every point of the segment in the
+//! cell (the distance to obstacles is 1-Lipschitz), and it must be at least
+//! `required − cell·√2/2`: 0.35 − 0.071 = 0.279 m with the defaults, more than the robot's
+//! 0.25 m radius. [`FloorGrid::guaranteed_clearance_m`] returns that figure. (Nodes need the
+//! full `required` at their cell centre; the slack on segments lets a path graze a corner
+//! along its tangent instead of swinging wide of it.)
 
 use std::collections::VecDeque;
 
@@ -160,7 +161,7 @@ impl FloorGrid {
 
     /// The clearance every accepted segment keeps at least (see the module docs).
     pub fn guaranteed_clearance_m(&self) -> f64 {
-        self.required_m - self.cell_m * (std::f64::consts::FRAC_1_SQRT_2 + 0.25)
+        self.required_m - self.cell_m * std::f64::consts::FRAC_1_SQRT_2
     }
 
     pub fn traversable_index(&self, k: usize) -> bool {
@@ -184,49 +185,158 @@ impl FloorGrid {
         self.component[k]
     }
 
-    /// Whether a robot can drive straight from `a` to `b` keeping the required clearance
-    /// (sampled every half cell; see the module docs for the guarantee).
+    /// Whether a robot can drive straight from `a` to `b` keeping the required clearance up
+    /// to the grid's resolution (see the module docs for the guarantee).
     pub fn segment_free(&self, a: Point, b: Point) -> bool {
-        let len = a.dist(b);
-        let step = self.cell_m * 0.5;
-        let n = (len / step).ceil() as usize;
-        for s in 0..=n {
-            let t = if n == 0 { 0.0 } else { s as f64 / n as f64 };
-            if !self.traversable(a.lerp(b, t)) {
+        let floor = self.required_m - self.cell_m * std::f64::consts::FRAC_1_SQRT_2;
+        // Walk the cells the segment crosses (Amanatides–Woo). In each, the stored distance
+        // minus the farthest the segment gets from the cell's centre bounds the clearance of
+        // every point of the segment inside the cell from below (1-Lipschitz).
+        let fx = (a.x - self.origin.x) / self.cell_m;
+        let fy = (a.y - self.origin.y) / self.cell_m;
+        let gx = (b.x - self.origin.x) / self.cell_m;
+        let gy = (b.y - self.origin.y) / self.cell_m;
+        if !(fx.is_finite() && fy.is_finite() && gx.is_finite() && gy.is_finite()) {
+            return false;
+        }
+        let (nx, ny) = (self.nx as f64, self.ny as f64);
+        if fx < 0.0
+            || fy < 0.0
+            || gx < 0.0
+            || gy < 0.0
+            || fx >= nx
+            || gx >= nx
+            || fy >= ny
+            || gy >= ny
+        {
+            return false;
+        }
+        let (dx, dy) = (gx - fx, gy - fy);
+        let (mut i, mut j) = (fx as i64, fy as i64);
+        let (ei, ej) = (gx as i64, gy as i64);
+        let step_i: i64 = if dx > 0.0 { 1 } else { -1 };
+        let step_j: i64 = if dy > 0.0 { 1 } else { -1 };
+        let t_delta_x = if dx != 0.0 {
+            (1.0 / dx).abs()
+        } else {
+            f64::INFINITY
+        };
+        let t_delta_y = if dy != 0.0 {
+            (1.0 / dy).abs()
+        } else {
+            f64::INFINITY
+        };
+        let mut t_max_x = if dx > 0.0 {
+            ((i + 1) as f64 - fx) / dx
+        } else if dx < 0.0 {
+            (i as f64 - fx) / dx
+        } else {
+            f64::INFINITY
+        };
+        let mut t_max_y = if dy > 0.0 {
+            ((j + 1) as f64 - fy) / dy
+        } else if dy < 0.0 {
+            (j as f64 - fy) / dy
+        } else {
+            f64::INFINITY
+        };
+        let mut t_in = 0.0f64;
+        // In cell units: the cell centre is (i + 0.5, j + 0.5).
+        let far_from_centre = |i: i64, j: i64, t0: f64, t1: f64| {
+            let (cx, cy) = (i as f64 + 0.5, j as f64 + 0.5);
+            let d0 = (fx + dx * t0 - cx).hypot(fy + dy * t0 - cy);
+            let d1 = (fx + dx * t1 - cx).hypot(fy + dy * t1 - cy);
+            d0.max(d1) * self.cell_m
+        };
+        // At most one step per cell boundary crossed, plus slack for rounding.
+        let max_steps = (ei - i).unsigned_abs() + (ej - j).unsigned_abs() + 2;
+        for _ in 0..=max_steps {
+            let t_out = t_max_x.min(t_max_y).min(1.0);
+            if i < 0 || j < 0 || i >= self.nx as i64 || j >= self.ny as i64 {
                 return false;
+            }
+            let k = self.index(i as usize, j as usize);
+            if (self.dist[k] as f64) - far_from_centre(i, j, t_in, t_out) < floor {
+                return false;
+            }
+            if t_out >= 1.0 || (i == ei && j == ej) {
+                return true;
+            }
+            t_in = t_out;
+            if t_max_x < t_max_y {
+                i += step_i;
+                t_max_x += t_delta_x;
+            } else {
+                j += step_j;
+                t_max_y += t_delta_y;
             }
         }
         true
     }
 
-    /// The traversable cell centre nearest to `p` within `radius_m`, if any (ties: first found).
-    pub fn nearest_traversable(&self, p: Point, radius_m: f64) -> Option<Point> {
-        let r = Rect {
-            min: Point::new(p.x - radius_m, p.y - radius_m),
-            max: Point::new(p.x + radius_m, p.y + radius_m),
-        };
-        let (i0, j0) = self.cell_clamped(r.min);
-        let (i1, j1) = self.cell_clamped(r.max);
-        let mut best: Option<(f64, Point)> = None;
-        for j in j0..=j1 {
-            for i in i0..=i1 {
-                if !self.traversable_index(self.index(i, j)) {
-                    continue;
-                }
-                let c = self.center(i, j);
-                let d = c.dist(p);
-                if d <= radius_m && best.is_none_or(|(bd, _)| d < bd) {
-                    best = Some((d, c));
+    /// One cell per connected piece of free space in each `block_m` square block: the most
+    /// open cell of the piece. These keep every corridor and open area connected in the
+    /// roadmap (a corridor crossing a block always gets a node on its centre line, even when
+    /// the block's centre is in a wall).
+    pub fn block_cells(&self, block_m: f64) -> Vec<(usize, usize)> {
+        let b = ((block_m / self.cell_m).round() as usize).max(1);
+        let mut label = vec![u32::MAX; b * b];
+        let mut out = Vec::new();
+        let mut stack = Vec::new();
+        for bj in (0..self.ny).step_by(b) {
+            for bi in (0..self.nx).step_by(b) {
+                let (w, h) = (b.min(self.nx - bi), b.min(self.ny - bj));
+                label.iter_mut().for_each(|l| *l = u32::MAX);
+                let mut next = 0u32;
+                for lj in 0..h {
+                    for li in 0..w {
+                        let k = self.index(bi + li, bj + lj);
+                        if label[lj * b + li] != u32::MAX || !self.traversable_index(k) {
+                            continue;
+                        }
+                        let mut best = (self.dist[k], bi + li, bj + lj);
+                        label[lj * b + li] = next;
+                        stack.push((li, lj));
+                        while let Some((ci, cj)) = stack.pop() {
+                            let kk = self.index(bi + ci, bj + cj);
+                            if self.dist[kk] > best.0 {
+                                best = (self.dist[kk], bi + ci, bj + cj);
+                            }
+                            let mut visit = |ni: usize, nj: usize| {
+                                if label[nj * b + ni] == u32::MAX
+                                    && self.traversable_index(self.index(bi + ni, bj + nj))
+                                {
+                                    label[nj * b + ni] = next;
+                                    stack.push((ni, nj));
+                                }
+                            };
+                            if ci > 0 {
+                                visit(ci - 1, cj);
+                            }
+                            if ci + 1 < w {
+                                visit(ci + 1, cj);
+                            }
+                            if cj > 0 {
+                                visit(ci, cj - 1);
+                            }
+                            if cj + 1 < h {
+                                visit(ci, cj + 1);
+                            }
+                        }
+                        out.push((best.1, best.2));
+                        next += 1;
+                    }
                 }
             }
         }
-        best.map(|(_, c)| c)
+        out
     }
 
     /// Cells on a convex corner of the non-traversable region, seen from free space: the cell
     /// is traversable, a diagonal neighbour is not, and the two cells between them are. The
-    /// shortest paths bend only around such corners, so these are the roadmap's nodes.
-    pub fn corner_cells(&self) -> Vec<(usize, usize)> {
+    /// shortest paths bend only around such corners, so these are the roadmap's nodes. Each
+    /// comes with a mask of its blocked diagonals (bit k for [`DIAGONALS`]`[k]`).
+    pub fn corner_cells(&self) -> Vec<(usize, usize, u8)> {
         let mut out = Vec::new();
         for j in 1..self.ny.saturating_sub(1) {
             for i in 1..self.nx.saturating_sub(1) {
@@ -238,16 +348,36 @@ impl FloorGrid {
                     let jj = (j as isize + dj) as usize;
                     self.traversable_index(self.index(ii, jj))
                 };
-                let corner = [(-1, -1), (-1, 1), (1, -1), (1, 1)]
-                    .iter()
-                    .any(|&(di, dj)| !t(di, dj) && t(di, 0) && t(0, dj));
-                if corner {
-                    out.push((i, j));
+                let mut mask = 0u8;
+                for (k, &(di, dj)) in DIAGONALS.iter().enumerate() {
+                    if !t(di, dj) && t(di, 0) && t(0, dj) {
+                        mask |= 1 << k;
+                    }
+                }
+                if mask != 0 {
+                    out.push((i, j, mask));
                 }
             }
         }
         out
     }
+}
+
+/// The four diagonal directions, in the order of [`FloorGrid::corner_cells`]'s mask bits.
+pub const DIAGONALS: [(isize, isize); 4] = [(-1, -1), (-1, 1), (1, -1), (1, 1)];
+
+/// Whether a straight line through a corner cell with blocked-diagonal `mask`, in direction
+/// `(ex, ey)`, can be part of a taut path bending there: it must not point straight away from
+/// every blocked corner (then the line, extended back, runs into the obstacle, so a shortest
+/// path would not bend at this cell). Non-corner cells (`mask` 0) accept every direction.
+pub fn tangent_at_corner(mask: u8, ex: f64, ey: f64) -> bool {
+    if mask == 0 {
+        return true;
+    }
+    DIAGONALS.iter().enumerate().any(|(k, &(dx, dy))| {
+        let away = ex * (dx as f64) < 0.0 && ey * (dy as f64) < 0.0;
+        mask & (1 << k) != 0 && !away
+    })
 }
 
 #[cfg(test)]

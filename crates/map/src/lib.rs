@@ -18,7 +18,9 @@ pub mod geometry;
 pub mod grid;
 pub mod load;
 pub mod model;
+pub mod office;
 pub mod plan;
+pub mod svg;
 pub mod travel;
 
 pub use geometry::{Point, Pose, Rect, Shape};

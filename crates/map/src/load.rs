@@ -173,6 +173,9 @@ pub mod template {
     pub const TABLE_TOP_M: f64 = 0.04;
     /// Side of a table or chair leg's square footprint.
     pub const LEG_M: f64 = 0.05;
+    /// How far a table's legs stand inside the top's outline (the top overhangs them: a
+    /// planar laser sees the legs, not the edge the robot would hit).
+    pub const TABLE_OVERHANG_M: f64 = 0.08;
     /// Chair seat height (top of the seat).
     pub const SEAT_HEIGHT_M: f64 = 0.47;
     /// Seat thickness.
@@ -199,11 +202,15 @@ fn part(name: &str, shape: Shape, bottom: f64, top: f64) -> FurniturePart {
     }
 }
 
-/// Four square legs in the corners of `r`, band [0, top].
-fn legs(r: &Rect, top: f64) -> Vec<FurniturePart> {
+/// Four square legs `inset` inside the corners of `r`, band [0, top].
+fn legs(r: &Rect, top: f64, inset: f64) -> Vec<FurniturePart> {
     let l = template::LEG_M.min(r.width() / 3.0).min(r.height() / 3.0);
-    let xs = [r.min.x, r.max.x - l];
-    let ys = [r.min.y, r.max.y - l];
+    let inset = inset
+        .min((r.width() - 2.0 * l) / 4.0)
+        .min((r.height() - 2.0 * l) / 4.0)
+        .max(0.0);
+    let xs = [r.min.x + inset, r.max.x - l - inset];
+    let ys = [r.min.y + inset, r.max.y - l - inset];
     let mut out = Vec::new();
     for y in ys {
         for x in xs {
@@ -632,7 +639,7 @@ impl Checker {
                             return None;
                         }
                         let under = h - template::TABLE_TOP_M;
-                        let mut p = legs(&r, under);
+                        let mut p = legs(&r, under, template::TABLE_OVERHANG_M);
                         p.push(part("top", Shape::Rect(r), under, h));
                         p
                     }
@@ -643,7 +650,7 @@ impl Checker {
                             self.err(lv, item, "chair seat is lower than its thickness");
                             return None;
                         }
-                        let mut p = legs(&r, under);
+                        let mut p = legs(&r, under, 0.0);
                         p.push(part("seat", Shape::Rect(r), under, seat_top));
                         if let Some(side) = f.back {
                             let t = template::BACK_M.min(r.width() / 2.0).min(r.height() / 2.0);

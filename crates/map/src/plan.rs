@@ -3,7 +3,8 @@
 //! [`NavMap::build`] rasterises each floor into a [`FloorGrid`] (exact clearance per cell) and
 //! derives a *roadmap* from it: nodes at the convex corners of the space the robot's centre
 //! may occupy (the only places where shortest paths bend), at doors, at named locations and
-//! on a coarse lattice (so that open areas stay connected); edges join nodes within
+//! on the most open cell of each piece of free space in every 2 m block (so that
+//! corridors and open areas stay connected); edges join nodes within
 //! [`PlannerConfig::edge_range_m`] whose straight segment keeps the clearance. Elevators add
 //! edges between their lobbies, weighted by their ride time. Searches run on time (seconds):
 //! driving at [`PlannerConfig::speed_m_s`] plus elevator time, so the planner picks the
@@ -22,7 +23,7 @@ use std::collections::{BinaryHeap, HashMap, HashSet};
 use serde::Serialize;
 
 use crate::geometry::{bounds_of, Point, Rect, Shape};
-use crate::grid::{FloorGrid, NO_COMPONENT};
+use crate::grid::{tangent_at_corner, FloorGrid, NO_COMPONENT};
 use crate::model::{Building, Floor};
 
 /// The robot and the planner's resolution. The defaults describe a CoBot-like robot: 0.25 m
@@ -44,7 +45,7 @@ pub struct PlannerConfig {
     pub cell_m: f64,
     /// Longest roadmap edge, metres.
     pub edge_range_m: f64,
-    /// Spacing of the roadmap's lattice nodes, metres.
+    /// Side of the blocks that each get a roadmap node per piece of free space, metres.
     pub lattice_m: f64,
 }
 
@@ -57,7 +58,7 @@ impl Default for PlannerConfig {
             speed_m_s: 0.6,
             cell_m: 0.1,
             edge_range_m: 7.0,
-            lattice_m: 3.0,
+            lattice_m: 2.0,
         }
     }
 }
@@ -185,6 +186,8 @@ pub struct NavMap {
     pub(crate) locations: HashMap<String, (u32, i32)>,
     /// Location names in building order.
     pub(crate) location_names: Vec<String>,
+    /// The roadmap nodes of each floor (contiguous, in floor order).
+    pub(crate) floor_nodes: Vec<std::ops::Range<usize>>,
 }
 
 /// The places reachable from some start (see [`NavMap::reachable_from`]).
@@ -236,6 +239,52 @@ struct Overlay<'a> {
     base: u32,
 }
 
+impl Overlay<'_> {
+    fn empty(base: u32) -> Self {
+        Overlay {
+            blockers: Vec::new(),
+            nodes: Vec::new(),
+            adj: HashMap::new(),
+            base,
+        }
+    }
+}
+
+/// Disjoint sets over 0..n (path halving, union by size).
+struct UnionFind {
+    parent: Vec<usize>,
+    size: Vec<usize>,
+}
+
+impl UnionFind {
+    fn new(n: usize) -> Self {
+        Self {
+            parent: (0..n).collect(),
+            size: vec![1; n],
+        }
+    }
+
+    fn find(&mut self, mut x: usize) -> usize {
+        while self.parent[x] != x {
+            self.parent[x] = self.parent[self.parent[x]];
+            x = self.parent[x];
+        }
+        x
+    }
+
+    fn union(&mut self, a: usize, b: usize) {
+        let (mut a, mut b) = (self.find(a), self.find(b));
+        if a == b {
+            return;
+        }
+        if self.size[a] < self.size[b] {
+            std::mem::swap(&mut a, &mut b);
+        }
+        self.parent[b] = a;
+        self.size[a] += self.size[b];
+    }
+}
+
 impl NavMap {
     /// Builds grids and roadmap for every floor of `b`.
     pub fn build(b: &Building, config: &PlannerConfig) -> NavMap {
@@ -270,6 +319,7 @@ impl NavMap {
             elevator_names: b.elevators.iter().map(|e| e.name.clone()).collect(),
             locations: HashMap::new(),
             location_names: Vec::new(),
+            floor_nodes: Vec::new(),
         };
         for (fi, f) in b.floors.iter().enumerate() {
             nav.build_roadmap(fi, f);
@@ -299,6 +349,15 @@ impl NavMap {
 
     fn build_roadmap(&mut self, fi: usize, f: &Floor) {
         let grid = &self.floors[fi].grid;
+        // Only the free space a named location is in matters (not the building's outside, not
+        // closed shafts); plans from elsewhere fall back to the grid.
+        let useful: HashSet<u32> = f
+            .locations
+            .iter()
+            .map(|l| grid.component(l.pose.point()))
+            .filter(|&c| c != NO_COMPONENT)
+            .collect();
+        let in_use = |p: Point| useful.contains(&grid.component(p));
         let spacing = 0.3;
         let bucket = |p: Point| {
             (
@@ -316,8 +375,18 @@ impl NavMap {
             pts.push(l.pose.point());
             taken.insert(bucket(l.pose.point()));
         }
+        // Every corner cell is kept: thinning them loses the ones a tight path needs.
+        let mut masks: Vec<u8> = vec![0; pts.len()];
+        for (i, j, mask) in grid.corner_cells() {
+            let p = grid.center(i, j);
+            if in_use(p) {
+                taken.insert(bucket(p));
+                pts.push(p);
+                masks.push(mask);
+            }
+        }
         let mut add = |p: Point, pts: &mut Vec<Point>| {
-            if taken.insert(bucket(p)) {
+            if in_use(p) && taken.insert(bucket(p)) {
                 pts.push(p);
             }
         };
@@ -333,31 +402,31 @@ impl NavMap {
                 }
             }
         }
-        for (i, j) in grid.corner_cells() {
+        for (i, j) in grid.block_cells(self.config.lattice_m) {
             add(grid.center(i, j), &mut pts);
         }
-        let lat = self.config.lattice_m;
-        let (w, h) = (grid.nx as f64 * grid.cell_m, grid.ny as f64 * grid.cell_m);
-        let mut y = grid.origin.y + lat * 0.5;
-        while y < grid.origin.y + h {
-            let mut x = grid.origin.x + lat * 0.5;
-            while x < grid.origin.x + w {
-                if let Some(p) = grid.nearest_traversable(Point::new(x, y), lat * 0.5) {
-                    add(p, &mut pts);
-                }
-                x += lat;
-            }
-            y += lat;
-        }
-        // Edges between nodes within range whose segment keeps clearance.
+        // Edges between nodes within range whose segment keeps clearance and that can be part
+        // of a taut path at corner nodes.
         let base = self.nodes.len();
         let range = self.config.edge_range_m;
+        let speed = self.config.speed_m_s;
         let cell = |p: Point| ((p.x / range).floor() as i64, (p.y / range).floor() as i64);
         let mut buckets: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
         for (k, p) in pts.iter().enumerate() {
             buckets.entry(cell(*p)).or_default().push(k);
         }
+        let mask = |n: usize| masks.get(n).copied().unwrap_or(0);
         let mut adj: Vec<Vec<Edge>> = vec![Vec::new(); pts.len()];
+        let link = |adj: &mut Vec<Vec<Edge>>, k: usize, m: usize, d: f64| {
+            let e = |to: usize| Edge {
+                to: (base + to) as u32,
+                length_m: d,
+                time_s: d / speed,
+                ride: None,
+            };
+            adj[k].push(e(m));
+            adj[m].push(e(k));
+        };
         for (k, p) in pts.iter().enumerate() {
             if !grid.traversable(*p) {
                 continue;
@@ -374,76 +443,72 @@ impl NavMap {
                         }
                         let q = pts[m];
                         let d = p.dist(q);
-                        if d > range || !grid.segment_free(*p, q) {
+                        let (ex, ey) = (q.x - p.x, q.y - p.y);
+                        if d > range
+                            || !tangent_at_corner(mask(k), ex, ey)
+                            || !tangent_at_corner(mask(m), -ex, -ey)
+                            || !grid.segment_free(*p, q)
+                        {
                             continue;
                         }
-                        let t = d / self.config.speed_m_s;
-                        adj[k].push(Edge {
-                            to: (base + m) as u32,
-                            length_m: d,
-                            time_s: t,
-                            ride: None,
-                        });
-                        adj[m].push(Edge {
-                            to: (base + k) as u32,
-                            length_m: d,
-                            time_s: t,
-                            ride: None,
-                        });
+                        link(&mut adj, k, m, d);
                     }
                 }
             }
         }
-        // A location far from every other node (a big empty hall) still gets linked.
-        for k in 0..f.locations.len() {
-            if adj[k].is_empty() && grid.traversable(pts[k]) {
-                let near = self.visible_nodes_in(grid, &pts, pts[k], range * 4.0, 8);
-                for m in near {
-                    if m == k {
-                        continue;
-                    }
-                    let d = pts[k].dist(pts[m]);
-                    let t = d / self.config.speed_m_s;
-                    adj[k].push(Edge {
-                        to: (base + m) as u32,
-                        length_m: d,
-                        time_s: t,
-                        ride: None,
-                    });
-                    adj[m].push(Edge {
-                        to: (base + k) as u32,
-                        length_m: d,
-                        time_s: t,
-                        ride: None,
-                    });
+        // Repair: nodes in one piece of free space must be one piece of roadmap. Where the
+        // roadmap splits (a gap narrower than its nodes' spacing), a grid path joins the parts.
+        let mut uf = UnionFind::new(pts.len());
+        for (k, edges) in adj.iter().enumerate() {
+            for e in edges {
+                uf.union(k, e.to as usize - base);
+            }
+        }
+        let mut first_of: HashMap<(u32, usize), usize> = HashMap::new();
+        let mut rep_of_component: HashMap<u32, usize> = HashMap::new();
+        for (k, p) in pts.iter().enumerate() {
+            let c = grid.component(*p);
+            if c == NO_COMPONENT {
+                continue;
+            }
+            first_of.entry((c, uf.find(k))).or_insert(k);
+        }
+        let mut joins: Vec<(usize, usize)> = Vec::new();
+        let mut firsts: Vec<((u32, usize), usize)> = first_of.into_iter().collect();
+        firsts.sort_by_key(|&(_, k)| k);
+        for ((c, _), k) in firsts {
+            match rep_of_component.get(&c) {
+                None => {
+                    rep_of_component.insert(c, k);
                 }
+                Some(&r) => joins.push((r, k)),
+            }
+        }
+        for (r, k) in joins {
+            let ov = Overlay::empty(base as u32 + pts.len() as u32);
+            let Some(path) = self.grid_astar(fi, pts[r], pts[k], &ov) else {
+                continue;
+            };
+            let path = self.shortcut(fi, &path, &ov);
+            tracing::debug!(floor = f.level, "roadmap repair: joined nodes {r} and {k}");
+            let mut prev = r;
+            for (i, p) in path.iter().enumerate().skip(1) {
+                let id = if i + 1 == path.len() {
+                    k
+                } else {
+                    pts.push(*p);
+                    adj.push(Vec::new());
+                    pts.len() - 1
+                };
+                let d = pts[prev].dist(pts[id]);
+                link(&mut adj, prev, id, d);
+                prev = id;
             }
         }
         self.nodes
             .extend(pts.iter().map(|p| Node { floor: fi, p: *p }));
         self.adj.extend(adj);
-    }
-
-    fn visible_nodes_in(
-        &self,
-        grid: &FloorGrid,
-        pts: &[Point],
-        p: Point,
-        within: f64,
-        max: usize,
-    ) -> Vec<usize> {
-        let mut cand: Vec<(f64, usize)> = pts
-            .iter()
-            .enumerate()
-            .map(|(m, q)| (p.dist(*q), m))
-            .filter(|(d, _)| *d <= within && *d > 0.0)
-            .collect();
-        cand.sort_by(|a, b| a.0.total_cmp(&b.0));
-        cand.into_iter()
-            .filter(|(_, m)| grid.segment_free(p, pts[*m]))
-            .take(max)
-            .map(|(_, m)| m)
-            .collect()
+        self.floor_nodes.push(base..self.nodes.len());
     }
 
     /// The configuration the map was built with.
@@ -648,7 +713,7 @@ impl NavMap {
                 let pts = self
                     .grid_astar(ff, start_pt, to.at, &ov)
                     .ok_or_else(no_path)?;
-                let pts = self.shortcut(ff, &pts, &ov);
+                let pts = self.smooth(ff, &pts, &ov);
                 Ok(finish(vec![Leg::Drive {
                     floor: from.floor,
                     waypoints: pts,
@@ -869,6 +934,18 @@ impl NavMap {
         None
     }
 
+    /// The shortest path on the grid itself (8 neighbours, no corner cutting), smoothed like
+    /// every path: a slower reference for the roadmap's answers (same floor only).
+    pub fn plan_on_grid(&self, from: Place, to: Place) -> Option<Vec<Point>> {
+        if from.floor != to.floor {
+            return None;
+        }
+        let fi = self.floor_index(from.floor)?;
+        let ov = Overlay::empty(self.nodes.len() as u32);
+        let pts = self.grid_astar(fi, from.at, to.at, &ov)?;
+        Some(self.smooth(fi, &pts, &ov))
+    }
+
     /// A* on the grid itself (8 neighbours, no corner cutting), for when the roadmap fails.
     fn grid_astar(&self, fi: usize, a: Point, b: Point, ov: &Overlay) -> Option<Vec<Point>> {
         let grid = &self.floors[fi].grid;
@@ -957,6 +1034,35 @@ impl NavMap {
         None
     }
 
+    /// Shortens a path: line-of-sight shortcuts, then each bend is pulled towards the straight
+    /// line joining its neighbours as far as the clearance allows (a taut string), then
+    /// shortcuts again.
+    fn smooth(&self, fi: usize, pts: &[Point], ov: &Overlay) -> Vec<Point> {
+        let mut pts = self.shortcut(fi, pts, ov);
+        for _ in 0..3 {
+            for i in 1..pts.len().saturating_sub(1) {
+                let (p, w, q) = (pts[i - 1], pts[i], pts[i + 1]);
+                let target = closest_on_segment(w, p, q);
+                let ok = |c: Point| self.segment_ok(fi, p, c, ov) && self.segment_ok(fi, c, q, ov);
+                if ok(target) {
+                    pts[i] = target;
+                    continue;
+                }
+                let (mut lo, mut hi) = (0.0, 1.0);
+                for _ in 0..8 {
+                    let mid = 0.5 * (lo + hi);
+                    if ok(w.lerp(target, mid)) {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                pts[i] = w.lerp(target, lo);
+            }
+        }
+        self.shortcut(fi, &pts, ov)
+    }
+
     /// Greedy line-of-sight shortcutting: from each kept waypoint jump to the farthest later
     /// one in sight.
     fn shortcut(&self, fi: usize, pts: &[Point], ov: &Overlay) -> Vec<Point> {
@@ -1009,7 +1115,7 @@ impl NavMap {
     fn drive_leg(&self, fi: usize, pts: &[Point], ov: &Overlay) -> Leg {
         Leg::Drive {
             floor: self.floors[fi].level,
-            waypoints: self.shortcut(fi, pts, ov),
+            waypoints: self.smooth(fi, pts, ov),
             length_m: 0.0,
         }
     }
@@ -1048,6 +1154,16 @@ impl NavMap {
             travel_time_s: length_m / self.config.speed_m_s + ride_s,
         }
     }
+}
+
+fn closest_on_segment(w: Point, p: Point, q: Point) -> Point {
+    let (dx, dy) = (q.x - p.x, q.y - p.y);
+    let len2 = dx * dx + dy * dy;
+    if len2 == 0.0 {
+        return p;
+    }
+    let t = (((w.x - p.x) * dx + (w.y - p.y) * dy) / len2).clamp(0.0, 1.0);
+    p.lerp(q, t)
 }
 
 /// Length of a polyline, metres.

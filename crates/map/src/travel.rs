@@ -44,8 +44,64 @@ impl PartialOrd for Item {
     }
 }
 
+/// Cost of a route: seconds (what is minimised) and driving metres along it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Cost {
+    time_s: f64,
+    length_m: f64,
+}
+
+const UNREACHED: Cost = Cost {
+    time_s: f64::INFINITY,
+    length_m: f64::INFINITY,
+};
+
+impl Cost {
+    fn add(self, o: Cost) -> Cost {
+        Cost {
+            time_s: self.time_s + o.time_s,
+            length_m: self.length_m + o.length_m,
+        }
+    }
+}
+
+/// Dijkstra from `src` over one floor's nodes (`range`), elevator edges ignored; returns
+/// the cost to each node of the floor, indexed from `range.start`.
+fn floor_dijkstra(nav: &NavMap, range: &std::ops::Range<usize>, src: usize, out: &mut [Cost]) {
+    out.iter_mut().for_each(|c| *c = UNREACHED);
+    let mut heap = BinaryHeap::new();
+    out[src - range.start] = Cost {
+        time_s: 0.0,
+        length_m: 0.0,
+    };
+    heap.push(Item(0.0, 0.0, src as u32));
+    while let Some(Item(t, l, u)) = heap.pop() {
+        if t > out[u as usize - range.start].time_s {
+            continue;
+        }
+        for e in &nav.adj[u as usize] {
+            if e.ride.is_some() {
+                continue;
+            }
+            let v = e.to as usize - range.start;
+            let nt = t + e.time_s;
+            if nt < out[v].time_s {
+                out[v] = Cost {
+                    time_s: nt,
+                    length_m: l + e.length_m,
+                };
+                heap.push(Item(nt, l + e.length_m, e.to));
+            }
+        }
+    }
+}
+
 impl TravelTimes {
-    /// Runs one Dijkstra per location over the roadmap of `nav` (all floors and elevators).
+    /// All pairs, floor by floor: one Dijkstra per location over its own floor's roadmap (the
+    /// floors in parallel), then routes between floors combined through the elevator lobbies
+    /// (shortest lobby-to-lobby costs by Floyd–Warshall over drives and rides). Exactly the
+    /// shortest costs on the roadmap, much cheaper than a search over the whole building per
+    /// location.
     pub fn compute(nav: &NavMap) -> TravelTimes {
         let names = nav.location_names.clone();
         let n = names.len();
@@ -54,53 +110,112 @@ impl TravelTimes {
             .enumerate()
             .map(|(i, s)| (s.clone(), i))
             .collect();
-        let targets: Vec<u32> = names.iter().map(|s| nav.locations[s].0).collect();
-        let mut node_to_loc = vec![usize::MAX; nav.nodes.len()];
-        for (i, &t) in targets.iter().enumerate() {
-            node_to_loc[t as usize] = i;
+        let node_of: Vec<usize> = names.iter().map(|s| nav.locations[s].0 as usize).collect();
+        let floor_of_node = |k: usize| nav.nodes[k].floor;
+        // Same-floor costs between every two locations.
+        let mut same = vec![UNREACHED; n * n];
+        let per_floor: Vec<Vec<usize>> = (0..nav.floors.len())
+            .map(|fi| {
+                (0..n)
+                    .filter(|&i| floor_of_node(node_of[i]) == fi)
+                    .collect()
+            })
+            .collect();
+        let results: Vec<Vec<(usize, usize, Cost)>> = std::thread::scope(|scope| {
+            let handles: Vec<_> = per_floor
+                .iter()
+                .enumerate()
+                .map(|(fi, locs)| {
+                    let node_of = &node_of;
+                    scope.spawn(move || {
+                        let range = &nav.floor_nodes[fi];
+                        let mut buf = vec![UNREACHED; range.len()];
+                        let mut out = Vec::with_capacity(locs.len() * locs.len());
+                        for &i in locs {
+                            floor_dijkstra(nav, range, node_of[i], &mut buf);
+                            for &j in locs {
+                                out.push((i, j, buf[node_of[j] - range.start]));
+                            }
+                        }
+                        out
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("a travel-time worker panicked"))
+                .collect()
+        });
+        for (i, j, c) in results.into_iter().flatten() {
+            same[i * n + j] = c;
         }
+        // Lobbies: locations with elevator edges; their costs to each other over any floors.
+        let loc_of_node: HashMap<usize, usize> =
+            node_of.iter().enumerate().map(|(i, &k)| (k, i)).collect();
+        let lobbies: Vec<usize> = (0..n)
+            .filter(|&i| nav.adj[node_of[i]].iter().any(|e| e.ride.is_some()))
+            .collect();
+        let m = lobbies.len();
+        let mut d = vec![UNREACHED; m * m];
+        for (a, &la) in lobbies.iter().enumerate() {
+            for (b, &lb) in lobbies.iter().enumerate() {
+                if floor_of_node(node_of[la]) == floor_of_node(node_of[lb]) {
+                    d[a * m + b] = same[la * n + lb];
+                }
+            }
+            for e in nav.adj[node_of[la]].iter().filter(|e| e.ride.is_some()) {
+                if let Some(b) = loc_of_node
+                    .get(&(e.to as usize))
+                    .and_then(|lb| lobbies.iter().position(|x| x == lb))
+                {
+                    let ride = Cost {
+                        time_s: e.time_s,
+                        length_m: 0.0,
+                    };
+                    if ride.time_s < d[a * m + b].time_s {
+                        d[a * m + b] = ride;
+                    }
+                }
+            }
+        }
+        for k in 0..m {
+            for a in 0..m {
+                for b in 0..m {
+                    let via = d[a * m + k].add(d[k * m + b]);
+                    if via.time_s < d[a * m + b].time_s {
+                        d[a * m + b] = via;
+                    }
+                }
+            }
+        }
+        let lobbies_on: Vec<Vec<usize>> = (0..nav.floors.len())
+            .map(|fi| {
+                (0..m)
+                    .filter(|&a| floor_of_node(node_of[lobbies[a]]) == fi)
+                    .collect()
+            })
+            .collect();
         let mut time_s = vec![f64::INFINITY; n * n];
         let mut length_m = vec![f64::INFINITY; n * n];
-        let mut best = vec![f64::INFINITY; nav.nodes.len()];
-        let mut len = vec![0.0f64; nav.nodes.len()];
-        let mut touched: Vec<u32> = Vec::new();
-        let mut heap = BinaryHeap::new();
-        for (src, &s) in targets.iter().enumerate() {
-            for &k in &touched {
-                best[k as usize] = f64::INFINITY;
-            }
-            touched.clear();
-            best[s as usize] = 0.0;
-            len[s as usize] = 0.0;
-            touched.push(s);
-            heap.clear();
-            heap.push(Item(0.0, 0.0, s));
-            let mut settled = 0usize;
-            while let Some(Item(t, l, u)) = heap.pop() {
-                if t > best[u as usize] {
-                    continue;
-                }
-                let li = node_to_loc[u as usize];
-                if li != usize::MAX {
-                    time_s[src * n + li] = t;
-                    length_m[src * n + li] = l;
-                    settled += 1;
-                    if settled == n {
-                        break;
+        for i in 0..n {
+            let fi = floor_of_node(node_of[i]);
+            for j in 0..n {
+                let fj = floor_of_node(node_of[j]);
+                let mut best = if fi == fj { same[i * n + j] } else { UNREACHED };
+                for &a in &lobbies_on[fi] {
+                    let to_lobby = same[i * n + lobbies[a]];
+                    if to_lobby.time_s >= best.time_s {
+                        continue;
                     }
-                }
-                for e in &nav.adj[u as usize] {
-                    let nt = t + e.time_s;
-                    let v = e.to as usize;
-                    if nt < best[v] {
-                        if best[v].is_infinite() {
-                            touched.push(e.to);
+                    for &b in &lobbies_on[fj] {
+                        let c = to_lobby.add(d[a * m + b]).add(same[lobbies[b] * n + j]);
+                        if c.time_s < best.time_s {
+                            best = c;
                         }
-                        best[v] = nt;
-                        len[v] = l + e.length_m;
-                        heap.push(Item(nt, l + e.length_m, e.to));
                     }
                 }
+                time_s[i * n + j] = best.time_s;
+                length_m[i * n + j] = best.length_m;
             }
         }
         TravelTimes {

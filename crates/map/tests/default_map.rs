@@ -1,0 +1,174 @@
+//! The default building, `maps/office.toml`: it is the generator's output, it loads, every
+//! place is reachable from the dock, and its paths are short and keep their clearance.
+
+use std::sync::OnceLock;
+
+use umr_map::office::generate_toml;
+use umr_map::plan::polyline_length;
+use umr_map::{Building, Leg, LocationKind, NavMap, PlannerConfig, TravelTimes};
+
+fn map_path() -> String {
+    format!("{}/../../maps/office.toml", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn world() -> &'static (Building, NavMap, TravelTimes) {
+    static W: OnceLock<(Building, NavMap, TravelTimes)> = OnceLock::new();
+    W.get_or_init(|| {
+        let b = umr_map::load(map_path()).unwrap_or_else(|e| panic!("{e}"));
+        let nav = NavMap::build(&b, &PlannerConfig::default());
+        let tt = TravelTimes::compute(&nav);
+        (b, nav, tt)
+    })
+}
+
+/// A small deterministic generator for picking pairs.
+fn pairs(names: &[String], count: usize, seed: u64) -> Vec<(String, String)> {
+    let mut s = seed;
+    let mut next = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s % names.len() as u64) as usize
+    };
+    (0..count)
+        .map(|_| (names[next()].clone(), names[next()].clone()))
+        .collect()
+}
+
+#[test]
+fn committed_map_is_the_generator_output() {
+    let committed = std::fs::read_to_string(map_path()).unwrap();
+    assert!(
+        committed == generate_toml(),
+        "maps/office.toml differs from the generator: run `umr map generate-office -o maps/office.toml`"
+    );
+}
+
+#[test]
+fn floor_seven_has_88_offices_and_the_building_has_docks_and_elevators() {
+    let (b, _, tt) = world();
+    let offices = b.offices(7);
+    assert_eq!(offices.len(), 88);
+    assert!(b.location("7005").is_some() && b.location("7705").is_some());
+    assert!(b.docks().count() >= 1);
+    assert_eq!(b.elevators.len(), 2);
+    for kind in [
+        LocationKind::Kitchen,
+        LocationKind::Printer,
+        LocationKind::Lab,
+        LocationKind::DeadEnd,
+    ] {
+        assert!(
+            b.floor(7).unwrap().locations.iter().any(|l| l.kind == kind),
+            "{kind:?}"
+        );
+    }
+    let names: Vec<&str> = offices.iter().map(|l| l.name.as_str()).collect();
+    let m = tt.travel_matrix(&names).unwrap();
+    assert_eq!(m.len(), 88);
+    assert!(m.iter().all(|row| row.len() == 88));
+}
+
+#[test]
+fn every_location_is_reachable_from_the_dock() {
+    let (b, nav, tt) = world();
+    let dock = b.docks().next().unwrap();
+    for l in b.locations() {
+        let t = tt.time_s(&dock.name, &l.name).unwrap();
+        assert!(t.is_finite(), "{} unreachable in the oracle", l.name);
+        if l.kind == LocationKind::Office {
+            let p = nav
+                .plan_between(&dock.name, &l.name)
+                .unwrap_or_else(|e| panic!("{}: {e}", l.name));
+            assert!(
+                p.travel_time_s <= t + 1e-6,
+                "{}: plan {} s > oracle {t} s",
+                l.name,
+                p.travel_time_s
+            );
+        }
+    }
+}
+
+#[test]
+fn oracle_is_consistent_and_close_to_planned_paths() {
+    let (_, nav, tt) = world();
+    let names = tt.names().to_vec();
+    for (a, c) in pairs(&names, 40, 0x5eed) {
+        let t_ab = tt.time_s(&a, &c).unwrap();
+        let t_ba = tt.time_s(&c, &a).unwrap();
+        assert!((t_ab - t_ba).abs() < 1e-6, "{a}->{c}: {t_ab} vs {t_ba}");
+        let p = nav.plan_between(&a, &c).unwrap();
+        // The oracle is the roadmap cost; the plan is that path smoothed: never longer, and
+        // the roadmap is within a few per cent of it.
+        assert!(p.travel_time_s <= t_ab + 1e-6, "{a}->{c}");
+        assert!(
+            t_ab <= p.travel_time_s * 1.05 + 1.0,
+            "{a}->{c}: oracle {t_ab} vs plan {}",
+            p.travel_time_s
+        );
+        let drive: f64 = p
+            .legs
+            .iter()
+            .map(|l| match l {
+                Leg::Drive { waypoints, .. } => polyline_length(waypoints),
+                Leg::Ride { .. } => 0.0,
+            })
+            .sum();
+        assert!((drive - p.length_m).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn roadmap_paths_are_as_short_as_grid_paths() {
+    let (b, nav, _) = world();
+    let names: Vec<String> = b
+        .floor(7)
+        .unwrap()
+        .locations
+        .iter()
+        .map(|l| l.name.clone())
+        .collect();
+    for (a, c) in pairs(&names, 12, 42) {
+        let (pa, pc) = (nav.place(&a).unwrap(), nav.place(&c).unwrap());
+        let road = nav.plan(pa, pc).unwrap();
+        let grid = nav.plan_on_grid(pa, pc).unwrap();
+        let grid_len = polyline_length(&grid);
+        assert!(
+            road.length_m <= grid_len * 1.01 + 0.05,
+            "{a}->{c}: roadmap {} m, grid {grid_len} m",
+            road.length_m
+        );
+    }
+}
+
+#[test]
+fn paths_keep_the_robots_clearance() {
+    let (_, nav, tt) = world();
+    let radius = nav.config().robot_radius_m;
+    let names = tt.names().to_vec();
+    for (a, c) in pairs(&names, 8, 7) {
+        let p = nav.plan_between(&a, &c).unwrap();
+        for leg in &p.legs {
+            let Leg::Drive {
+                floor, waypoints, ..
+            } = leg
+            else {
+                continue;
+            };
+            for w in waypoints.windows(2) {
+                let n = (w[0].dist(w[1]) / 0.1).ceil().max(1.0) as usize;
+                for k in 0..=n {
+                    let q = w[0].lerp(w[1], k as f64 / n as f64);
+                    let c = nav.clearance_m(*floor, q, &[]);
+                    assert!(
+                        c >= radius,
+                        "{a}->{c:?}: floor {floor} ({:.2}, {:.2}) clearance {c:.3}",
+                        q.x,
+                        q.y
+                    );
+                }
+            }
+        }
+    }
+}

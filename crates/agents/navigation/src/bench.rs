@@ -78,6 +78,13 @@ pub struct BenchReport {
     pub control_p50_ms: f64,
     pub control_p99_ms: f64,
     pub control_max_ms: f64,
+    /// CPU time of the control step (the wall-clock figures include waiting for a core on a
+    /// loaded machine).
+    pub control_cpu_p50_ms: f64,
+    pub control_cpu_p99_ms: f64,
+    pub control_cpu_max_ms: f64,
+    /// Where the largest localization error was: (sim seconds, x, y).
+    pub loc_error_max_at: (f64, f64, f64),
     pub scans: usize,
     pub replans: u64,
     pub distance_m: f64,
@@ -167,6 +174,10 @@ pub fn run(building: &Building, opts: &BenchOptions) -> Result<BenchReport, Benc
         control_p50_ms: sc.control_quantile_ms(0.5),
         control_p99_ms: sc.control_quantile_ms(0.99),
         control_max_ms: sc.control_quantile_ms(1.0),
+        control_cpu_p50_ms: sc.control_cpu_quantile_ms(0.5),
+        control_cpu_p99_ms: sc.control_cpu_quantile_ms(0.99),
+        control_cpu_max_ms: sc.control_cpu_quantile_ms(1.0),
+        loc_error_max_at: sc.loc_error_max_at,
         scans: sc.control_ms.len(),
         replans: sc.replans,
         distance_m: t.world.distance_m("cobot1").unwrap_or(0.0),

@@ -32,6 +32,10 @@ pub struct Score {
     pub loc_errors_m: Vec<f64>,
     /// Wall time of each control step (the core handling one scan), milliseconds.
     pub control_ms: Vec<f64>,
+    /// CPU time of the same steps (this thread only), milliseconds.
+    pub control_cpu_ms: Vec<f64>,
+    /// Where and when the largest localization error was: (seconds, x, y) of the truth.
+    pub loc_error_max_at: (f64, f64, f64),
     /// Every status the core published.
     pub statuses: Vec<NavStatus>,
     pub replans: u64,
@@ -51,16 +55,40 @@ impl Score {
     pub fn loc_error_max_m(&self) -> f64 {
         self.loc_errors_m.iter().cloned().fold(0.0, f64::max)
     }
-    /// The `q` quantile (0..=1) of the control time, milliseconds.
+    /// The `q` quantile (0..=1) of the control time (wall clock), milliseconds.
     pub fn control_quantile_ms(&self, q: f64) -> f64 {
-        if self.control_ms.is_empty() {
-            return 0.0;
-        }
-        let mut v = self.control_ms.clone();
-        v.sort_by(f64::total_cmp);
-        v[((v.len() - 1) as f64 * q).round() as usize]
+        quantile(&self.control_ms, q)
+    }
+    /// The `q` quantile (0..=1) of the control step's CPU time, milliseconds.
+    pub fn control_cpu_quantile_ms(&self, q: f64) -> f64 {
+        quantile(&self.control_cpu_ms, q)
     }
 }
+
+fn quantile(v: &[f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// CPU time this thread has used, nanoseconds.
+fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime only writes the timespec we pass; the clock id is a constant.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return 0;
+    }
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+impl Score {}
 
 /// A placed obstacle the harness knows the shape of (for the true clearance).
 struct Placed {
@@ -208,10 +236,13 @@ impl Trial {
     fn feed(&mut self, key: String, payload: Vec<u8>, timed: bool) {
         let now = self.world.now();
         let t0 = Instant::now();
+        let c0 = thread_cpu_ns();
         self.core
             .handle(now, Input::Message { key, payload }, &mut self.out);
         if timed {
+            let cpu_ns = thread_cpu_ns().saturating_sub(c0);
             self.score.control_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+            self.score.control_cpu_ms.push(cpu_ns as f64 / 1e6);
         }
         self.apply_outputs();
     }
@@ -243,6 +274,10 @@ impl Trial {
                     if let Some((floor, truth)) = self.world.ground_truth(&self.robot) {
                         if floor == l.floor {
                             let e = (l.pose.x - truth.x).hypot(l.pose.y - truth.y);
+                            if e > self.score.loc_error_max_m() {
+                                self.score.loc_error_max_at =
+                                    (self.world.elapsed_s(), truth.x, truth.y);
+                            }
                             self.score.loc_errors_m.push(e);
                         }
                     }

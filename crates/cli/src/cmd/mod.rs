@@ -2,3 +2,4 @@
 pub mod kbase;
 pub mod map;
 pub mod user;
+pub mod nav;

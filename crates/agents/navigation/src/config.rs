@@ -147,8 +147,8 @@ pub struct LocalizationConfig {
 impl Default for LocalizationConfig {
     fn default() -> Self {
         Self {
-            particles: 200,
-            rays_used: 21,
+            particles: 400,
+            rays_used: 31,
             hit_sigma_m: 0.12,
             unexplained_share: 0.3,
             trans_noise_per_m: 0.05,

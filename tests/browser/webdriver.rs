@@ -245,7 +245,10 @@ impl Driver {
             if let Some(v) = f().await {
                 return v;
             }
-            assert!(Instant::now() < deadline, "timed out waiting 30 s for {what}");
+            assert!(
+                Instant::now() < deadline,
+                "timed out waiting 30 s for {what}"
+            );
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
     }

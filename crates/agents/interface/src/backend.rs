@@ -144,6 +144,11 @@ pub trait Backend: Send + Sync + 'static {
         robot: &str,
         req: CameraRequest,
     ) -> impl Future<Output = BackendResult<CameraImage>> + Send;
-    /// Sends a telepresence command (the web layer has checked the caller drives).
-    fn teleop(&self, robot: &str, cmd: Teleop) -> impl Future<Output = BackendResult<()>> + Send;
+    /// Sends a telepresence command from `user` (the web layer has checked they drive).
+    fn teleop(
+        &self,
+        robot: &str,
+        user: &str,
+        cmd: Teleop,
+    ) -> impl Future<Output = BackendResult<()>> + Send;
 }

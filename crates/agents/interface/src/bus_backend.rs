@@ -7,7 +7,8 @@
 //!   managers' liveliness tokens (`umr/alive/robot-manager/*`) mark a vanished robot offline;
 //! - booking changes: `umr/booking/event` (each one re-read from the kbase, which holds the
 //!   actual times);
-//! - telepresence: `put` on `umr/robot/{id}/teleop`, `get` on `umr/robot/{id}/camera`;
+//! - telepresence: `put` of a `TeleopRequest` (command and user) on `umr/robot/{id}/teleop`,
+//!   `get` on `umr/robot/{id}/camera`;
 //! - time: `umr/clock`, followed with [`FollowedClock`] (the wall clock until the first tick).
 //!
 //! An agent that does not answer within the timeout is [`BackendError::Unavailable`] with the
@@ -27,7 +28,7 @@ use umr_msgs::kbase::{self as kb, KbaseErrorKind, KbaseReply};
 use umr_msgs::{
     keys, BookingEvent, BookingRequest, CameraImage, CameraRequest, CancelRefusal, CancelReply,
     CancelRequest, ClockTick, FailureReason, QuoteReply, RobotPlan, RobotState, Scan, SimTime,
-    Teleop, Validate,
+    Teleop, TeleopRequest, Validate,
 };
 
 use crate::backend::{
@@ -396,12 +397,18 @@ impl Backend for BusBackend {
         self.ask(&keys::robot_camera(robot), &req, "sim").await
     }
 
-    async fn teleop(&self, robot: &str, cmd: Teleop) -> BackendResult<()> {
+    async fn teleop(&self, robot: &str, user: &str, cmd: Teleop) -> BackendResult<()> {
         if !keys::valid_id(robot) {
             return Err(BackendError::NotFound(format!("no robot {robot:?}")));
         }
         self.session
-            .put(keys::robot_teleop(robot), umr_msgs::encode(&cmd))
+            .put(
+                keys::robot_teleop(robot),
+                umr_msgs::encode(&TeleopRequest {
+                    user: user.to_string(),
+                    command: cmd,
+                }),
+            )
             .congestion_control(CongestionControl::Block)
             .await
             .map_err(|e| BackendError::Unavailable(format!("cannot send to {robot}: {e}")))

@@ -542,7 +542,7 @@ async fn api_teleop<B: Backend>(
     let cmd: Teleop = parse_body(&body)?;
     api::check_teleop(&cmd, &app.backend.floors())?;
     driver_check(&app, &s.user, &robot).await?;
-    app.backend.teleop(&robot, cmd).await?;
+    app.backend.teleop(&robot, &s.user.name, cmd).await?;
     Ok(json(StatusCode::ACCEPTED, json!({"sent": true})))
 }
 

@@ -12,7 +12,7 @@ use std::sync::Mutex;
 use tokio::sync::broadcast;
 use umr_msgs::{
     BookingRequest, BookingStatus, CameraImage, CameraRequest, CancelRequest, QuoteReply,
-    RobotPlan, RobotState, SimTime, Teleop, TimeRequest,
+    RobotPlan, RobotState, SimTime, Teleop, TeleopRequest, TimeRequest,
 };
 
 use crate::auth::same_secret;
@@ -46,7 +46,7 @@ struct Inner {
     next_id: u64,
     fleet: Fleet,
     robots: Vec<String>,
-    teleops: Vec<(String, Teleop)>,
+    teleops: Vec<(String, TeleopRequest)>,
     cancels: Vec<CancelRequest>,
     unavailable: bool,
 }
@@ -155,8 +155,17 @@ impl MemoryBackend {
         id
     }
 
-    /// The teleop commands received, in order.
+    /// The teleop commands received, in order, by robot.
     pub fn teleops(&self) -> Vec<(String, Teleop)> {
+        self.lock()
+            .teleops
+            .iter()
+            .map(|(r, t)| (r.clone(), t.command.clone()))
+            .collect()
+    }
+
+    /// The teleop requests received, with the user who sent each.
+    pub fn teleop_requests(&self) -> Vec<(String, TeleopRequest)> {
         self.lock().teleops.clone()
     }
 
@@ -400,8 +409,12 @@ impl Backend for MemoryBackend {
         })
     }
 
-    async fn teleop(&self, robot: &str, cmd: Teleop) -> BackendResult<()> {
-        self.lock().teleops.push((robot.to_string(), cmd));
+    async fn teleop(&self, robot: &str, user: &str, cmd: Teleop) -> BackendResult<()> {
+        let req = TeleopRequest {
+            user: user.to_string(),
+            command: cmd,
+        };
+        self.lock().teleops.push((robot.to_string(), req));
         Ok(())
     }
 }

@@ -531,6 +531,11 @@ async fn only_the_slot_owner_drives_and_sees_the_camera() {
     }
     let sent = s.backend.teleops();
     assert_eq!(sent.len(), 5);
+    assert!(s
+        .backend
+        .teleop_requests()
+        .iter()
+        .all(|(_, r)| r.user == "alice"));
     assert_eq!(
         sent[3],
         (

@@ -17,7 +17,7 @@ use umr_interface::Backend;
 use umr_msgs::kbase::{self as kb, KbaseReply};
 use umr_msgs::{
     keys, BookingEvent, BookingRequest, CameraImage, CancelReply, CancelRequest, ClockTick,
-    QuoteReply, RobotStatus, Teleop, TimeRequest,
+    QuoteReply, RobotStatus, Teleop, TeleopRequest, TimeRequest,
 };
 
 async fn open(addr: &str, name: &str) -> Session {
@@ -362,7 +362,7 @@ async fn the_site_over_the_bus_with_the_real_kbase() {
         change: kb::BookingChange::Executing { actual_start: t0 },
     };
     let _: kb::Booking = kbase_get(&robot, kb::BOOKINGS_UPDATE, umr_msgs::encode(&upd)).await;
-    let teleops = umr_bus::typed::subscribe::<Teleop>(&robot, keys::robot_teleop("cobot2"))
+    let teleops = umr_bus::typed::subscribe::<TeleopRequest>(&robot, keys::robot_teleop("cobot2"))
         .await
         .unwrap();
     let mut st = robot_state("cobot2", 40.0, 8.0, 2000);
@@ -402,8 +402,11 @@ async fn the_site_over_the_bus_with_the_real_kbase() {
         .unwrap();
     assert_eq!(
         got.msg,
-        Teleop::Say {
-            text: "Hello from home".into()
+        TeleopRequest {
+            user: "alice".into(),
+            command: Teleop::Say {
+                text: "Hello from home".into()
+            }
         }
     );
     let cam = get(addr, "/api/robots/cobot2/camera", Some(&alice)).await;

@@ -49,6 +49,11 @@ pub struct BenchReport {
     pub sim_seconds: f64,
     /// Wall-clock time spent stepping (the world's construction is `setup_seconds`).
     pub wall_seconds: f64,
+    /// CPU time the stepping thread got (from /proc/thread-self/schedstat; `None` elsewhere),
+    /// and the real-time factor per CPU second: on a loaded machine the wall-clock figure
+    /// drops, this one does not.
+    pub cpu_seconds: Option<f64>,
+    pub rtf_cpu: Option<f64>,
     pub setup_seconds: f64,
     pub physics_steps: u64,
     pub physics_dt_s: f64,
@@ -125,6 +130,7 @@ pub fn run(building: &Building, opts: &BenchOptions) -> Result<BenchReport, SimE
     let start_s = world.elapsed_s();
     let (mut scans, mut laser_scans, mut odometry, mut collisions) = (0u64, 0u64, 0u64, 0u64);
     let wall = Instant::now();
+    let cpu0 = thread_cpu_seconds();
     // Navigation sends a command at 10 Hz: so does the bench.
     let tick_s = 0.1;
     while world.elapsed_s() - start_s < opts.sim_seconds {
@@ -154,6 +160,10 @@ pub fn run(building: &Building, opts: &BenchOptions) -> Result<BenchReport, SimE
         }
     }
     let wall_seconds = wall.elapsed().as_secs_f64();
+    let cpu_seconds = match (cpu0, thread_cpu_seconds()) {
+        (Some(a), Some(b)) => Some(b - a),
+        _ => None,
+    };
     let sim_seconds = world.elapsed_s() - start_s;
     Ok(BenchReport {
         rtf: sim_seconds / wall_seconds.max(1e-9),
@@ -162,6 +172,8 @@ pub fn run(building: &Building, opts: &BenchOptions) -> Result<BenchReport, SimE
         floor: opts.floor,
         sim_seconds,
         wall_seconds,
+        cpu_seconds,
+        rtf_cpu: cpu_seconds.map(|c| sim_seconds / c.max(1e-9)),
         setup_seconds,
         physics_steps: world.steps() - start_steps,
         physics_dt_s: cfg.physics_dt_s,
@@ -174,6 +186,13 @@ pub fn run(building: &Building, opts: &BenchOptions) -> Result<BenchReport, SimE
         collisions,
         robot_distance_m: ids.iter().filter_map(|id| world.distance_m(id)).sum(),
     })
+}
+
+/// Time this thread has run on a CPU, seconds (Linux).
+fn thread_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns / 1e9)
 }
 
 /// A reactive wander on the latest scans: ahead at 0.6 m/s, turning towards the freer side;

@@ -17,8 +17,9 @@ pub(crate) enum Walk {
         points: Vec<WalkPoint>,
         looped: bool,
     },
-    /// Between these locations of the floor (indices into the floor's location list).
-    Wander { locations: Vec<usize> },
+    /// Between these locations of the floor (indices into the floor's location list); `at`
+    /// is where the person is, or is walking to.
+    Wander { locations: Vec<usize>, at: usize },
 }
 
 #[derive(Debug)]

@@ -142,6 +142,8 @@ pub struct World {
     rng: ChaCha8Rng,
     /// The planner's map, for wandering people; built when the first wanderer comes.
     nav: Option<NavMap>,
+    /// Walks planned between locations: (floor, from, to) → points (`None`: no way).
+    walks: std::collections::HashMap<(usize, usize, usize), Option<Vec<WalkPoint>>>,
 }
 
 fn groups(member: Group, filter: Group) -> InteractionGroups {
@@ -374,6 +376,7 @@ impl World {
             collisions: 0,
             refused: 0,
             nav: None,
+            walks: std::collections::HashMap::new(),
         };
         for (i, spawn) in world.cfg.robots.clone().iter().enumerate() {
             let loc = building
@@ -1038,7 +1041,11 @@ impl World {
                 let start = picked[self.rng.random_range(0..picked.len())];
                 let p = all[start].1;
                 let walker = Walker::new(p.x, p.y, self.cfg.people.speed_m_s);
-                self.add_person(id, fi, walker, Walk::Wander { locations: picked })?;
+                let walk = Walk::Wander {
+                    locations: picked,
+                    at: start,
+                };
+                self.add_person(id, fi, walker, walk)?;
                 Ok(format!("person {id} wanders on floor {floor}"))
             }
             SimCommand::RemovePerson { id } => {
@@ -1133,32 +1140,19 @@ impl World {
     }
 
     fn next_wander_leg(&mut self, pi: usize) {
-        let Walk::Wander { locations } = &self.people[pi].walk else {
+        let Walk::Wander { locations, at } = &self.people[pi].walk else {
             return;
         };
-        let locations = locations.clone();
+        let (locations, at) = (locations.clone(), *at);
         let fi = self.people[pi].floor;
-        let level = self.floors[fi].level;
-        if self.nav.is_none() {
-            let cfg = PlannerConfig {
-                robot_radius_m: self.cfg.people.radius_m,
-                robot_height_m: self.cfg.people.height_m,
-                ..PlannerConfig::default()
-            };
-            self.nav = Some(NavMap::build(&self.building, &cfg));
-        }
         let (pmin, pmax) = (self.cfg.people.pause_min_s, self.cfg.people.pause_max_s);
-        let (x, y) = (self.people[pi].walker.x, self.people[pi].walker.y);
         // A few tries: some locations may be out of a person's reach (inside furniture).
         for _ in 0..4 {
             let target = locations[self.rng.random_range(0..locations.len())];
-            let goal = self.floors[fi].locations[target].1;
-            if (goal.x - x).hypot(goal.y - y) < 0.5 {
+            if target == at {
                 continue;
             }
-            let nav = self.nav.as_ref().expect("built above");
-            let Ok(path) = nav.plan(Place::new(level, x, y), Place::new(level, goal.x, goal.y))
-            else {
+            let Some(mut points) = self.walk_between(fi, at, target) else {
                 continue;
             };
             let pause = if pmax > pmin {
@@ -1166,30 +1160,69 @@ impl World {
             } else {
                 pmin
             };
-            let mut points: Vec<WalkPoint> = Vec::new();
-            for leg in &path.legs {
-                if let umr_map::Leg::Drive {
-                    floor, waypoints, ..
-                } = leg
-                {
-                    if *floor == level {
-                        points.extend(waypoints.iter().map(|p| WalkPoint {
-                            x: p.x,
-                            y: p.y,
-                            pause_s: 0.0,
-                        }));
-                    }
-                }
-            }
             if let Some(last) = points.last_mut() {
                 last.pause_s = pause;
             }
-            self.people[pi].walker.queue.extend(points);
+            let person = &mut self.people[pi];
+            person.walker.queue.extend(points);
+            person.walk = Walk::Wander {
+                locations,
+                at: target,
+            };
             return;
         }
         // Nowhere to go from here for now: stand a while and try again.
         let now = self.elapsed_s();
         self.people[pi].walker.pause_until_s = now + pmax.max(1.0);
+    }
+
+    /// A walk from one location of a floor to another (indices into its locations), planned
+    /// once and remembered: wanderers go back and forth between the same places.
+    fn walk_between(&mut self, fi: usize, from: usize, to: usize) -> Option<Vec<WalkPoint>> {
+        if let Some(points) = self.walks.get(&(fi, from, to)) {
+            return points.clone();
+        }
+        if self.nav.is_none() {
+            // People need no fine paths: a coarse grid plans them quickly.
+            let cfg = PlannerConfig {
+                robot_radius_m: self.cfg.people.radius_m,
+                robot_height_m: self.cfg.people.height_m,
+                cell_m: 0.2,
+                margin_m: 0.2,
+                ..PlannerConfig::default()
+            };
+            self.nav = Some(NavMap::build(&self.building, &cfg));
+        }
+        let nav = self.nav.as_ref().expect("built above");
+        let level = self.floors[fi].level;
+        let (a, b) = (
+            self.floors[fi].locations[from].1,
+            self.floors[fi].locations[to].1,
+        );
+        let points = nav
+            .plan(Place::new(level, a.x, a.y), Place::new(level, b.x, b.y))
+            .ok()
+            .map(|path| {
+                let mut points = Vec::new();
+                for leg in &path.legs {
+                    if let umr_map::Leg::Drive {
+                        floor, waypoints, ..
+                    } = leg
+                    {
+                        if *floor == level {
+                            points.extend(waypoints.iter().map(|p| WalkPoint {
+                                x: p.x,
+                                y: p.y,
+                                pause_s: 0.0,
+                            }));
+                        }
+                    }
+                }
+                points
+            })
+            .filter(|p| !p.is_empty());
+        self.walks.insert((fi, from, to), points.clone());
+        points
     }
 
     /// Where a person is: floor level and position.

@@ -23,6 +23,8 @@ enum Command {
     Kbase(cmd::kbase::KbaseArgs),
     /// Building maps: check, render, route, generate the default map, benchmark.
     Map(cmd::map::MapArgs),
+    /// The world simulator: benchmark.
+    Sim(cmd::sim::SimArgs),
     /// Navigation: benchmark a robot touring a floor in the sim.
     Nav(cmd::nav::NavArgs),
 }
@@ -41,6 +43,7 @@ async fn main() -> std::process::ExitCode {
         Command::User(args) => cmd::user::run(args),
         Command::Kbase(args) => cmd::kbase::run(args),
         Command::Map(args) => cmd::map::run(args),
+        Command::Sim(args) => cmd::sim::run(args),
         Command::Nav(args) => cmd::nav::run(args),
     };
     match result {

@@ -109,7 +109,7 @@ impl Default for SafetyConfig {
             near_speed_m_s: 0.3,
             near_gap_m: 0.3,
             far_gap_m: 1.5,
-            blind_speed_m_s: 0.15,
+            blind_speed_m_s: 0.05,
             seen_half_angle_rad: 25f64.to_radians(),
             memory_s: 10.0,
             memory_range_m: 3.0,

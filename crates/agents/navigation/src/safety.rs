@@ -436,9 +436,9 @@ mod tests {
         let mut v = Twist::default();
         for _ in 0..30 {
             v = s.choose(&[], v, side, 0.1, 0.75).twist;
-            assert!(v.vy <= 0.15 + 1e-9, "{v:?}");
+            assert!(v.vy <= 0.05 + 1e-9, "{v:?}");
         }
-        assert!(v.vy > 0.1, "{v:?}");
+        assert!(v.vy > 0.04, "{v:?}");
         // Already faster than the cap: it brakes as hard as allowed.
         let c = s.choose(&[], side, side, 0.1, 0.75);
         assert!((c.twist.vy - 0.42).abs() < 1e-9, "{:?}", c.twist);

@@ -1,5 +1,6 @@
 //! One module per verb of `umr`.
 pub mod kbase;
 pub mod map;
+pub mod sim;
 pub mod user;
 pub mod nav;

@@ -17,6 +17,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The message bus: run the router; inspect, record and replay traffic; benchmark.
+    Bus(cmd::bus::BusArgs),
     /// Web accounts in the kbase: add, passwd, remove, list.
     User(cmd::user::UserArgs),
     /// Look into the kbase: travel-time calibration from recorded legs.
@@ -40,6 +42,7 @@ async fn main() -> std::process::ExitCode {
         .init();
     let cli = Cli::parse();
     let result: anyhow::Result<std::process::ExitCode> = match cli.command {
+        Command::Bus(args) => cmd::bus::run(args).await,
         Command::User(args) => cmd::user::run(args),
         Command::Kbase(args) => cmd::kbase::run(args),
         Command::Map(args) => cmd::map::run(args),

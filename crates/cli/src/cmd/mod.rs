@@ -1,4 +1,5 @@
 //! One module per verb of `umr`.
+pub mod bus;
 pub mod kbase;
 pub mod map;
 pub mod sim;

@@ -17,6 +17,12 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run the whole system: the bus router and every agent as its own process, supervised.
+    Launch(cmd::launch::LaunchArgs),
+    /// What a launcher runs, and which agents the bus sees alive.
+    Status(cmd::launch::StatusArgs),
+    /// Run one agent in this process (the launcher starts each agent this way).
+    Agent(cmd::agent::AgentArgs),
     /// The message bus: run the router; inspect, record and replay traffic; benchmark.
     Bus(cmd::bus::BusArgs),
     /// Web accounts in the kbase: add, passwd, remove, list.
@@ -42,6 +48,9 @@ async fn main() -> std::process::ExitCode {
         .init();
     let cli = Cli::parse();
     let result: anyhow::Result<std::process::ExitCode> = match cli.command {
+        Command::Launch(args) => cmd::launch::run(args).await,
+        Command::Status(args) => cmd::launch::status(args).await,
+        Command::Agent(args) => cmd::agent::run(args).await,
         Command::Bus(args) => cmd::bus::run(args).await,
         Command::User(args) => cmd::user::run(args),
         Command::Kbase(args) => cmd::kbase::run(args),

@@ -13,6 +13,8 @@ pub const ALL_TASK_EVENTS: &str = "umr/robot/*/task/event";
 pub const ALL_SCHEDULES: &str = "umr/schedule/*";
 /// Every liveliness token of every agent.
 pub const ALL_ALIVE: &str = "umr/alive/**";
+/// The robot managers' tokens: which robots are online.
+pub const ALL_ROBOT_MANAGERS_ALIVE: &str = "umr/alive/robot-manager/*";
 
 /// Queryables of the scheduling agent.
 pub const SCHEDULING_QUOTE: &str = "umr/scheduling/quote";

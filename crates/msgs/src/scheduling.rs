@@ -135,7 +135,10 @@ impl Validate for RobotPlan {}
 #[serde(tag = "outcome", rename_all = "snake_case")]
 pub enum CancelReply {
     /// Cancelled (and durably recorded); `was_executing` if the robot was told to abort.
-    Cancelled { booking_id: u64, was_executing: bool },
+    Cancelled {
+        booking_id: u64,
+        was_executing: bool,
+    },
     /// Not cancelled: unknown booking, someone else's, or already over.
     Refused { error: String, kind: CancelRefusal },
 }

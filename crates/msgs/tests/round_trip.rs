@@ -316,7 +316,9 @@ fn every_message_round_trips() {
             tasks: vec![PlannedTask {
                 booking_id: 5,
                 user: "alice".into(),
-                spec: TaskSpec::GoToRoom { room: "7005".into() },
+                spec: TaskSpec::GoToRoom {
+                    room: "7005".into(),
+                },
                 start: t,
                 end: t.plus_secs(60.0),
                 start_location: "7705".into(),

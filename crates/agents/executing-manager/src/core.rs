@@ -404,7 +404,7 @@ impl Core for ExecutingCore {
                 keys::BOOKING_EVENTS.to_string(),
             ],
             queryables: vec![],
-            liveliness_subscriptions: vec![keys::alive("robot-manager", "*")],
+            liveliness_subscriptions: vec![keys::ALL_ROBOT_MANAGERS_ALIVE.to_string()],
         }
     }
 

@@ -1024,7 +1024,7 @@ impl Core for SchedulingCore {
                 keys::SCHEDULING_CONFIRM.to_string(),
                 keys::SCHEDULING_CANCEL.to_string(),
             ],
-            liveliness_subscriptions: vec![keys::alive("robot-manager", "*")],
+            liveliness_subscriptions: vec![keys::ALL_ROBOT_MANAGERS_ALIVE.to_string()],
         }
     }
 

@@ -13,3 +13,47 @@ pub mod travel;
 pub use crate::core::{RobotSetup, SchedulingCore, Settings};
 pub use tasks::Durations;
 pub use travel::TravelTable;
+
+/// Runs the scheduling agent on the bus with the `[agents.scheduling]` settings of the system
+/// config, following the sim clock, until `stop`.
+pub async fn run_from_config(
+    system: &umr_config::SystemConfig,
+    session: umr_bus::Session,
+    stop: impl std::future::Future<Output = ()>,
+) -> anyhow::Result<()> {
+    let settings: Settings = toml_settings(&system.agent("scheduling").settings, "scheduling")?;
+    let travel = TravelTable::from_map(&system.map_path())?;
+    let robots: Vec<RobotSetup> = system
+        .robots
+        .iter()
+        .map(|r| RobotSetup {
+            id: r.id.clone(),
+            dock: r.dock.clone(),
+        })
+        .collect();
+    for r in &robots {
+        anyhow::ensure!(
+            travel.index(&r.dock).is_some(),
+            "robot {}: dock {:?} is not a location of the map",
+            r.id,
+            r.dock
+        );
+    }
+    let core = SchedulingCore::new(travel, &robots, settings);
+    umr_agent::runtime::run(
+        core,
+        session,
+        umr_agent::runtime::ClockMode::FollowSim,
+        stop,
+    )
+    .await
+}
+
+/// Parses an agent's settings table (the config's `[agents.NAME]` minus `restart`/`disabled`).
+pub fn toml_settings<T: serde::de::DeserializeOwned>(
+    table: &toml::Table,
+    agent: &str,
+) -> anyhow::Result<T> {
+    T::deserialize(toml::Value::Table(table.clone()))
+        .map_err(|e| anyhow::anyhow!("[agents.{agent}]: {e}"))
+}

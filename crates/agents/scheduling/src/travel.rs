@@ -57,6 +57,34 @@ impl TravelTable {
         &self.secs
     }
 
+    /// The table of every named location of a map file, from driveable paths at the planner's
+    /// nominal speed (plus elevator rides between floors).
+    pub fn from_map(path: &std::path::Path) -> anyhow::Result<TravelTable> {
+        let building = umr_map::load(path)
+            .map_err(|e| anyhow::anyhow!("cannot load the map {}: {e}", path.display()))?;
+        let nav = umr_map::NavMap::build(&building, &umr_map::PlannerConfig::default());
+        let times = umr_map::TravelTimes::compute(&nav);
+        let names: Vec<String> = times.names().to_vec();
+        let mut spots = Vec::with_capacity(names.len());
+        for n in &names {
+            let loc = building
+                .location(n)
+                .ok_or_else(|| anyhow::anyhow!("travel table names unknown location {n}"))?;
+            spots.push(Spot {
+                floor: loc.floor,
+                x: loc.pose.x,
+                y: loc.pose.y,
+            });
+        }
+        let secs = times
+            .travel_matrix(&names)
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?
+            .into_iter()
+            .map(|row| row.into_iter().map(|s| s.ceil() as i64).collect())
+            .collect();
+        Ok(TravelTable::new(names, spots, secs))
+    }
+
     /// The named location nearest `(x, y)` on `floor` (any floor's if the floor has none).
     pub fn nearest(&self, floor: i32, x: f64, y: f64) -> Option<usize> {
         let d = |s: &Spot| (s.x - x).powi(2) + (s.y - y).powi(2);

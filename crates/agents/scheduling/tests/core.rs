@@ -476,3 +476,29 @@ fn bad_requests_get_clear_errors() {
     let _ = w.now;
     w.advance(1.0);
 }
+
+#[test]
+fn the_default_maps_travel_table_covers_the_papers_rooms() {
+    let map = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../maps/office.toml");
+    let t = TravelTable::from_map(&map).unwrap();
+    let (a, b) = (t.index("7705").unwrap(), t.index("7005").unwrap());
+    assert!(t.secs(a, b) > 0 && t.secs(a, b) == t.secs(b, a));
+    assert_eq!(t.secs(a, a), 0);
+    // The nearest named location to 7705's own stop is 7705.
+    let dock = t.index("dock-1").expect("the default map has dock-1");
+    assert!(t.secs(dock, a) > 0);
+}
+
+#[test]
+fn its_declarations_are_valid_key_expressions() {
+    let core = SchedulingCore::new(table(), &robots(1), Settings::default());
+    let d = core.declarations();
+    for k in d
+        .subscriptions
+        .iter()
+        .chain(&d.queryables)
+        .chain(&d.liveliness_subscriptions)
+    {
+        umr_bus::KeyExpr::new(k.as_str()).unwrap_or_else(|e| panic!("{k}: {e}"));
+    }
+}

@@ -1,0 +1,167 @@
+//! `umr agent NAME --config FILE [--instance ROBOT]`: runs one agent as this process. The
+//! launcher starts every agent this way; a real robot runs only the robot-side ones.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::Args;
+use umr_config::{AgentScope, Overrides, SystemConfig, AGENTS};
+
+/// Command-line overrides of the config, shared by `launch` and `agent`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct OverrideArgs {
+    /// Keep the KBase and logs here instead of the config's data folder.
+    #[arg(long)]
+    pub data_dir: Option<PathBuf>,
+    /// Serve the web UI here (host:port).
+    #[arg(long)]
+    pub web: Option<String>,
+    /// The bus router's address (host:port).
+    #[arg(long)]
+    pub bus: Option<String>,
+    /// Simulated seconds per wall second (0 = as fast as possible).
+    #[arg(long)]
+    pub rtf: Option<f64>,
+}
+
+impl OverrideArgs {
+    pub fn overrides(&self) -> Overrides {
+        Overrides {
+            data_dir: self.data_dir.clone(),
+            web: self.web.clone(),
+            bus: self.bus.clone(),
+            rtf: self.rtf,
+        }
+    }
+}
+
+/// The default config, next to the repository's maps.
+pub const DEFAULT_CONFIG: &str = "config/default.toml";
+
+#[derive(Args, Debug)]
+pub struct AgentArgs {
+    /// The agent: kbase, sim, scheduling, executing-manager, navigation, onboard-ui,
+    /// behavior-planner, robot-manager, interface.
+    pub name: String,
+    /// The system config.
+    #[arg(long, default_value = DEFAULT_CONFIG)]
+    pub config: PathBuf,
+    /// The robot, for robot-side agents.
+    #[arg(long)]
+    pub instance: Option<String>,
+    #[command(flatten)]
+    pub overrides: OverrideArgs,
+}
+
+/// Loads a config and applies the command line's overrides.
+pub fn load_config(path: &std::path::Path, o: &OverrideArgs) -> anyhow::Result<SystemConfig> {
+    let mut cfg = SystemConfig::load(path)?;
+    o.overrides().apply(&mut cfg)?;
+    Ok(cfg)
+}
+
+pub async fn run(args: AgentArgs) -> anyhow::Result<ExitCode> {
+    let cfg = load_config(&args.config, &args.overrides)?;
+    let Some((_, scope)) = AGENTS.iter().find(|(n, _)| *n == args.name) else {
+        let known: Vec<_> = AGENTS.iter().map(|(n, _)| *n).collect();
+        anyhow::bail!(
+            "unknown agent {:?} (known: {})",
+            args.name,
+            known.join(", ")
+        );
+    };
+    let robot = match (scope, &args.instance) {
+        (AgentScope::Robot, Some(r)) => {
+            anyhow::ensure!(
+                cfg.robot(r).is_some(),
+                "robot {r:?} is not in {}",
+                cfg.source.display()
+            );
+            r.clone()
+        }
+        (AgentScope::Robot, None) => {
+            anyhow::bail!("{} runs per robot: pass --instance ROBOT", args.name)
+        }
+        (_, _) => "main".to_string(),
+    };
+    let bus_cfg =
+        umr_bus::Config::connect(cfg.bus.address.clone()).name(format!("{}/{}", args.name, robot));
+    let session = umr_bus::open(bus_cfg)
+        .await
+        .with_context(|| format!("{}: cannot reach the bus", args.name))?;
+    let stop = umr_agent::runtime::shutdown_signal();
+    match args.name.as_str() {
+        "kbase" => {
+            let ac =
+                umr_kbase::agent::AgentConfig::from_system(&cfg).map_err(anyhow::Error::msg)?;
+            umr_kbase::agent::run_agent_on(ac, session, stop).await?
+        }
+        "scheduling" => umr_scheduling::run_from_config(&cfg, session, stop).await?,
+        "executing-manager" => umr_executing_manager::run_from_config(&cfg, session, stop).await?,
+        "robot-manager" => umr_robot_manager::run_from_config(&cfg, &robot, session, stop).await?,
+        "behavior-planner" => {
+            umr_behavior_planner::run_from_config(&cfg, &robot, session, stop).await?
+        }
+        "onboard-ui" => {
+            let c = umr_onboard_ui::runtime::OnboardUiConfig::from_system(&cfg, &robot)?;
+            umr_onboard_ui::runtime::run_agent(c, session, stop).await?
+        }
+        "sim" => {
+            let agent = sim_from_config(&cfg)?;
+            umr_sim::run_agent(agent, session, stop).await?
+        }
+        "navigation" => umr_navigation::run_from_config(&cfg, &robot, session, stop).await?,
+        "interface" => {
+            let c = umr_interface::agent::InterfaceConfig::from_system(&cfg)?;
+            umr_interface::agent::run_agent(c, session, stop).await?
+        }
+        other => anyhow::bail!("unknown agent {other:?}"),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The sim of a system config: its map, its robots at their docks, the config's clock, seed,
+/// sensor rate and wandering people; `[agents.sim]` may set any other `SimConfig` field.
+pub fn sim_from_config(cfg: &SystemConfig) -> anyhow::Result<umr_sim::SimAgent> {
+    let building = umr_map::load(cfg.map_path())
+        .map_err(|e| anyhow::anyhow!("sim: cannot load the map: {e}"))?;
+    let settings = cfg.agent("sim").settings;
+    let mut sc: umr_sim::SimConfig =
+        toml::Value::Table(settings)
+            .try_into()
+            .map_err(|e: toml::de::Error| {
+                anyhow::anyhow!("{}: [agents.sim]: {}", cfg.source.display(), e.message())
+            })?;
+    sc.start_ms = cfg.start_time(umr_agent::runtime::wall_now()).0;
+    sc.rtf = cfg.system.rtf;
+    sc.seed = cfg.sim.seed;
+    sc.depth_camera.rate_hz = cfg.sim.sensor_hz;
+    sc.robots = cfg
+        .robots
+        .iter()
+        .map(|r| umr_sim::config::RobotSpawn {
+            id: r.id.clone(),
+            start: r.dock.clone(),
+        })
+        .collect();
+    sc.check().map_err(|e| anyhow::anyhow!("sim: {e}"))?;
+    let mut world = umr_sim::World::new(&building, sc)?;
+    // People wander the floor of the first robot's dock.
+    let floor = cfg
+        .robots
+        .first()
+        .and_then(|r| building.location(&r.dock))
+        .map(|l| l.floor)
+        .unwrap_or(0);
+    for i in 0..cfg.sim.people {
+        world
+            .command(&umr_msgs::sim::SimCommand::AddWanderer {
+                id: format!("person{}", i + 1),
+                floor,
+                locations: vec![],
+            })
+            .map_err(|e| anyhow::anyhow!("sim: cannot add a walking person: {e}"))?;
+    }
+    Ok(umr_sim::SimAgent::new(world))
+}

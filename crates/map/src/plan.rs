@@ -701,8 +701,24 @@ impl NavMap {
         for (fi, shape, _) in ov.blockers.clone() {
             self.ring_nodes(fi, shape, &mut ov);
         }
-        let s = self.attach(ff, start_pt, &mut ov);
-        let g = self.attach(tf, to.at, &mut ov);
+        // A named location's stop point is a roadmap node already: no need to link it again.
+        let existing = |fi: usize, p: Point, ov: &Overlay| {
+            if !ov.blockers.is_empty() {
+                return None;
+            }
+            self.locations.values().find_map(|&(k, _)| {
+                let n = self.nodes[k as usize];
+                (n.floor == fi && n.p == p).then_some(k)
+            })
+        };
+        let s = match existing(ff, start_pt, &ov) {
+            Some(k) => k,
+            None => self.attach(ff, start_pt, &mut ov),
+        };
+        let g = match existing(tf, to.at, &ov) {
+            Some(k) => k,
+            None => self.attach(tf, to.at, &mut ov),
+        };
         match self.astar(s, g, &ov) {
             Some(ids) => {
                 let legs = self.legs_from_nodes(&ids, &ov);

@@ -65,10 +65,19 @@ impl Cost {
     }
 }
 
-/// Dijkstra from `src` over one floor's nodes (`range`), elevator edges ignored; returns
-/// the cost to each node of the floor, indexed from `range.start`.
-fn floor_dijkstra(nav: &NavMap, range: &std::ops::Range<usize>, src: usize, out: &mut [Cost]) {
+/// Dijkstra from `src` over one floor's nodes (`range`), elevator edges ignored, until every
+/// node flagged in `targets` (indexed from `range.start`, `count` of them) is settled; fills
+/// `out` with the costs (final for the targets).
+fn floor_dijkstra(
+    nav: &NavMap,
+    range: &std::ops::Range<usize>,
+    src: usize,
+    targets: &[bool],
+    count: usize,
+    out: &mut [Cost],
+) {
     out.iter_mut().for_each(|c| *c = UNREACHED);
+    let mut left = count;
     let mut heap = BinaryHeap::new();
     out[src - range.start] = Cost {
         time_s: 0.0,
@@ -78,6 +87,12 @@ fn floor_dijkstra(nav: &NavMap, range: &std::ops::Range<usize>, src: usize, out:
     while let Some(Item(t, l, u)) = heap.pop() {
         if t > out[u as usize - range.start].time_s {
             continue;
+        }
+        if targets[u as usize - range.start] {
+            left -= 1;
+            if left == 0 {
+                return;
+            }
         }
         for e in &nav.adj[u as usize] {
             if e.ride.is_some() {
@@ -130,9 +145,13 @@ impl TravelTimes {
                     scope.spawn(move || {
                         let range = &nav.floor_nodes[fi];
                         let mut buf = vec![UNREACHED; range.len()];
+                        let mut targets = vec![false; range.len()];
+                        for &i in locs {
+                            targets[node_of[i] - range.start] = true;
+                        }
                         let mut out = Vec::with_capacity(locs.len() * locs.len());
                         for &i in locs {
-                            floor_dijkstra(nav, range, node_of[i], &mut buf);
+                            floor_dijkstra(nav, range, node_of[i], &targets, locs.len(), &mut buf);
                             for &j in locs {
                                 out.push((i, j, buf[node_of[j] - range.start]));
                             }

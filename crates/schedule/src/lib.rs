@@ -8,7 +8,10 @@
 //! fit and when it would, which tasks to abandon after an overrun. The crate takes a travel-time
 //! matrix and knows nothing of maps.
 
+pub mod advice;
+pub mod bench;
 pub mod exact;
+pub mod gen;
 pub mod heuristic;
 pub mod mip;
 pub mod problem;

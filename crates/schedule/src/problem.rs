@@ -118,6 +118,20 @@ pub enum InvalidInstance {
     },
     #[error("travel_s[{from}][{to}] = {value}: travel times must be >= 0")]
     NegativeTravel { from: usize, to: usize, value: i64 },
+    #[error("travel_s breaks the triangle inequality: {a}->{c} = {direct} s but {a}->{b}->{c} = {via} s (give shortest-path times)")]
+    Triangle {
+        a: usize,
+        b: usize,
+        c: usize,
+        direct: i64,
+        via: i64,
+    },
+    #[error("task {task:?}: duration_s = {value} is shorter than the drive from its start to its end ({drive} s); a duration includes that drive")]
+    DurationBelowDrive {
+        task: String,
+        value: i64,
+        drive: i64,
+    },
     #[error("task {task:?}: duration_s = {value} is negative")]
     NegativeDuration { task: String, value: i64 },
     #[error("task {task:?}: window_s [{s}, {e}] is empty (start after end)")]
@@ -246,6 +260,25 @@ impl Instance {
                 travel.push(v);
             }
         }
+        // The solvers' pruning (and the MIP's all-pairs disjunctions) rely on the direct drive
+        // never being longer than a detour, which shortest-path times guarantee.
+        for a in 0..nl {
+            for b in 0..nl {
+                let ab = travel[a * nl + b];
+                for c in 0..nl {
+                    let (direct, via) = (travel[a * nl + c], ab + travel[b * nl + c]);
+                    if direct > via {
+                        return Err(InvalidInstance::Triangle {
+                            a,
+                            b,
+                            c,
+                            direct,
+                            via,
+                        });
+                    }
+                }
+            }
+        }
         let (robots, batch) = match &self.robots {
             None => (
                 vec![RobotP {
@@ -337,6 +370,15 @@ impl Instance {
                         locations: nl,
                     });
                 }
+            }
+            // Needed for the all-pairs disjunctions to mean the same as consecutive drives.
+            let drive = self.travel_s[t.start][t.end];
+            if t.duration_s < drive {
+                return Err(InvalidInstance::DurationBelowDrive {
+                    task: t.id.clone(),
+                    value: t.duration_s,
+                    drive,
+                });
             }
             let (mut s, mut e) = (s, e);
             let mut only = None;
@@ -460,7 +502,7 @@ mod tests {
         Instance::from_json(
             r#"{"locations":["a","b"],"travel_s":[[0,10],[10,0]],
                 "robots":[{"id":"r0","location":0,"available_s":0}],
-                "tasks":[{"id":"t0","window_s":[0,100],"duration_s":5,"start":0,"end":1}],
+                "tasks":[{"id":"t0","window_s":[0,100],"duration_s":15,"start":0,"end":1}],
                 "objective":"sum_start"}"#,
         )
         .unwrap()
@@ -541,6 +583,15 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("must be >= 0"));
+        let mut i = tiny();
+        i.travel_s[0][1] = 30;
+        i.locations.push("c".into());
+        i.travel_s = vec![vec![0, 30, 10], vec![30, 0, 10], vec![10, 10, 0]];
+        assert!(i
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("0->1 = 30 s but 0->2->1 = 20 s"));
         let e = Instance::from_json(r#"{"locations":[],"travel_s":[],"tasks":[{"id":"x"}]}"#)
             .unwrap_err();
         assert!(e.to_string().contains("missing field `window_s`"), "{e}");

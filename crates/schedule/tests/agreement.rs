@@ -1,0 +1,177 @@
+//! The solvers against each other and against brute force on small seeded random instances.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use umr_schedule::{solve, Instance, Limits, Objective, Robot, SolverKind, Status, Task};
+
+/// A random instance: `n` tasks on a line of 5 locations (so travel times are shortest paths).
+fn random(seed: u64, n: usize, robots: usize, horizon: i64) -> Instance {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let pos: Vec<i64> = (0..5).map(|_| rng.random_range(0..300)).collect();
+    let travel_s = pos
+        .iter()
+        .map(|a| pos.iter().map(|b| (a - b).abs()).collect())
+        .collect();
+    let tasks = (0..n)
+        .map(|k| {
+            let (start, end) = (rng.random_range(0..5), rng.random_range(0..5));
+            let a = rng.random_range(0..=horizon);
+            let b = if rng.random_bool(0.3) {
+                a
+            } else {
+                rng.random_range(0..=horizon)
+            };
+            Task {
+                id: format!("t{k}"),
+                window_s: [a.min(b), a.max(b)],
+                // A duration includes the drive from start to end.
+                duration_s: rng.random_range(60..=900) + (pos[start] - pos[end]).abs(),
+                start,
+                end,
+                fixed: None,
+            }
+        })
+        .collect();
+    let robots = (robots > 0).then(|| {
+        (0..robots)
+            .map(|r| Robot {
+                id: format!("r{r}"),
+                location: rng.random_range(0..5),
+                available_s: rng.random_range(0..300),
+                battery: None,
+            })
+            .collect()
+    });
+    Instance {
+        name: Some(format!("rand-{seed}")),
+        locations: (0..5).map(|k| format!("L{k}")).collect(),
+        travel_s,
+        robots,
+        tasks,
+        objective: Objective::SumStart,
+    }
+}
+
+/// Σ starts of robot-less or robot sequences, timed directly from the definitions.
+fn time_sequence(inst: &Instance, robot: Option<&Robot>, seq: &[usize]) -> Option<i64> {
+    let (mut at, mut free) = match robot {
+        Some(r) => (Some(r.location), r.available_s),
+        None => (None, i64::MIN),
+    };
+    let mut sum = 0;
+    for &i in seq {
+        let t = &inst.tasks[i];
+        let arrive = match at {
+            Some(a) => free + inst.travel_s[a][t.start],
+            None => free,
+        };
+        let start = arrive.max(t.window_s[0]);
+        if start > t.window_s[1] {
+            return None;
+        }
+        sum += start;
+        free = start + t.duration_s;
+        at = Some(t.end);
+    }
+    Some(sum)
+}
+
+fn best_permutation(
+    inst: &Instance,
+    robot: Option<&Robot>,
+    tasks: &mut Vec<usize>,
+    k: usize,
+) -> Option<i64> {
+    if k == tasks.len() {
+        return time_sequence(inst, robot, tasks);
+    }
+    let mut best: Option<i64> = None;
+    for j in k..tasks.len() {
+        tasks.swap(k, j);
+        if let Some(c) = best_permutation(inst, robot, tasks, k + 1) {
+            best = Some(best.map_or(c, |b: i64| b.min(c)));
+        }
+        tasks.swap(k, j);
+    }
+    best
+}
+
+/// Every assignment of tasks to robots and every order on each.
+fn brute_force(inst: &Instance) -> Option<i64> {
+    let n = inst.tasks.len();
+    let robots: Vec<Option<&Robot>> = match &inst.robots {
+        Some(rs) => rs.iter().map(Some).collect(),
+        None => vec![None],
+    };
+    let nr = robots.len();
+    let mut best: Option<i64> = None;
+    for code in 0..nr.pow(n as u32) {
+        let mut c = code;
+        let mut parts = vec![Vec::new(); nr];
+        for i in 0..n {
+            parts[c % nr].push(i);
+            c /= nr;
+        }
+        let mut total = Some(0);
+        for (r, part) in parts.iter_mut().enumerate() {
+            total = match (total, best_permutation(inst, robots[r], part, 0)) {
+                (Some(t), Some(x)) => Some(t + x),
+                _ => None,
+            };
+        }
+        if let Some(t) = total {
+            best = Some(best.map_or(t, |b: i64| b.min(t)));
+        }
+    }
+    best
+}
+
+#[test]
+fn exact_matches_brute_force_on_tiny_instances() {
+    let mut feasible = 0;
+    for seed in 0..150u64 {
+        let robots = (seed % 3) as usize; // batch, one robot, two robots
+        let n = if robots == 2 { 5 } else { 6 };
+        let inst = random(seed, n, robots, 3000);
+        let sol = solve(&inst, SolverKind::Exact, Limits::seconds(10.0)).unwrap();
+        let want = brute_force(&inst);
+        assert_eq!(sol.objective, want, "seed {seed}");
+        assert_eq!(
+            sol.status,
+            if want.is_some() {
+                Status::Optimal
+            } else {
+                Status::Infeasible
+            },
+            "seed {seed}"
+        );
+        feasible += want.is_some() as usize;
+    }
+    // The set must exercise both answers.
+    assert!(
+        feasible > 20 && feasible < 130,
+        "{feasible} feasible of 150"
+    );
+}
+
+#[test]
+fn exact_and_mip_agree_on_small_random_instances() {
+    let mut decided = 0;
+    for seed in 1000..1300u64 {
+        let robots = (seed % 3) as usize;
+        let n = 6 + (seed % 4) as usize;
+        let mut inst = random(seed, n, robots, 4000);
+        if seed % 5 == 0 {
+            inst.objective = Objective::Feasible;
+        }
+        let exact = solve(&inst, SolverKind::Exact, Limits::seconds(10.0)).unwrap();
+        assert!(exact.status.decided(), "seed {seed}: exact undecided");
+        let mip = solve(&inst, SolverKind::Mip, Limits::seconds(2.0)).unwrap();
+        if mip.status.decided() {
+            decided += 1;
+            assert_eq!(mip.status, exact.status, "seed {seed}");
+            assert_eq!(mip.objective, exact.objective, "seed {seed}");
+        }
+    }
+    assert!(decided >= 290, "the MIP decided only {decided} of 300");
+}

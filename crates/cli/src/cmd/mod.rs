@@ -1,6 +1,10 @@
 //! One module per verb of `umr`.
+pub mod agent;
+pub mod bus;
 pub mod kbase;
+pub mod launch;
 pub mod map;
-pub mod user;
 pub mod nav;
+pub mod sim;
+pub mod user;
 pub mod schedule;

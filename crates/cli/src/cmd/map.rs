@@ -271,6 +271,16 @@ impl SplitMix {
     }
 }
 
+/// CPU time of this process (all threads) so far, seconds — Linux only (`/proc/self/stat`),
+/// so figures on a busy machine can be read next to the wall-clock ones.
+fn cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    // The kernel's USER_HZ is 100 on every Linux configuration Rust supports.
+    Some(ticks / 100.0)
+}
+
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
@@ -293,6 +303,13 @@ fn bench(file: &std::path::Path, queries: usize, repeats: usize) -> anyhow::Resu
     let build_t = t.elapsed();
     let (nodes, edges) = nav.roadmap_size();
     println!("map {}", file.display());
+    if let Ok(load) = std::fs::read_to_string("/proc/loadavg") {
+        let one_min = load.split_whitespace().next().unwrap_or("?");
+        println!(
+            "  machine: {} CPU(s), load average {one_min} (wall-clock figures grow with load)",
+            std::thread::available_parallelism().map_or(0, |n| n.get())
+        );
+    }
     println!(
         "  load + validate (incl. grids and reachability): {:.1} ms",
         ms(load_t)
@@ -303,6 +320,7 @@ fn bench(file: &std::path::Path, queries: usize, repeats: usize) -> anyhow::Resu
     );
     let mut all_pairs = Vec::new();
     let mut times = None;
+    let cpu0 = cpu_s();
     for _ in 0..repeats.max(1) {
         let t = Instant::now();
         let tt = TravelTimes::compute(&nav);
@@ -310,14 +328,18 @@ fn bench(file: &std::path::Path, queries: usize, repeats: usize) -> anyhow::Resu
         times = Some(tt);
     }
     let times = times.expect("at least one repeat");
+    let cpu_per_run = cpu0
+        .zip(cpu_s())
+        .map(|(a, b)| (b - a) / all_pairs.len() as f64 * 1e3);
     all_pairs.sort();
     let n = times.names().len();
     println!(
-        "  all-pairs travel times, {n} locations ({} pairs): median {:.1} ms, max {:.1} ms over {} runs",
+        "  all-pairs travel times, {n} locations ({} pairs): wall median {:.1} ms, max {:.1} ms over {} runs; CPU {} ms per run",
         n * n,
         ms(percentile(&all_pairs, 0.5)),
         ms(*all_pairs.last().expect("non-empty")),
-        all_pairs.len()
+        all_pairs.len(),
+        cpu_per_run.map_or("n/a".to_string(), |c| format!("{c:.0}"))
     );
     let names: Vec<String> = times.names().to_vec();
     let mut rng = SplitMix(7);
@@ -325,6 +347,7 @@ fn bench(file: &std::path::Path, queries: usize, repeats: usize) -> anyhow::Resu
     let mut ratio_sum = 0.0;
     let mut ratio_max: f64 = 0.0;
     let mut counted = 0usize;
+    let cpu0 = cpu_s();
     for _ in 0..queries {
         let a = &names[rng.below(n)];
         let c = &names[rng.below(n)];
@@ -339,14 +362,18 @@ fn bench(file: &std::path::Path, queries: usize, repeats: usize) -> anyhow::Resu
             counted += 1;
         }
     }
+    let cpu_per_query = cpu0
+        .zip(cpu_s())
+        .map(|(a, b)| (b - a) / queries.max(1) as f64 * 1e3);
     plan_t.sort();
     if !plan_t.is_empty() {
         println!(
-            "  single path query (plan_between, random pairs, {} queries): median {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+            "  single path query (plan_between, random pairs, {} queries): wall median {:.3} ms, p99 {:.3} ms, max {:.3} ms; CPU {} ms per query",
             plan_t.len(),
             ms(percentile(&plan_t, 0.5)),
             ms(percentile(&plan_t, 0.99)),
-            ms(*plan_t.last().expect("non-empty"))
+            ms(*plan_t.last().expect("non-empty")),
+            cpu_per_query.map_or("n/a".to_string(), |c| format!("{c:.3}"))
         );
     }
     if counted > 0 {

@@ -5,6 +5,6 @@ pub mod kbase;
 pub mod launch;
 pub mod map;
 pub mod nav;
+pub mod schedule;
 pub mod sim;
 pub mod user;
-pub mod schedule;

@@ -110,7 +110,7 @@ async fn scenario(chromium: PathBuf, chromedriver: PathBuf) {
         flash.starts_with("Booked #1:") && flash.contains("18:35") && flash.contains("18:45"),
         "{flash}"
     );
-    assert!(d.exists("#current #booking-1").await);
+    assert!(d.appears("#current #booking-1").await);
 
     // A second booking at a time from the 10-minute picker, which then gets cancelled.
     d.click("nav a[href='/book']").await;
@@ -121,12 +121,12 @@ async fn scenario(chromium: PathBuf, chromedriver: PathBuf) {
     d.click("#quote").await;
     assert_eq!(d.text("#confirm-start").await, "2026-12-14 19:00");
     d.click("#confirm-submit").await;
-    assert!(d.exists("#current #booking-2").await);
+    assert!(d.appears("#current #booking-2").await);
     d.screenshot(&out.join("04-bookings.png")).await;
     d.click("#cancel-2").await;
     assert_eq!(d.text("#flash").await, "Booking #2 is cancelled.");
-    assert!(d.exists("#past #booking-2").await);
-    assert!(d.exists("#current #booking-1").await);
+    assert!(d.appears("#past #booking-2").await);
+    assert!(d.appears("#current #booking-1").await);
     assert_eq!(d.text("#past #booking-2 .status").await, "cancelled");
     assert_eq!(
         d.text("#past #booking-2 .outcome").await,
@@ -312,7 +312,7 @@ async fn scenario(chromium: PathBuf, chromedriver: PathBuf) {
     d.click("header form.logout button").await;
     log_in(&d, &s, "root", "root-pass").await;
     d.click("nav a[href='/admin']").await;
-    assert!(d.exists("#current #booking-1").await);
+    assert!(d.appears("#current #booking-1").await);
     d.wait_for("the robots table", || async {
         d.exists("#row-cobot2").await.then_some(())
     })

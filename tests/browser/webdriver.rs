@@ -178,6 +178,21 @@ impl Driver {
             == 200
     }
 
+    /// Whether `css` matches an element within 30 s (pages load after clicks, and a loaded
+    /// machine can take its time): for asserting that something is there.
+    pub async fn appears(&self, css: &str) -> bool {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        loop {
+            if self.exists(css).await {
+                return true;
+            }
+            if Instant::now() > deadline {
+                return false;
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+
     pub async fn click(&self, css: &str) {
         let e = self.find(css).await;
         self.cmd("POST", &format!("/element/{e}/click"), json!({}))

@@ -303,7 +303,7 @@ impl Inner {
             q.close();
         }
         st.gets.clear();
-        let _ = self.connected.send(false);
+        self.connected.send_replace(false);
     }
 }
 
@@ -459,7 +459,9 @@ async fn run(inner: Arc<Inner>, reader: FrameReader<OwnedReadHalf>, writer: Owne
             st.routes.clear();
             inner.is_connected.store(true, Ordering::Release);
         }
-        let _ = inner.connected.send(true);
+        // send_replace: `send` drops the value while nobody is subscribed yet (open() subscribes
+        // after spawning this task), which left open() waiting out its 5 s timeout.
+        inner.connected.send_replace(true);
         let w_inner = inner.clone();
         let write_timeout = inner.config.write_timeout;
         let writer_task = tokio::spawn(async move {
@@ -470,7 +472,7 @@ async fn run(inner: Arc<Inner>, reader: FrameReader<OwnedReadHalf>, writer: Owne
         *lock(&inner.writer) = Some(writer_task);
         let reason = read_loop(&inner, reader).await;
         inner.is_connected.store(false, Ordering::Release);
-        let _ = inner.connected.send(false);
+        inner.connected.send_replace(false);
         if let Some(w) = lock(&inner.writer).take() {
             w.abort();
         }

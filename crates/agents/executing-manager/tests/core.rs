@@ -38,7 +38,7 @@ struct World {
 impl World {
     fn new() -> World {
         let dir = tempfile::tempdir().unwrap();
-        let store = Store::open(&dir.path().join("kb.sqlite")).unwrap();
+        let store = Store::open(dir.path().join("kb.sqlite")).unwrap();
         let mut w = World {
             em: ExecutingCore::new(table(), &["cobot1".into()], ExecSettings::default()),
             kbase: KbaseCore::new(store, 0.75),

@@ -1196,11 +1196,7 @@ impl Core for SchedulingCore {
                     );
                 }
                 TIMER_RELOAD => self.handle(now, Input::Start, out),
-                TIMER_GRACE => {
-                    if self.loaded {
-                        self.replan(now, out);
-                    }
-                }
+                TIMER_GRACE if self.loaded => self.replan(now, out),
                 _ => {}
             },
             Input::Stop => {}

@@ -14,7 +14,7 @@ use umr_scheduling::{RobotSetup, SchedulingCore, Settings, TravelTable};
 
 fn table() -> TravelTable {
     let names = ["dock-1", "dock-2", "7705", "7005", "7101"];
-    let pos = [
+    let pos: [(f64, f64); 5] = [
         (0.0, 0.0),
         (80.0, 0.0),
         (10.0, 0.0),
@@ -26,7 +26,7 @@ fn table() -> TravelTable {
         .iter()
         .map(|a| {
             pos.iter()
-                .map(|b| (((a.0 - b.0) as f64).hypot(a.1 - b.1)).round() as i64)
+                .map(|b| ((a.0 - b.0).hypot(a.1 - b.1)).round() as i64)
                 .collect()
         })
         .collect();
@@ -71,7 +71,7 @@ impl World {
     }
 
     fn with_dir(dir: tempfile::TempDir, n_robots: usize) -> World {
-        let store = Store::open(&dir.path().join("kbase.sqlite")).unwrap();
+        let store = Store::open(dir.path().join("kbase.sqlite")).unwrap();
         let mut w = World {
             sched: SchedulingCore::new(table(), &robots(n_robots), Settings::default()),
             kbase: KbaseCore::new(store, 0.75),
@@ -422,7 +422,7 @@ fn a_restarted_scheduler_loses_nothing_that_was_confirmed() {
         let (id, _, _, _) = fits(&w.book("alice", water(), TimeRequest::At(at)));
         drop(w.sched);
         // A new scheduling core on the same store.
-        let store = Store::open(&dir_path.join("kbase.sqlite")).unwrap();
+        let store = Store::open(dir_path.join("kbase.sqlite")).unwrap();
         w.kbase = KbaseCore::new(store, 0.75);
         w.sched = SchedulingCore::new(table(), &robots(1), Settings::default());
         w.published.clear();

@@ -260,7 +260,7 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<ExitCode> {
     let up_timeout = Duration::from_secs_f64(args.up_timeout);
     let mut session: Option<umr_bus::Session> = None;
     let mut failed_start = None;
-    'start: for i in 0..specs.len() {
+    'start: for (i, spec) in specs.iter().enumerate() {
         for a in sup.start(i, started.elapsed()) {
             if let Action::Spawn(i) = a {
                 do_spawn(i, &mut running, &mut generation)?;
@@ -268,7 +268,7 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<ExitCode> {
         }
         let deadline = Instant::now() + up_timeout;
         loop {
-            let up = if specs[i].agent == "router" {
+            let up = if spec.agent == "router" {
                 match umr_bus::open(
                     umr_bus::Config::connect(cfg.bus.address.clone()).name("launcher"),
                 )
@@ -281,11 +281,11 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<ExitCode> {
                     Err(_) => false,
                 }
             } else {
-                is_alive(session.as_ref(), &specs[i]).await
+                is_alive(session.as_ref(), spec).await
             };
             if up {
                 sup.alive(i, started.elapsed());
-                println!("  up: {}", specs[i].label());
+                println!("  up: {}", spec.label());
                 break;
             }
             tokio::select! {
@@ -299,8 +299,8 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<ExitCode> {
                         if j == i && matches!(sup.state(i), State::Exited { .. }) {
                             failed_start = Some(format!(
                                 "{} exited ({exit}) while starting; see {}",
-                                specs[i].label(),
-                                log_path(&logs, &specs[i]).display()
+                                spec.label(),
+                                log_path(&logs, spec).display()
                             ));
                             break 'start;
                         }
@@ -316,9 +316,9 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<ExitCode> {
             if Instant::now() > deadline {
                 failed_start = Some(format!(
                     "{} did not come up within {:.0} s; see {}",
-                    specs[i].label(),
+                    spec.label(),
                     up_timeout.as_secs_f64(),
-                    log_path(&logs, &specs[i]).display()
+                    log_path(&logs, spec).display()
                 ));
                 break 'start;
             }

@@ -1,9 +1,7 @@
 //! The executing manager against the real KBase core, with a scripted robot: on-time dispatch,
 //! execution records, legs, aborts on cancel, and robots that vanish or go silent.
 
-use std::collections::VecDeque;
-
-use umr_agent::{Core, Input, Output, Outputs};
+use umr_agent::{Input, Output};
 use umr_executing_manager::{ExecSettings, ExecutingCore};
 use umr_kbase::core::KbaseCore;
 use umr_kbase::store::Store;
@@ -56,29 +54,9 @@ impl World {
     }
 
     fn input(&mut self, input: Input) {
-        let mut q = VecDeque::from([input]);
-        while let Some(i) = q.pop_front() {
-            let mut out = Outputs::new();
-            self.em.handle(self.now, i, &mut out);
-            for o in out.take() {
-                match o {
-                    Output::Get {
-                        request,
-                        selector,
-                        payload,
-                        ..
-                    } => {
-                        let reply = self.kbase.handle_key(&selector, &payload, self.now);
-                        q.push_back(Input::Reply {
-                            request,
-                            key: selector,
-                            payload: reply,
-                        });
-                        q.push_back(Input::RequestDone { request });
-                    }
-                    Output::Publish { key, payload, .. } => self.published.push((key, payload)),
-                    _ => {}
-                }
+        for o in umr_kbase::harness::drive(&mut self.em, &mut self.kbase, self.now, input) {
+            if let Output::Publish { key, payload, .. } = o {
+                self.published.push((key, payload));
             }
         }
     }

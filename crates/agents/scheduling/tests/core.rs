@@ -2,9 +2,7 @@
 //! robots: booking, conflicts with proposals, cancels, several robots, robots going offline,
 //! overruns, restarts, and bad requests.
 
-use std::collections::VecDeque;
-
-use umr_agent::{Core, Input, Output, Outputs, QueryId};
+use umr_agent::{Core, Input, Output, QueryId};
 use umr_kbase::core::KbaseCore;
 use umr_kbase::store::Store;
 use umr_msgs::kbase::{Booking, KbaseReply};
@@ -90,31 +88,12 @@ impl World {
 
     /// Feeds one input and carries out every output, answering KBase gets with the real core.
     fn input(&mut self, input: Input) {
-        let mut inputs = VecDeque::from([input]);
-        while let Some(i) = inputs.pop_front() {
-            let mut out = Outputs::new();
-            self.sched.handle(self.now, i, &mut out);
-            for o in out.take() {
-                match o {
-                    Output::Get {
-                        request,
-                        selector,
-                        payload,
-                        ..
-                    } => {
-                        assert!(selector.starts_with("umr/kbase/"), "{selector}");
-                        let reply = self.kbase.handle_key(&selector, &payload, self.now);
-                        inputs.push_back(Input::Reply {
-                            request,
-                            key: selector,
-                            payload: reply,
-                        });
-                        inputs.push_back(Input::RequestDone { request });
-                    }
-                    Output::Reply { query, payload, .. } => self.replies.push((query, payload)),
-                    Output::Publish { key, payload, .. } => self.published.push((key, payload)),
-                    _ => {}
-                }
+        for o in umr_kbase::harness::drive(&mut self.sched, &mut self.kbase, self.now, input) {
+            match o {
+                Output::Get { selector, .. } => panic!("a get outside the KBase: {selector}"),
+                Output::Reply { query, payload, .. } => self.replies.push((query, payload)),
+                Output::Publish { key, payload, .. } => self.published.push((key, payload)),
+                _ => {}
             }
         }
     }

@@ -37,6 +37,8 @@ enum Command {
     Sim(cmd::sim::SimArgs),
     /// Navigation: benchmark a robot touring a floor in the sim.
     Nav(cmd::nav::NavArgs),
+    /// Scenario scripts: run one against the whole system, or check it.
+    Scenario(cmd::scenario::ScenarioArgs),
 }
 
 #[tokio::main]
@@ -60,6 +62,7 @@ async fn main() -> std::process::ExitCode {
         Command::Map(args) => cmd::map::run(args),
         Command::Sim(args) => cmd::sim::run(args),
         Command::Nav(args) => cmd::nav::run(args),
+        Command::Scenario(args) => cmd::scenario::run(args).await,
     };
     match result {
         Ok(code) => code,

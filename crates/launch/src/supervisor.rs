@@ -311,6 +311,45 @@ impl Supervisor {
         actions
     }
 
+    /// Stop child `i` alone and keep it stopped (an operator's or a scenario's `stop`): it is
+    /// asked to stop, killed after the grace period, and not restarted until
+    /// [`Supervisor::start_again`].
+    pub fn stop_one(&mut self, i: usize, now: Duration) -> Vec<Action> {
+        let grace = self.limits.grace;
+        let c = &mut self.children[i];
+        if c.running {
+            c.state = State::Stopping {
+                deadline: now + grace,
+            };
+            vec![Action::Terminate(i)]
+        } else {
+            if !matches!(c.state, State::Exited { .. }) {
+                c.state = State::Exited {
+                    exit: Exit::Code(0),
+                    gave_up: false,
+                };
+            }
+            vec![]
+        }
+    }
+
+    /// Start child `i` again after it stopped, was stopped, or was given up on; `false` (and
+    /// nothing done) when it is running or about to restart anyway.
+    pub fn start_again(&mut self, i: usize, now: Duration) -> Option<Vec<Action>> {
+        let c = &mut self.children[i];
+        if c.running || self.stopping || !matches!(c.state, State::Exited { .. }) {
+            return None;
+        }
+        c.failures = 0;
+        c.restarts.clear();
+        Some(self.start(i, now))
+    }
+
+    /// The child whose label ([`ChildSpec::label`]) is `label`.
+    pub fn find(&self, label: &str) -> Option<usize> {
+        self.children.iter().position(|c| c.spec.label() == label)
+    }
+
     /// Whether every child has ended (after [`Supervisor::stop_all`]).
     pub fn all_ended(&self) -> bool {
         self.children.iter().all(|c| !c.running)
@@ -320,6 +359,31 @@ impl Supervisor {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_child_stopped_stays_stopped_until_started_again() {
+        let mut sv = sup(RestartPolicy::Always);
+        sv.start(0, s(0));
+        sv.alive(0, s(100));
+        assert_eq!(sv.find("scheduling"), Some(0));
+        assert_eq!(sv.stop_one(0, s(1000)), vec![Action::Terminate(0)]);
+        assert!(sv.exited(0, Exit::Signal(15), s(1200)).is_empty());
+        assert!(
+            sv.tick(s(60_000)).is_empty(),
+            "a stopped child is not restarted"
+        );
+        assert!(matches!(sv.state(0), State::Exited { .. }));
+        assert_eq!(sv.start_again(0, s(61_000)), Some(vec![Action::Spawn(0)]));
+        assert_eq!(sv.start_again(0, s(61_001)), None, "already running");
+    }
+
+    #[test]
+    fn a_stopped_child_that_ignores_sigterm_is_killed() {
+        let mut sv = sup(RestartPolicy::Always);
+        sv.start(0, s(0));
+        sv.stop_one(0, s(0));
+        assert_eq!(sv.tick(s(10_000)), vec![Action::Kill(0)]);
+    }
 
     fn s(ms: u64) -> Duration {
         Duration::from_millis(ms)

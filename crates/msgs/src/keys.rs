@@ -27,6 +27,9 @@ pub const BOOKING_EVENTS: &str = "umr/booking/event";
 /// All queryables of the kbase agent live under this prefix.
 pub const KBASE_PREFIX: &str = "umr/kbase";
 
+/// Queryable of the launcher: stop, start or kill one process ([`crate::LaunchCommand`]).
+pub const LAUNCH_CONTROL: &str = "umr/launch/control";
+
 /// Queryable of the sim: scenario commands ([`crate::SimCommand`] → [`crate::SimReply`]).
 pub const SIM_CONTROL: &str = "umr/sim/control";
 /// The sim's counters ([`crate::SimStats`]), once a simulated second.

@@ -7,6 +7,7 @@
 
 pub mod kbase;
 pub mod keys;
+pub mod launch;
 pub mod plan;
 pub mod robot;
 pub mod scheduling;
@@ -15,6 +16,7 @@ pub mod sim;
 pub mod task;
 pub mod time;
 
+pub use launch::*;
 pub use plan::*;
 pub use robot::*;
 pub use scheduling::*;

@@ -365,6 +365,13 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<ExitCode> {
                 .ok(),
             None => None,
         };
+        let control = match &session {
+            Some(s) => s
+                .declare_queryable(umr_msgs::keys::LAUNCH_CONTROL)
+                .await
+                .ok(),
+            None => None,
+        };
         loop {
             let wait = sup
                 .next_deadline()
@@ -372,6 +379,31 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<ExitCode> {
                 .unwrap_or(Duration::from_secs(3600));
             tokio::select! {
                 _ = &mut stop => break,
+                q = async { match &control { Some(c) => c.recv_async().await.ok(), None => std::future::pending().await } } => {
+                    if let Some(q) = q {
+                        let (reply, after) = control_command(&mut sup, &running, &q, started.elapsed());
+                        let _ = q.reply(umr_msgs::keys::LAUNCH_CONTROL, umr_msgs::encode(&reply)).await;
+                        drop(q);
+                        for a in after {
+                            match a {
+                                Action::Spawn(j) => {
+                                    if let Err(e) = do_spawn(j, &mut running, &mut generation) {
+                                        eprintln!("launch: {e:#}");
+                                    }
+                                }
+                                Action::Terminate(j) => signal(running.pids[j], libc::SIGTERM),
+                                Action::Kill(j) => {
+                                    // Give the reply a moment to leave before a killed router
+                                    // takes the connection with it.
+                                    tokio::time::sleep(Duration::from_millis(50)).await;
+                                    signal(running.pids[j], libc::SIGKILL);
+                                }
+                                Action::Report(r) => eprintln!("launch: {r}"),
+                            }
+                        }
+                        write_status(&sup, &running);
+                    }
+                }
                 Some((j, gen, exit)) = exit_rx.recv() => {
                     if gen == generation[j] {
                         running.pids[j] = None;
@@ -448,6 +480,89 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// Carries out one `umr/launch/control` command on the supervisor; returns the reply and what
+/// the runtime must then do.
+fn control_command(
+    sup: &mut Supervisor,
+    running: &Running,
+    q: &umr_bus::Query,
+    now: Duration,
+) -> (umr_msgs::LaunchReply, Vec<Action>) {
+    use umr_msgs::{LaunchCommand, LaunchReply, ProcessInfo};
+    let refuse = |detail: String| {
+        (
+            LaunchReply {
+                ok: false,
+                detail,
+                processes: vec![],
+            },
+            vec![],
+        )
+    };
+    let body = q.payload().map(|b| b.to_vec()).unwrap_or_default();
+    let cmd: LaunchCommand = match umr_msgs::decode(umr_msgs::keys::LAUNCH_CONTROL, &body) {
+        Ok(c) => c,
+        Err(e) => return refuse(e.to_string()),
+    };
+    let find = |label: &str| {
+        sup.find(label).ok_or_else(|| {
+            let known: Vec<String> = (0..sup.len()).map(|i| sup.spec(i).label()).collect();
+            format!("no process `{label}` (known: {})", known.join(", "))
+        })
+    };
+    let ok = |detail: String, actions: Vec<Action>| {
+        (
+            LaunchReply {
+                ok: true,
+                detail,
+                processes: vec![],
+            },
+            actions,
+        )
+    };
+    match cmd {
+        LaunchCommand::List => (
+            LaunchReply {
+                ok: true,
+                detail: format!("{} processes", sup.len()),
+                processes: (0..sup.len())
+                    .map(|i| ProcessInfo {
+                        label: sup.spec(i).label(),
+                        pid: running.pids[i],
+                        state: state_name(sup.state(i)),
+                        restarts: sup.restarts(i) as u32,
+                    })
+                    .collect(),
+            },
+            vec![],
+        ),
+        LaunchCommand::Stop { process } => match find(&process) {
+            Ok(i) => ok(format!("stopping {process}"), sup.stop_one(i, now)),
+            Err(e) => refuse(e),
+        },
+        LaunchCommand::Start { process } => match find(&process) {
+            Ok(i) => match sup.start_again(i, now) {
+                Some(actions) => ok(format!("starting {process}"), actions),
+                None => refuse(format!(
+                    "{process} is {}; only a stopped process can be started",
+                    state_name(sup.state(i))
+                )),
+            },
+            Err(e) => refuse(e),
+        },
+        LaunchCommand::Kill { process } => match find(&process) {
+            Ok(i) if running.pids[i].is_some() => {
+                ok(format!("killing {process}"), vec![Action::Kill(i)])
+            }
+            Ok(i) => refuse(format!(
+                "{process} is {}; nothing to kill",
+                state_name(sup.state(i))
+            )),
+            Err(e) => refuse(e),
+        },
+    }
 }
 
 fn alive_key(spec: &ChildSpec) -> String {

@@ -5,6 +5,7 @@ pub mod kbase;
 pub mod launch;
 pub mod map;
 pub mod nav;
+pub mod scenario;
 pub mod schedule;
 pub mod sim;
 pub mod user;

@@ -1,0 +1,551 @@
+//! The report of a run: each booking with its request, what it got, its final status and
+//! scheduled and actual times; each robot's distance; collisions; navigation legs; and every
+//! expectation with whether it held. Built from what was recorded, with no I/O.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+use umr_interface::timefmt;
+use umr_msgs::kbase::NavLeg;
+use umr_msgs::{BookingStatus, SimTime};
+
+use crate::file::{BookExpect, Scenario};
+use crate::record::Recorder;
+
+/// What a scenario booking got from `POST /api/bookings`.
+#[derive(Debug, Clone, Serialize)]
+pub struct BookResult {
+    /// "fits", "does_not_fit", "refused" (400), or "error: …" (anything else).
+    pub result: String,
+    pub http_status: u16,
+    pub booking_id: Option<u64>,
+    pub detail: Option<String>,
+    pub planned_robot: Option<String>,
+    pub planned_start: Option<String>,
+    pub planned_end: Option<String>,
+    /// When the request was made (sim clock).
+    pub requested_at: String,
+}
+
+/// A booking as `GET /api/bookings` shows it at the end.
+#[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
+pub struct FinalBooking {
+    pub id: u64,
+    pub user: String,
+    pub status: String,
+    #[serde(default)]
+    pub outcome: Option<String>,
+    #[serde(default)]
+    pub robot: Option<String>,
+    #[serde(default)]
+    pub scheduled_start: Option<String>,
+    #[serde(default)]
+    pub scheduled_end: Option<String>,
+    #[serde(default)]
+    pub actual_start: Option<String>,
+    #[serde(default)]
+    pub actual_end: Option<String>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct BookingReport {
+    pub label: String,
+    pub user: String,
+    pub request: serde_json::Value,
+    pub booked: Option<BookResult>,
+    #[serde(rename = "final")]
+    pub final_state: Option<FinalBooking>,
+    /// Every status change seen on `umr/booking/event`: (status, when, detail).
+    pub history: Vec<(String, String, Option<String>)>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RobotReport {
+    pub robot: String,
+    pub distance_m: f64,
+    pub min_battery: Option<f64>,
+    pub collisions: usize,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CollisionReport {
+    pub robot: String,
+    pub at: String,
+    pub floor: i32,
+    pub x: f64,
+    pub y: f64,
+    pub with: String,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct ExpectResult {
+    pub what: String,
+    pub ok: bool,
+    pub detail: String,
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Summary {
+    pub requested: usize,
+    pub accepted: usize,
+    pub not_accepted: usize,
+    pub completed: usize,
+    pub failed: usize,
+    pub aborted: usize,
+    pub cancelled: usize,
+    pub not_final: usize,
+    /// Why bookings did not succeed, with counts.
+    pub outcomes: BTreeMap<String, usize>,
+    /// Completed / accepted.
+    pub success_rate: f64,
+    pub km_driven: f64,
+    /// Time spent in navigation legs, minutes.
+    pub navigation_minutes: f64,
+    pub legs: usize,
+    pub collisions: usize,
+    pub prompts_seen: u32,
+    pub prompts_answered: u32,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    pub scenario: String,
+    pub description: String,
+    pub mode: String,
+    pub seed: Option<u64>,
+    pub rtf: f64,
+    pub start: String,
+    pub sim_end: Option<String>,
+    pub sim_minutes: f64,
+    pub wall_s: f64,
+    pub passed: bool,
+    pub expectations: Vec<ExpectResult>,
+    pub summary: Summary,
+    pub bookings: Vec<BookingReport>,
+    pub robots: Vec<RobotReport>,
+    pub collisions: Vec<CollisionReport>,
+    pub legs: Vec<NavLeg>,
+    pub figures: Vec<String>,
+    /// Why the run ended.
+    pub ended: String,
+    /// The robots' trajectories, for the figures (not in the JSON).
+    #[serde(skip)]
+    pub trajectory_data: Vec<(String, crate::record::Trajectory)>,
+}
+
+/// Everything the report is made of.
+pub struct Inputs<'a> {
+    pub scenario: &'a Scenario,
+    pub mode: &'a str,
+    pub wall_s: f64,
+    /// Per scenario booking (same order), what it got, if it was made.
+    pub booked: &'a [Option<BookResult>],
+    pub finals: &'a BTreeMap<u64, FinalBooking>,
+    /// Whether the final listing could be read at all.
+    pub finals_read: bool,
+    pub legs: &'a [NavLeg],
+    pub record: &'a Recorder,
+    pub prompts_seen: u32,
+    pub prompts_answered: u32,
+}
+
+fn status_name(s: BookingStatus) -> String {
+    serde_json::to_value(s)
+        .ok()
+        .and_then(|v| v.as_str().map(String::from))
+        .unwrap_or_default()
+}
+
+fn rank(status: &str) -> u8 {
+    match status {
+        "requested" => 0,
+        "scheduled" => 1,
+        "executing" => 2,
+        _ => 3,
+    }
+}
+
+fn is_final(status: &str) -> bool {
+    rank(status) == 3
+}
+
+fn fmt(t: SimTime) -> String {
+    timefmt::format_rfc3339(t)
+}
+
+fn parse_t(s: &Option<String>) -> Option<SimTime> {
+    s.as_deref().and_then(|s| timefmt::parse_rfc3339(s).ok())
+}
+
+/// Builds the report and checks every expectation.
+pub fn build(i: Inputs<'_>) -> Report {
+    let sc = i.scenario;
+    let mut bookings = Vec::new();
+    let mut exps = Vec::new();
+    let mut summary = Summary {
+        requested: sc.bookings.len(),
+        prompts_seen: i.prompts_seen,
+        prompts_answered: i.prompts_answered,
+        ..Summary::default()
+    };
+    for (n, b) in sc.bookings.iter().enumerate() {
+        let booked = i.booked.get(n).cloned().flatten();
+        let id = booked.as_ref().and_then(|r| r.booking_id);
+        let final_state = id.and_then(|id| i.finals.get(&id).cloned());
+        let history = id
+            .and_then(|id| i.record.booking_history.get(&id))
+            .map(|h| {
+                h.iter()
+                    .map(|(s, t, d)| (status_name(*s), fmt(*t), d.clone()))
+                    .collect()
+            })
+            .unwrap_or_default();
+        // The request's own expectation.
+        let got = booked
+            .as_ref()
+            .map(|r| r.result.as_str())
+            .unwrap_or("not made");
+        let want = match b.expect {
+            BookExpect::Fits => Some("fits"),
+            BookExpect::DoesNotFit => Some("does_not_fit"),
+            BookExpect::Refused => Some("refused"),
+            BookExpect::Any => None,
+        };
+        if let Some(want) = want {
+            exps.push(ExpectResult {
+                what: format!("booking {:?} is answered {want}", b.label),
+                ok: got == want,
+                detail: match &booked {
+                    Some(r) => format!(
+                        "got {got} (HTTP {}){}",
+                        r.http_status,
+                        r.detail
+                            .as_ref()
+                            .map(|d| format!(": {d}"))
+                            .unwrap_or_default()
+                    ),
+                    None => "the booking was never made (the run ended first)".into(),
+                },
+            });
+        }
+        if id.is_some() {
+            summary.accepted += 1;
+            match final_state.as_ref().map(|f| f.status.as_str()) {
+                Some("completed") => summary.completed += 1,
+                Some("failed") => summary.failed += 1,
+                Some("aborted") => summary.aborted += 1,
+                Some("cancelled") => summary.cancelled += 1,
+                _ => summary.not_final += 1,
+            }
+            if let Some(f) = &final_state {
+                if f.status != "completed" && is_final(&f.status) {
+                    let why = f.outcome.clone().unwrap_or_else(|| f.status.clone());
+                    // "blocked path: at (x, y)" → "blocked path".
+                    let why = why.split(':').next().unwrap_or("").trim().to_string();
+                    *summary.outcomes.entry(why).or_default() += 1;
+                }
+            }
+        } else if booked.is_some() {
+            summary.not_accepted += 1;
+        }
+        bookings.push(BookingReport {
+            label: b.label.clone(),
+            user: b.user.clone(),
+            request: b.request.clone(),
+            booked,
+            final_state,
+            history,
+        });
+    }
+    summary.success_rate = if summary.accepted > 0 {
+        summary.completed as f64 / summary.accepted as f64
+    } else {
+        0.0
+    };
+    summary.km_driven = i.record.total_distance_m() / 1000.0;
+    summary.legs = i.legs.len();
+    summary.navigation_minutes = i.legs.iter().map(|l| l.duration_s).sum::<f64>() / 60.0;
+    summary.collisions = i.record.collisions.len();
+
+    // Per-booking expectations.
+    for x in &sc.expects {
+        let targets: Vec<&BookingReport> = bookings
+            .iter()
+            .filter(|b| {
+                (x.booking == "*" && b.booked.as_ref().is_some_and(|r| r.booking_id.is_some()))
+                    || b.label == x.booking
+            })
+            .collect();
+        for b in targets {
+            let f = b.final_state.as_ref();
+            let status = f.map(|f| f.status.clone());
+            if !x.status.is_empty() {
+                let want: Vec<String> = x.status.iter().map(|s| status_name(*s)).collect();
+                exps.push(ExpectResult {
+                    what: format!("booking {:?} ends {}", b.label, want.join(" or ")),
+                    ok: status.as_ref().is_some_and(|s| want.contains(s)),
+                    detail: format!(
+                        "status {}{}",
+                        status
+                            .as_deref()
+                            .unwrap_or("unknown (never accepted or not found)"),
+                        f.and_then(|f| f.outcome.as_ref())
+                            .map(|o| format!(", outcome {o}"))
+                            .unwrap_or_default()
+                    ),
+                });
+            }
+            if let Some(r) = &x.robot {
+                let got = f.and_then(|f| f.robot.clone());
+                exps.push(ExpectResult {
+                    what: format!("booking {:?} is done by {r}", b.label),
+                    ok: got.as_deref() == Some(r.as_str()),
+                    detail: format!("robot {}", got.as_deref().unwrap_or("none")),
+                });
+            }
+            if let Some(c) = &x.outcome_contains {
+                let got = f.and_then(|f| f.outcome.clone()).unwrap_or_default();
+                exps.push(ExpectResult {
+                    what: format!("booking {:?}'s outcome mentions {c:?}", b.label),
+                    ok: got.to_lowercase().contains(&c.to_lowercase()),
+                    detail: format!("outcome {got:?}"),
+                });
+            }
+            let actual_start = f.and_then(|f| parse_t(&f.actual_start));
+            let actual_end = f.and_then(|f| parse_t(&f.actual_end));
+            for (what, bound, got, before) in [
+                ("starts before", x.start_before, actual_start, true),
+                ("ends before", x.end_before, actual_end, true),
+                ("starts after", x.start_after, actual_start, false),
+            ] {
+                let Some(bound) = bound else { continue };
+                exps.push(ExpectResult {
+                    what: format!("booking {:?} {what} {}", b.label, fmt(bound)),
+                    ok: got.is_some_and(|g| if before { g <= bound } else { g >= bound }),
+                    detail: match got {
+                        Some(g) => format!("actually {}", fmt(g)),
+                        None => "it has no such time".into(),
+                    },
+                });
+            }
+        }
+    }
+
+    // Whole-run expectations.
+    let ea = &sc.expect_all;
+    exps.push(ExpectResult {
+        what: format!("at most {} collisions", ea.max_collisions),
+        ok: i.record.collisions.len() <= ea.max_collisions as usize,
+        detail: if i.record.collisions.is_empty() {
+            "none".into()
+        } else {
+            i.record
+                .collisions
+                .iter()
+                .take(5)
+                .map(|(r, c)| format!("{r} hit {} at ({:.1}, {:.1})", c.with, c.x, c.y))
+                .collect::<Vec<_>>()
+                .join("; ")
+        },
+    });
+    let accepted: Vec<&BookingReport> = bookings
+        .iter()
+        .filter(|b| b.booked.as_ref().is_some_and(|r| r.booking_id.is_some()))
+        .collect();
+    if ea.nothing_lost {
+        let mut lost = Vec::new();
+        for b in &accepted {
+            let id = b.booked.as_ref().and_then(|r| r.booking_id).unwrap_or(0);
+            match &b.final_state {
+                None => lost.push(format!("{} (#{id}) is gone", b.label)),
+                Some(f) => {
+                    if let Some(seen) = i.record.last_status(id) {
+                        let seen = status_name(seen);
+                        let regressed = if is_final(&seen) {
+                            f.status != seen
+                        } else {
+                            rank(&f.status) < rank(&seen)
+                        };
+                        if regressed {
+                            lost.push(format!(
+                                "{} (#{id}) was {seen} and is now {}",
+                                b.label, f.status
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        exps.push(ExpectResult {
+            what: "nothing confirmed is lost".into(),
+            ok: i.finals_read && lost.is_empty(),
+            detail: if !i.finals_read {
+                "the bookings could not be read at the end".into()
+            } else if lost.is_empty() {
+                format!("all {} accepted bookings are there", accepted.len())
+            } else {
+                lost.join("; ")
+            },
+        });
+    }
+    if ea.all_final {
+        let open: Vec<String> = accepted
+            .iter()
+            .filter(|b| !b.final_state.as_ref().is_some_and(|f| is_final(&f.status)))
+            .map(|b| {
+                format!(
+                    "{} ({})",
+                    b.label,
+                    b.final_state
+                        .as_ref()
+                        .map(|f| f.status.as_str())
+                        .unwrap_or("unknown")
+                )
+            })
+            .collect();
+        exps.push(ExpectResult {
+            what: "every accepted booking is over by the end".into(),
+            ok: open.is_empty(),
+            detail: if open.is_empty() {
+                "yes".into()
+            } else {
+                format!("still open: {}", open.join(", "))
+            },
+        });
+    }
+    if let Some(n) = ea.min_completed {
+        exps.push(ExpectResult {
+            what: format!("at least {n} bookings completed"),
+            ok: summary.completed >= n as usize,
+            detail: format!("{} completed", summary.completed),
+        });
+    }
+    if let Some(r) = ea.min_success_rate {
+        exps.push(ExpectResult {
+            what: format!("at least {:.0}% of accepted bookings completed", r * 100.0),
+            ok: summary.success_rate + 1e-9 >= r,
+            detail: format!(
+                "{} of {} ({:.0}%)",
+                summary.completed,
+                summary.accepted,
+                summary.success_rate * 100.0
+            ),
+        });
+    }
+
+    let robots = sc
+        .robots
+        .iter()
+        .map(|r| RobotReport {
+            robot: r.clone(),
+            distance_m: i
+                .record
+                .trajectories
+                .get(r)
+                .map(|t| t.distance_m)
+                .unwrap_or(0.0),
+            min_battery: i.record.min_battery.get(r).copied(),
+            collisions: i.record.collisions.iter().filter(|(x, _)| x == r).count(),
+        })
+        .collect();
+    let collisions = i
+        .record
+        .collisions
+        .iter()
+        .map(|(r, c)| CollisionReport {
+            robot: r.clone(),
+            at: fmt(c.stamp),
+            floor: c.floor,
+            x: c.x,
+            y: c.y,
+            with: c.with.clone(),
+        })
+        .collect();
+    let sim_minutes = match (i.record.first, i.record.last) {
+        (Some(a), Some(b)) => b.secs_since(a) / 60.0,
+        _ => 0.0,
+    };
+    Report {
+        scenario: sc.name.clone(),
+        description: sc.description.clone(),
+        mode: i.mode.to_string(),
+        seed: sc.seed,
+        rtf: sc.rtf,
+        start: fmt(sc.start),
+        sim_end: i.record.last.map(fmt),
+        sim_minutes,
+        wall_s: i.wall_s,
+        passed: exps.iter().all(|e| e.ok),
+        expectations: exps,
+        summary,
+        bookings,
+        robots,
+        collisions,
+        legs: i.legs.to_vec(),
+        figures: Vec::new(),
+        ended: String::new(),
+        trajectory_data: Vec::new(),
+    }
+}
+
+impl Report {
+    /// A human-readable summary for the terminal.
+    pub fn text(&self) -> String {
+        let s = &self.summary;
+        let mut o = format!(
+            "scenario {} ({}): {} in {:.0} s wall, {:.1} simulated minutes at rtf {}\n",
+            self.scenario,
+            self.mode,
+            if self.passed { "PASSED" } else { "FAILED" },
+            self.wall_s,
+            self.sim_minutes,
+            self.rtf
+        );
+        o += &format!(
+            "bookings: {} requested, {} accepted: {} completed, {} failed, {} aborted, {} \
+             cancelled, {} not over\n",
+            s.requested, s.accepted, s.completed, s.failed, s.aborted, s.cancelled, s.not_final
+        );
+        if !s.outcomes.is_empty() {
+            let why: Vec<String> = s
+                .outcomes
+                .iter()
+                .map(|(k, v)| format!("{k}: {v}"))
+                .collect();
+            o += &format!("not successful: {}\n", why.join(", "));
+        }
+        o += &format!(
+            "driven {:.2} km; {} navigation legs, {:.1} minutes navigating; {} collisions; {} \
+             prompts, {} answered\n",
+            s.km_driven,
+            s.legs,
+            s.navigation_minutes,
+            s.collisions,
+            s.prompts_seen,
+            s.prompts_answered
+        );
+        for b in &self.bookings {
+            let f = b.final_state.as_ref();
+            o += &format!(
+                "  {:<16} {:<6} {:<13} {:<8} {}\n",
+                b.label,
+                b.user,
+                b.booked
+                    .as_ref()
+                    .map(|r| r.result.as_str())
+                    .unwrap_or("not made"),
+                f.map(|f| f.status.as_str()).unwrap_or("-"),
+                f.and_then(|f| f.outcome.as_deref()).unwrap_or("")
+            );
+        }
+        for e in &self.expectations {
+            o += &format!(
+                "  [{}] {} — {}\n",
+                if e.ok { "ok" } else { "FAIL" },
+                e.what,
+                e.detail
+            );
+        }
+        o
+    }
+}

@@ -1,0 +1,731 @@
+//! Runs a scenario against the whole system as separate processes: a fresh data folder and
+//! free ports, `umr launch` on a config derived from the scenario's, the timeline driven through
+//! the web API (bookings, cancels) and the bus (button presses, sim and launcher commands),
+//! everything observed recorded, then the report and its figures written.
+
+use std::collections::BTreeMap;
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context};
+use umr_bus::Session;
+use umr_msgs::kbase::{KbaseReply, NavLeg};
+use umr_msgs::{keys, BookingEvent, ClockTick, Collision, Odometry, RobotState, SimTime, UiShow};
+
+use crate::director::{Action, Director, Observation};
+use crate::file::Scenario;
+use crate::http;
+use crate::record::Recorder;
+use crate::report::{self, BookResult, FinalBooking, Report};
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The `umr` binary (the launcher and every agent).
+    pub umr: PathBuf,
+    /// Where the run's config, data, logs, report and figures go (emptied of old data).
+    pub out: PathBuf,
+    /// Overrides the scenario's real-time factor.
+    pub rtf: Option<f64>,
+    /// Give up after this long (wall); default: the scenario's span at its rtf, × 3, + 3 min.
+    pub wall_timeout: Option<Duration>,
+}
+
+fn free_port() -> anyhow::Result<u16> {
+    Ok(TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
+}
+
+/// A port p such that p..p+n are all free now.
+fn free_ports(n: usize) -> anyhow::Result<u16> {
+    for _ in 0..50 {
+        let base = free_port()?;
+        if base as usize + n >= 65535 {
+            continue;
+        }
+        let ok = (0..n).all(|i| TcpListener::bind(("127.0.0.1", base + i as u16)).is_ok());
+        if ok {
+            return Ok(base);
+        }
+    }
+    bail!("could not find {n} consecutive free ports on 127.0.0.1")
+}
+
+/// The system's addresses for this run.
+#[derive(Debug, Clone)]
+pub struct Addresses {
+    pub bus: String,
+    pub web: String,
+    pub onboard_base: u16,
+}
+
+/// Writes the run's config: the scenario's config with its map path made absolute, and the
+/// run's data folder, ports, start time, rtf, seed, people and batteries.
+pub fn derived_config(
+    sc: &Scenario,
+    rtf: f64,
+    data: &Path,
+    addr: &Addresses,
+) -> anyhow::Result<String> {
+    let text = std::fs::read_to_string(&sc.config)
+        .with_context(|| format!("cannot read {}", sc.config.display()))?;
+    let mut t: toml::Table =
+        toml::from_str(&text).with_context(|| format!("{} is not TOML", sc.config.display()))?;
+    let dir = sc.config.parent().unwrap_or(Path::new("."));
+    let section = |t: &mut toml::Table, name: &str| -> anyhow::Result<toml::Table> {
+        match t.remove(name) {
+            None => Ok(toml::Table::new()),
+            Some(toml::Value::Table(s)) => Ok(s),
+            Some(_) => bail!("{}: [{name}] is not a table", sc.config.display()),
+        }
+    };
+    let mut system = section(&mut t, "system")?;
+    if let Some(toml::Value::String(map)) = system.get("map") {
+        let abs = dir.join(map);
+        let abs = abs.canonicalize().unwrap_or(abs);
+        system.insert("map".into(), abs.display().to_string().into());
+    }
+    system.insert("data_dir".into(), data.display().to_string().into());
+    system.insert(
+        "start_time".into(),
+        umr_interface::timefmt::format_rfc3339(sc.start).into(),
+    );
+    system.insert("rtf".into(), rtf.into());
+    t.insert("system".into(), system.into());
+    let mut bus = section(&mut t, "bus")?;
+    bus.insert("address".into(), addr.bus.clone().into());
+    t.insert("bus".into(), bus.into());
+    let mut web = section(&mut t, "web")?;
+    web.insert("listen".into(), addr.web.clone().into());
+    web.insert(
+        "onboard_base_port".into(),
+        (addr.onboard_base as i64).into(),
+    );
+    t.insert("web".into(), web.into());
+    let mut sim = section(&mut t, "sim")?;
+    if let Some(seed) = sc.seed {
+        sim.insert("seed".into(), (seed as i64).into());
+    }
+    if let Some(p) = sc.people {
+        sim.insert("people".into(), (p as i64).into());
+    }
+    t.insert("sim".into(), sim.into());
+    if let Some(toml::Value::Array(robots)) = t.get_mut("robot") {
+        for r in robots.iter_mut() {
+            if let toml::Value::Table(r) = r {
+                let id = r
+                    .get("id")
+                    .and_then(|v| v.as_str())
+                    .unwrap_or("")
+                    .to_string();
+                if let Some(b) = sc.robot_battery.get(&id) {
+                    r.insert("battery".into(), (*b).into());
+                }
+            }
+        }
+    }
+    Ok(format!(
+        "# Written by `umr scenario run` for scenario {:?} from {}.\n{}",
+        sc.name,
+        sc.config.display(),
+        toml::to_string(&t)?
+    ))
+}
+
+struct Launcher {
+    child: tokio::process::Child,
+}
+
+impl Launcher {
+    async fn stop(mut self) {
+        if let Some(pid) = self.child.id() {
+            // SAFETY: kill(2) on our own child.
+            unsafe {
+                libc::kill(pid as i32, libc::SIGTERM);
+            }
+        }
+        if tokio::time::timeout(Duration::from_secs(30), self.child.wait())
+            .await
+            .is_err()
+        {
+            let _ = self.child.kill().await;
+        }
+    }
+}
+
+fn tail(path: &Path, lines: usize) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let v: Vec<&str> = text.lines().collect();
+    v[v.len().saturating_sub(lines)..].join("\n")
+}
+
+/// The robot id in `umr/robot/{id}/...`.
+fn robot_of(key: &str) -> Option<&str> {
+    key.strip_prefix("umr/robot/")?.split('/').next()
+}
+
+/// Runs the scenario; the report is returned (and written to `OUT/report.json`), with its
+/// pictures in OUT. An error means the run itself could not be made (the system did not come
+/// up, the launcher died); failed expectations are in the report.
+pub async fn run(sc: Scenario, opts: RunOptions) -> anyhow::Result<Report> {
+    let wall0 = Instant::now();
+    let rtf = opts.rtf.unwrap_or(sc.rtf);
+    let out = &opts.out;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let out = out.canonicalize()?;
+    let data = out.join("data");
+    if data.exists() {
+        std::fs::remove_dir_all(&data)
+            .with_context(|| format!("cannot empty the old data folder {}", data.display()))?;
+    }
+    let building = umr_map::load(
+        umr_config::SystemConfig::load(&sc.config)
+            .map_err(|e| anyhow::anyhow!("{e}"))?
+            .map_path(),
+    )
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let addr = Addresses {
+        bus: format!("127.0.0.1:{}", free_port()?),
+        web: format!("127.0.0.1:{}", free_port()?),
+        onboard_base: free_ports(sc.robots.len().max(1))?,
+    };
+    let cfg_path = out.join("config.toml");
+    // The system comes up at real time (so that start-up takes little simulated time); the
+    // scenario's rate is set once everything is up.
+    std::fs::write(&cfg_path, derived_config(&sc, 1.0, &data, &addr)?)?;
+    let log_path = out.join("launch.log");
+    let log = std::fs::File::create(&log_path)?;
+    let mut cmd = tokio::process::Command::new(&opts.umr);
+    cmd.arg("launch")
+        .arg(&cfg_path)
+        .args(["--up-timeout", "120"])
+        .stdin(Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log)
+        .kill_on_drop(true);
+    #[cfg(target_os = "linux")]
+    unsafe {
+        // The launcher (and through it every agent) goes when we go.
+        cmd.pre_exec(|| {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let child = cmd
+        .spawn()
+        .with_context(|| format!("cannot start {}", opts.umr.display()))?;
+    let mut launcher = Launcher { child };
+    eprintln!(
+        "scenario {}: launching the system (web http://{}/, bus {}, logs {})",
+        sc.name,
+        addr.web,
+        addr.bus,
+        data.join("logs").display()
+    );
+    // Up once the launcher has written its status (after every process came up).
+    let up_deadline = Instant::now() + Duration::from_secs(300);
+    loop {
+        if let Some(status) = launcher.child.try_wait()? {
+            bail!(
+                "the launcher exited ({status}) before the system was up; its log ends:\n{}",
+                tail(&log_path, 20)
+            );
+        }
+        if data.join("launch.json").exists() {
+            break;
+        }
+        if Instant::now() > up_deadline {
+            launcher.stop().await;
+            bail!(
+                "the system did not come up within 5 minutes; the launcher's log ends:\n{}",
+                tail(&log_path, 20)
+            );
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+    let result = drive(
+        &sc,
+        &opts,
+        rtf,
+        &addr,
+        &out,
+        &building,
+        &mut launcher,
+        wall0,
+    )
+    .await;
+    launcher.stop().await;
+    let mut report = result?;
+    // Pictures.
+    for (floor, svg) in crate::figures::trajectories(&building, &recorded_for_figures(&report)) {
+        let p = out.join(format!("trajectories-floor-{floor}.svg"));
+        std::fs::write(&p, svg)?;
+        report.figures.push(p.display().to_string());
+    }
+    let nominal = umr_map::PlannerConfig::default().speed_m_s;
+    match crate::figures::legs(&report.legs, nominal) {
+        Ok(svg) => {
+            let p = out.join("legs.svg");
+            std::fs::write(&p, svg)?;
+            report.figures.push(p.display().to_string());
+        }
+        Err(e) => eprintln!("scenario: cannot draw the legs figure: {e}"),
+    }
+    std::fs::write(out.join("report.json"), serde_json::to_vec_pretty(&report)?)?;
+    Ok(report)
+}
+
+/// The recorder is consumed by the report; trajectories travel in it for the figures.
+fn recorded_for_figures(report: &Report) -> Recorder {
+    let mut r = Recorder::default();
+    for t in &report.trajectory_data {
+        r.trajectories.insert(t.0.clone(), t.1.clone());
+    }
+    r
+}
+
+#[allow(clippy::too_many_arguments)]
+async fn drive(
+    sc: &Scenario,
+    opts: &RunOptions,
+    rtf: f64,
+    addr: &Addresses,
+    out: &Path,
+    building: &umr_map::Building,
+    launcher: &mut Launcher,
+    wall0: Instant,
+) -> anyhow::Result<Report> {
+    let _ = building;
+    let session = umr_bus::open(umr_bus::Config::connect(addr.bus.clone()).name("scenario"))
+        .await
+        .context("cannot connect to the system's bus")?;
+    let sub = |key: &'static str| session.declare_subscriber(key).capacity(4096);
+    let clock = sub(keys::CLOCK).await?;
+    let truth = session
+        .declare_subscriber("umr/robot/*/ground_truth")
+        .capacity(4096)
+        .await?;
+    let collisions = session
+        .declare_subscriber("umr/robot/*/collision")
+        .capacity(4096)
+        .await?;
+    let states = sub(keys::ALL_ROBOT_STATES).await?;
+    let prompts = session
+        .declare_subscriber("umr/robot/*/ui/show")
+        .capacity(4096)
+        .await?;
+    let bookings_sub = sub(keys::BOOKING_EVENTS).await?;
+
+    // Log in every user who books.
+    let mut tokens = BTreeMap::new();
+    for u in &sc.users {
+        let mut tries = 0;
+        let token = loop {
+            let r = http::request(
+                &addr.web,
+                "POST",
+                "/api/login",
+                None,
+                Some(&serde_json::json!({"username": u, "password": u})),
+                Duration::from_secs(10),
+            )
+            .await;
+            match r {
+                Ok(r) if r.status == 200 => {
+                    break r.body["token"].as_str().unwrap_or_default().to_string()
+                }
+                other if tries >= 10 => bail!("cannot log in as {u}: {other:?}"),
+                _ => {
+                    tries += 1;
+                    tokio::time::sleep(Duration::from_millis(500)).await;
+                }
+            }
+        };
+        tokens.insert(u.clone(), token);
+    }
+
+    let mut events_log = String::new();
+    let set_rtf = umr_msgs::SimCommand::SetRtf { rtf };
+    match ask(&session, keys::SIM_CONTROL, umr_msgs::encode(&set_rtf)).await {
+        Ok(r) => events_log += &format!("start: rtf {rtf}: {r}\n"),
+        Err(e) => bail!("cannot set the sim's real-time factor to {rtf}: {e}"),
+    }
+    // Which robots are at rest (idle with nothing to do, charging, or offline).
+    let mut at_rest: BTreeMap<String, bool> = BTreeMap::new();
+    let mut director = Director::new(sc.clone());
+    let mut rec = Recorder::default();
+    let mut booked: Vec<Option<BookResult>> = vec![None; sc.bookings.len()];
+    let mut now = SimTime(0);
+    let span_s = sc.end.secs_since(sc.start);
+    let wall_timeout = opts
+        .wall_timeout
+        .unwrap_or_else(|| Duration::from_secs_f64(span_s / rtf * 3.0 + 180.0));
+    let mut settled_at: Option<SimTime> = None;
+    let ended_why;
+    let mut last_clock_wall = Instant::now();
+    loop {
+        tokio::select! {
+            s = clock.recv_async() => {
+                if let Ok(s) = s {
+                    if let Ok(t) = umr_msgs::decode::<ClockTick>(keys::CLOCK, s.payload()) {
+                        now = t.now;
+                        rec.clock(now);
+                        last_clock_wall = Instant::now();
+                    }
+                }
+            }
+            s = truth.recv_async() => {
+                if let Ok(s) = s {
+                    let key = s.key_expr().as_str().to_string();
+                    if let (Some(r), Ok(o)) = (robot_of(&key), umr_msgs::decode::<Odometry>(&key, s.payload())) {
+                        rec.ground_truth(r, &o);
+                        director.observe(now, Observation::Pose { robot: r.to_string(), floor: o.floor, x: o.pose.x, y: o.pose.y });
+                    }
+                }
+            }
+            s = collisions.recv_async() => {
+                if let Ok(s) = s {
+                    let key = s.key_expr().as_str().to_string();
+                    if let (Some(r), Ok(c)) = (robot_of(&key), umr_msgs::decode::<Collision>(&key, s.payload())) {
+                        events_log += &format!("{} collision {r} with {} at ({:.1}, {:.1})\n", fmt(now), c.with, c.x, c.y);
+                        rec.collision(r, c);
+                    }
+                }
+            }
+            s = states.recv_async() => {
+                if let Ok(s) = s {
+                    let key = s.key_expr().as_str().to_string();
+                    if let Ok(st) = umr_msgs::decode::<RobotState>(&key, s.payload()) {
+                        rec.battery(&st.robot, st.battery);
+                        let rest = match st.status {
+                            umr_msgs::RobotStatus::Executing => false,
+                            umr_msgs::RobotStatus::Idle => st.step.is_none(),
+                            umr_msgs::RobotStatus::Charging | umr_msgs::RobotStatus::Offline => true,
+                        };
+                        at_rest.insert(st.robot.clone(), rest);
+                        director.observe(now, Observation::RobotBooking { robot: st.robot.clone(), booking_id: st.booking_id });
+                    }
+                }
+            }
+            s = prompts.recv_async() => {
+                if let Ok(s) = s {
+                    let key = s.key_expr().as_str().to_string();
+                    if let (Some(r), Ok(show)) = (robot_of(&key), umr_msgs::decode::<UiShow>(&key, s.payload())) {
+                        events_log += &format!("{} {r} shows {:?} {:?}\n", fmt(now), show.text, show.buttons);
+                        rec.prompts.push((now, r.to_string(), show.text.clone()));
+                        director.observe(now, Observation::Prompt { robot: r.to_string(), show });
+                    }
+                }
+            }
+            s = bookings_sub.recv_async() => {
+                if let Ok(s) = s {
+                    if let Ok(ev) = umr_msgs::decode::<BookingEvent>(keys::BOOKING_EVENTS, s.payload()) {
+                        events_log += &format!("{} booking #{} {:?} {}{}\n", fmt(now), ev.booking_id, ev.status,
+                            ev.robot.as_deref().unwrap_or(""), ev.detail.as_ref().map(|d| format!(" ({d})")).unwrap_or_default());
+                        rec.booking(&ev);
+                        director.observe(now, Observation::Booking(ev));
+                    }
+                }
+            }
+            st = launcher.child.wait() => {
+                bail!("the launcher exited ({st:?}) during the run; its log ends:\n{}",
+                    tail(&out.join("launch.log"), 20));
+            }
+            _ = tokio::time::sleep(Duration::from_millis(50)) => {}
+        }
+        if now == SimTime(0) {
+            continue;
+        }
+        for action in director.poll(now) {
+            let line = execute(
+                &session,
+                sc,
+                &addr.web,
+                &tokens,
+                &mut director,
+                &mut booked,
+                now,
+                action,
+            )
+            .await;
+            eprintln!("  {}", line);
+            events_log += &format!("{line}\n");
+        }
+        // The end: the scenario's end time, or everything over and settled.
+        if now >= sc.end {
+            ended_why = format!("reached the end time {}", fmt(sc.end));
+            break;
+        }
+        let all_over = director.timeline_done()
+            && director
+                .accepted
+                .values()
+                .all(|id| rec.last_status(*id).is_some_and(|s| s.is_final()))
+            && at_rest.values().all(|r| *r);
+        if all_over {
+            let t = *settled_at.get_or_insert(now);
+            if now.secs_since(t) >= sc.settle_s {
+                ended_why = "every booking is over and the robots are at rest".into();
+                break;
+            }
+        } else {
+            settled_at = None;
+        }
+        if wall0.elapsed() > wall_timeout {
+            ended_why = format!(
+                "wall-clock limit {:.0} s reached",
+                wall_timeout.as_secs_f64()
+            );
+            break;
+        }
+        if last_clock_wall.elapsed() > Duration::from_secs(60) {
+            ended_why = "the sim clock stopped for 60 s".into();
+            break;
+        }
+    }
+    eprintln!("scenario {}: {ended_why} at {}", sc.name, fmt(now));
+    events_log += &format!("{} end: {ended_why}\n", fmt(now));
+
+    // The final state of every booking, as their owners see it.
+    let mut finals = BTreeMap::new();
+    let mut finals_read = true;
+    for (u, token) in &tokens {
+        let mut got = None;
+        for _ in 0..10 {
+            match http::request(
+                &addr.web,
+                "GET",
+                "/api/bookings",
+                Some(token),
+                None,
+                Duration::from_secs(10),
+            )
+            .await
+            {
+                Ok(r) if r.status == 200 => {
+                    got = Some(r.body);
+                    break;
+                }
+                _ => tokio::time::sleep(Duration::from_millis(500)).await,
+            }
+        }
+        match got {
+            Some(body) => {
+                for b in body["bookings"].as_array().cloned().unwrap_or_default() {
+                    if let Ok(f) = serde_json::from_value::<FinalBooking>(b) {
+                        finals.insert(f.id, f);
+                    }
+                }
+            }
+            None => {
+                finals_read = false;
+                eprintln!("scenario: cannot read {u}'s bookings at the end");
+            }
+        }
+    }
+    let legs = read_legs(&session).await.unwrap_or_else(|e| {
+        eprintln!("scenario: cannot read the navigation legs: {e}");
+        Vec::new()
+    });
+    std::fs::write(out.join("events.log"), events_log)?;
+    session.close().await;
+    let mut report = report::build(report::Inputs {
+        scenario: sc,
+        mode: "processes",
+        wall_s: wall0.elapsed().as_secs_f64(),
+        booked: &booked,
+        finals: &finals,
+        finals_read,
+        legs: &legs,
+        record: &rec,
+        prompts_seen: director.prompts_seen,
+        prompts_answered: director.prompts_answered,
+    });
+    report.ended = ended_why;
+    report.rtf = rtf;
+    report.trajectory_data = rec.trajectories.into_iter().collect();
+    Ok(report)
+}
+
+fn fmt(t: SimTime) -> String {
+    umr_interface::timefmt::format_rfc3339(t)
+}
+
+async fn read_legs(session: &Session) -> anyhow::Result<Vec<NavLeg>> {
+    let key = keys::kbase(umr_msgs::kbase::LEGS_LIST);
+    let replies = session
+        .get(&key)
+        .payload(serde_json::to_vec(&serde_json::json!({}))?)
+        .timeout(Duration::from_secs(10))
+        .await?;
+    let mut legs = Vec::new();
+    while let Ok(r) = replies.recv_async().await {
+        if let Ok(s) = r.into_result() {
+            let reply: KbaseReply<Vec<NavLeg>> = umr_msgs::decode(&key, s.payload())?;
+            legs = reply.into_result()?;
+        }
+    }
+    legs.reverse(); // oldest first
+    Ok(legs)
+}
+
+#[allow(clippy::too_many_arguments)]
+async fn execute(
+    session: &Session,
+    sc: &Scenario,
+    web: &str,
+    tokens: &BTreeMap<String, String>,
+    director: &mut Director,
+    booked: &mut [Option<BookResult>],
+    now: SimTime,
+    action: Action,
+) -> String {
+    let at = fmt(now);
+    match action {
+        Action::Book(i) => {
+            let b = &sc.bookings[i];
+            let token = tokens.get(&b.user).map(String::as_str);
+            let r = http::request(
+                web,
+                "POST",
+                "/api/bookings",
+                token,
+                Some(&b.request),
+                Duration::from_secs(20),
+            )
+            .await;
+            let res = match r {
+                Ok(r) => {
+                    let s = |k: &str| r.body[k].as_str().map(String::from);
+                    let result = match r.status {
+                        201 => "fits".to_string(),
+                        409 if r.body["error"] == "does_not_fit" => "does_not_fit".into(),
+                        400 => "refused".into(),
+                        other => format!("error: HTTP {other}"),
+                    };
+                    BookResult {
+                        result,
+                        http_status: r.status,
+                        booking_id: r.body["booking_id"].as_u64().filter(|_| r.status == 201),
+                        detail: s("detail").or_else(|| s("reason")),
+                        planned_robot: s("robot"),
+                        planned_start: s("start"),
+                        planned_end: s("end"),
+                        requested_at: at.clone(),
+                    }
+                }
+                Err(e) => BookResult {
+                    result: format!("error: {e}"),
+                    http_status: 0,
+                    booking_id: None,
+                    detail: None,
+                    planned_robot: None,
+                    planned_start: None,
+                    planned_end: None,
+                    requested_at: at.clone(),
+                },
+            };
+            if let Some(id) = res.booking_id {
+                director.observe(
+                    now,
+                    Observation::Booked {
+                        index: i,
+                        booking_id: id,
+                    },
+                );
+            }
+            let line = format!(
+                "{at} book {} ({}) by {}: {}{}{}",
+                b.label,
+                b.request["kind"].as_str().unwrap_or("?"),
+                b.user,
+                res.result,
+                res.booking_id
+                    .map(|id| format!(" #{id}"))
+                    .unwrap_or_default(),
+                res.planned_robot
+                    .as_ref()
+                    .map(|r| format!(" on {r} at {}", res.planned_start.as_deref().unwrap_or("?")))
+                    .unwrap_or_else(|| res
+                        .detail
+                        .as_ref()
+                        .map(|d| format!(" ({d})"))
+                        .unwrap_or_default())
+            );
+            booked[i] = Some(res);
+            line
+        }
+        Action::Cancel { label } => {
+            let Some(id) = director.accepted.get(&label).copied() else {
+                return format!("{at} cancel {label}: it was never accepted; nothing to cancel");
+            };
+            let user = sc
+                .bookings
+                .iter()
+                .find(|b| b.label == label)
+                .map(|b| b.user.clone())
+                .unwrap_or_default();
+            let token = tokens.get(&user).map(String::as_str);
+            match http::request(
+                web,
+                "DELETE",
+                &format!("/api/bookings/{id}"),
+                token,
+                None,
+                Duration::from_secs(20),
+            )
+            .await
+            {
+                Ok(r) => format!("{at} cancel {label} (#{id}): HTTP {} {}", r.status, r.body),
+                Err(e) => format!("{at} cancel {label} (#{id}): {e}"),
+            }
+        }
+        Action::Press { robot, press } => {
+            let r = session
+                .put(keys::robot_ui_press(&robot), umr_msgs::encode(&press))
+                .await;
+            format!(
+                "{at} a person presses {:?} on {robot} (prompt {}){}",
+                press.button,
+                press.prompt_id,
+                r.err().map(|e| format!(": {e}")).unwrap_or_default()
+            )
+        }
+        Action::Sim(cmd) => {
+            let what = format!("{cmd:?}");
+            match ask(session, keys::SIM_CONTROL, umr_msgs::encode(&cmd)).await {
+                Ok(body) => format!("{at} sim {what}: {body}"),
+                Err(e) => format!("{at} sim {what}: {e}"),
+            }
+        }
+        Action::Process(cmd) => {
+            let what = format!("{cmd:?}");
+            match ask(session, keys::LAUNCH_CONTROL, umr_msgs::encode(&cmd)).await {
+                Ok(body) => format!("{at} launcher {what}: {body}"),
+                Err(e) => format!("{at} launcher {what}: {e}"),
+            }
+        }
+    }
+}
+
+/// One `get`; the first reply's payload as text.
+async fn ask(session: &Session, key: &str, payload: Vec<u8>) -> anyhow::Result<String> {
+    let replies = session
+        .get(key)
+        .payload(payload)
+        .timeout(Duration::from_secs(10))
+        .await?;
+    let mut out = None;
+    while let Ok(r) = replies.recv_async().await {
+        if out.is_none() {
+            out = Some(match r.into_result() {
+                Ok(s) => String::from_utf8_lossy(s.payload()).into_owned(),
+                Err(e) => format!("error: {}", String::from_utf8_lossy(e.payload())),
+            });
+        }
+    }
+    out.ok_or_else(|| anyhow::anyhow!("no answer on {key}"))
+}

@@ -197,6 +197,13 @@ pub async fn run_agent_on(
     session: umr_bus::Session,
     stop: impl std::future::Future<Output = ()>,
 ) -> anyhow::Result<()> {
+    let agent = agent_from_config(&config)?;
+    run(agent, session, ClockMode::Wall, stop).await
+}
+
+/// Opens (or creates) the store the config names, makes the first-launch accounts, and returns
+/// the agent core on it.
+pub fn agent_from_config(config: &AgentConfig) -> anyhow::Result<KbaseAgent> {
     config.check().map_err(anyhow::Error::msg)?;
     if let Some(dir) = config.db.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
@@ -213,8 +220,10 @@ pub async fn run_agent_on(
             None => tracing::info!("created demo account {:?}", account.name),
         }
     }
-    let agent = KbaseAgent::new(KbaseCore::new(store, config.nominal_speed_mps));
-    run(agent, session, ClockMode::Wall, stop).await
+    Ok(KbaseAgent::new(KbaseCore::new(
+        store,
+        config.nominal_speed_mps,
+    )))
 }
 
 async fn connect(addr: &str) -> anyhow::Result<umr_bus::Session> {

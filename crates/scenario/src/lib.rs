@@ -12,6 +12,7 @@ pub mod director;
 pub mod figures;
 pub mod file;
 pub mod http;
+pub mod inprocess;
 pub mod record;
 pub mod report;
 pub mod run;

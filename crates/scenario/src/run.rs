@@ -259,8 +259,21 @@ pub async fn run(sc: Scenario, opts: RunOptions) -> anyhow::Result<Report> {
     .await;
     launcher.stop().await;
     let mut report = result?;
-    // Pictures.
-    for (floor, svg) in crate::figures::trajectories(&building, &recorded_for_figures(&report)) {
+    write_outputs(&mut report, &building, &out)?;
+    Ok(report)
+}
+
+/// Writes the report's pictures and `report.json` into `out`.
+pub fn write_outputs(
+    report: &mut Report,
+    building: &umr_map::Building,
+    out: &Path,
+) -> anyhow::Result<()> {
+    let mut rec = Recorder::default();
+    for (robot, t) in &report.trajectory_data {
+        rec.trajectories.insert(robot.clone(), t.clone());
+    }
+    for (floor, svg) in crate::figures::trajectories(building, &rec) {
         let p = out.join(format!("trajectories-floor-{floor}.svg"));
         std::fs::write(&p, svg)?;
         report.figures.push(p.display().to_string());
@@ -275,16 +288,7 @@ pub async fn run(sc: Scenario, opts: RunOptions) -> anyhow::Result<Report> {
         Err(e) => eprintln!("scenario: cannot draw the legs figure: {e}"),
     }
     std::fs::write(out.join("report.json"), serde_json::to_vec_pretty(&report)?)?;
-    Ok(report)
-}
-
-/// The recorder is consumed by the report; trajectories travel in it for the figures.
-fn recorded_for_figures(report: &Report) -> Recorder {
-    let mut r = Recorder::default();
-    for t in &report.trajectory_data {
-        r.trajectories.insert(t.0.clone(), t.1.clone());
-    }
-    r
+    Ok(())
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -336,6 +336,54 @@ async fn answer(agent: &mut SimAgent, q: &umr_bus::Query) {
     }
 }
 
+/// The sim agent a system config describes: its map, robots at their docks, the config's people
+/// wandering, seed, rate and start time (`wall_now` when the config names none).
+pub fn from_system(
+    cfg: &umr_config::SystemConfig,
+    wall_now: umr_msgs::SimTime,
+) -> anyhow::Result<SimAgent> {
+    let building = umr_map::load(cfg.map_path())
+        .map_err(|e| anyhow::anyhow!("sim: cannot load the map: {e}"))?;
+    let settings = cfg.agent("sim").settings;
+    let mut sc: crate::SimConfig =
+        toml::Value::Table(settings)
+            .try_into()
+            .map_err(|e: toml::de::Error| {
+                anyhow::anyhow!("{}: [agents.sim]: {}", cfg.source.display(), e.message())
+            })?;
+    sc.start_ms = cfg.start_time(wall_now).0;
+    sc.rtf = cfg.system.rtf;
+    sc.seed = cfg.sim.seed;
+    sc.depth_camera.rate_hz = cfg.sim.sensor_hz;
+    sc.robots = cfg
+        .robots
+        .iter()
+        .map(|r| crate::config::RobotSpawn {
+            id: r.id.clone(),
+            start: r.dock.clone(),
+        })
+        .collect();
+    sc.check().map_err(|e| anyhow::anyhow!("sim: {e}"))?;
+    let mut world = crate::World::new(&building, sc)?;
+    // People wander the floor of the first robot's dock.
+    let floor = cfg
+        .robots
+        .first()
+        .and_then(|r| building.location(&r.dock))
+        .map(|l| l.floor)
+        .unwrap_or(0);
+    for i in 0..cfg.sim.people {
+        world
+            .command(&umr_msgs::sim::SimCommand::AddWanderer {
+                id: format!("person{}", i + 1),
+                floor,
+                locations: vec![],
+            })
+            .map_err(|e| anyhow::anyhow!("sim: cannot add a walking person: {e}"))?;
+    }
+    Ok(SimAgent::new(world))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

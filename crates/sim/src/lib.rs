@@ -19,7 +19,7 @@ pub mod sensors;
 mod tag;
 mod world;
 
-pub use agent::{run_agent, SimAgent};
+pub use agent::{from_system, run_agent, SimAgent};
 pub use config::SimConfig;
 pub use world::{SimOutput, World};
 

@@ -11,20 +11,25 @@ pub mod core;
 
 pub use crate::core::{ExecSettings, ExecutingCore};
 
-/// Runs the executing manager on the bus with the `[agents.executing-manager]` settings of the
-/// system config, following the sim clock, until `stop`.
-pub async fn run_from_config(
-    system: &umr_config::SystemConfig,
-    session: umr_bus::Session,
-    stop: impl std::future::Future<Output = ()>,
-) -> anyhow::Result<()> {
+/// The executing manager's core a system config describes.
+pub fn core_from_config(system: &umr_config::SystemConfig) -> anyhow::Result<ExecutingCore> {
     let settings: ExecSettings = umr_scheduling::toml_settings(
         &system.agent("executing-manager").settings,
         "executing-manager",
     )?;
     let travel = umr_scheduling::TravelTable::from_map(&system.map_path())?;
     let robots: Vec<String> = system.robots.iter().map(|r| r.id.clone()).collect();
-    let core = ExecutingCore::new(travel, &robots, settings);
+    Ok(ExecutingCore::new(travel, &robots, settings))
+}
+
+/// Runs the executing manager on the bus as the system config says, following the sim clock, until
+/// `stop`.
+pub async fn run_from_config(
+    system: &umr_config::SystemConfig,
+    session: umr_bus::Session,
+    stop: impl std::future::Future<Output = ()>,
+) -> anyhow::Result<()> {
+    let core = core_from_config(system)?;
     umr_agent::runtime::run(
         core,
         session,

@@ -14,13 +14,9 @@ pub use crate::core::{RobotSetup, SchedulingCore, Settings};
 pub use tasks::Durations;
 pub use travel::TravelTable;
 
-/// Runs the scheduling agent on the bus with the `[agents.scheduling]` settings of the system
-/// config, following the sim clock, until `stop`.
-pub async fn run_from_config(
-    system: &umr_config::SystemConfig,
-    session: umr_bus::Session,
-    stop: impl std::future::Future<Output = ()>,
-) -> anyhow::Result<()> {
+/// The scheduling core a system config describes: its `[agents.scheduling]` settings, the
+/// map's travel times and the config's robots at their docks.
+pub fn core_from_config(system: &umr_config::SystemConfig) -> anyhow::Result<SchedulingCore> {
     let settings: Settings = toml_settings(&system.agent("scheduling").settings, "scheduling")?;
     let travel = TravelTable::from_map(&system.map_path())?;
     let robots: Vec<RobotSetup> = system
@@ -39,7 +35,17 @@ pub async fn run_from_config(
             r.dock
         );
     }
-    let core = SchedulingCore::new(travel, &robots, settings);
+    Ok(SchedulingCore::new(travel, &robots, settings))
+}
+
+/// Runs the scheduling agent on the bus as the system config says, following the sim clock, until
+/// `stop`.
+pub async fn run_from_config(
+    system: &umr_config::SystemConfig,
+    session: umr_bus::Session,
+    stop: impl std::future::Future<Output = ()>,
+) -> anyhow::Result<()> {
+    let core = core_from_config(system)?;
     umr_agent::runtime::run(
         core,
         session,

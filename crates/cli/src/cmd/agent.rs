@@ -124,44 +124,5 @@ pub async fn run(args: AgentArgs) -> anyhow::Result<ExitCode> {
 /// The sim of a system config: its map, its robots at their docks, the config's clock, seed,
 /// sensor rate and wandering people; `[agents.sim]` may set any other `SimConfig` field.
 pub fn sim_from_config(cfg: &SystemConfig) -> anyhow::Result<umr_sim::SimAgent> {
-    let building = umr_map::load(cfg.map_path())
-        .map_err(|e| anyhow::anyhow!("sim: cannot load the map: {e}"))?;
-    let settings = cfg.agent("sim").settings;
-    let mut sc: umr_sim::SimConfig =
-        toml::Value::Table(settings)
-            .try_into()
-            .map_err(|e: toml::de::Error| {
-                anyhow::anyhow!("{}: [agents.sim]: {}", cfg.source.display(), e.message())
-            })?;
-    sc.start_ms = cfg.start_time(umr_agent::runtime::wall_now()).0;
-    sc.rtf = cfg.system.rtf;
-    sc.seed = cfg.sim.seed;
-    sc.depth_camera.rate_hz = cfg.sim.sensor_hz;
-    sc.robots = cfg
-        .robots
-        .iter()
-        .map(|r| umr_sim::config::RobotSpawn {
-            id: r.id.clone(),
-            start: r.dock.clone(),
-        })
-        .collect();
-    sc.check().map_err(|e| anyhow::anyhow!("sim: {e}"))?;
-    let mut world = umr_sim::World::new(&building, sc)?;
-    // People wander the floor of the first robot's dock.
-    let floor = cfg
-        .robots
-        .first()
-        .and_then(|r| building.location(&r.dock))
-        .map(|l| l.floor)
-        .unwrap_or(0);
-    for i in 0..cfg.sim.people {
-        world
-            .command(&umr_msgs::sim::SimCommand::AddWanderer {
-                id: format!("person{}", i + 1),
-                floor,
-                locations: vec![],
-            })
-            .map_err(|e| anyhow::anyhow!("sim: cannot add a walking person: {e}"))?;
-    }
-    Ok(umr_sim::SimAgent::new(world))
+    umr_sim::from_system(cfg, umr_agent::runtime::wall_now())
 }

@@ -34,6 +34,10 @@ pub enum ScenarioCommand {
         /// Give up after this many wall seconds.
         #[arg(long)]
         wall_timeout: Option<f64>,
+        /// Run every agent core in this process under a virtual clock, deterministic by the
+        /// scenario's seed, as fast as the machine allows (no router, no HTTP, no processes).
+        #[arg(long)]
+        in_process: bool,
     },
     /// Load and check a scenario (with its config and map) without running it.
     Check { file: PathBuf },
@@ -66,6 +70,7 @@ pub async fn run(args: ScenarioArgs) -> anyhow::Result<ExitCode> {
             out,
             rtf,
             wall_timeout,
+            in_process,
         } => {
             let sc = umr_scenario::load(&file)?;
             if let Some(r) = rtf {
@@ -75,13 +80,13 @@ pub async fn run(args: ScenarioArgs) -> anyhow::Result<ExitCode> {
                 );
             }
             let out = out.unwrap_or_else(|| PathBuf::from("scenario-runs").join(&sc.name));
-            let opts = umr_scenario::run::RunOptions {
-                umr: std::env::current_exe().context("cannot find the umr binary")?,
-                out: out.clone(),
-                rtf,
-                wall_timeout: wall_timeout.map(Duration::from_secs_f64),
+            let rep = if in_process {
+                let out = out.clone();
+                tokio::task::spawn_blocking(move || umr_scenario::inprocess::run(sc, &out))
+                    .await??
+            } else {
+                run_processes(sc, &out, rtf, wall_timeout).await?
             };
-            let rep = umr_scenario::run::run(sc, opts).await?;
             print!("{}", rep.text());
             println!("report and pictures in {}", out.display());
             if let Some(p) = report {
@@ -95,4 +100,19 @@ pub async fn run(args: ScenarioArgs) -> anyhow::Result<ExitCode> {
             })
         }
     }
+}
+
+async fn run_processes(
+    sc: umr_scenario::Scenario,
+    out: &std::path::Path,
+    rtf: Option<f64>,
+    wall_timeout: Option<f64>,
+) -> anyhow::Result<umr_scenario::report::Report> {
+    let opts = umr_scenario::run::RunOptions {
+        umr: std::env::current_exe().context("cannot find the umr binary")?,
+        out: out.to_path_buf(),
+        rtf,
+        wall_timeout: wall_timeout.map(Duration::from_secs_f64),
+    };
+    umr_scenario::run::run(sc, opts).await
 }

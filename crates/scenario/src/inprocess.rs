@@ -1,0 +1,919 @@
+//! The in-process mode: every agent core of the system in one process, wired by a
+//! deterministic in-memory bus, under a virtual clock that the sim advances in fixed steps.
+//! After each step every message is delivered — each core handles its inputs in a fixed
+//! order until nothing is left — before the next step. So a core's answer never lags the
+//! world, and a run is the same every time for the same seed. There is no router, no HTTP and
+//! no OS process here. Bookings and cancels go straight to the scheduling agent's queryables,
+//! with the same request the interface would make (built by the interface's own parser of the
+//! web API body). Final states are read from the kbase and rendered by the interface's own
+//! booking view.
+
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::Context;
+use umr_agent::{Core, Input, Output, Outputs, QueryId, RequestId};
+use umr_bus::KeyExpr;
+use umr_msgs::kbase::{KbaseReply, NavLeg};
+use umr_msgs::{
+    keys, BookingEvent, CancelReply, CancelRequest, ClockTick, Collision, LaunchCommand, Odometry,
+    QuoteReply, RobotState, SimTime, UiShow,
+};
+
+use crate::director::{Action, Director, Observation};
+use crate::file::Scenario;
+use crate::record::Recorder;
+use crate::report::{self, BookResult, FinalBooking, Report};
+
+/// Who sent a `get`, to route its replies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Asker {
+    Core(usize),
+    Director,
+}
+
+struct PendingGet {
+    asker: Asker,
+    request: RequestId,
+    remaining: usize,
+    deadline: SimTime,
+    /// Replies for the director.
+    replies: Vec<Vec<u8>>,
+    done: bool,
+}
+
+struct Slot {
+    /// The agent and instance, e.g. ("navigation", "cobot1").
+    name: (String, String),
+    core: Option<Box<dyn Core>>,
+    subs: Vec<KeyExpr>,
+    queryables: Vec<KeyExpr>,
+    live_subs: Vec<KeyExpr>,
+    timers: HashMap<u64, SimTime>,
+    /// Local query id → global get id.
+    queries: HashMap<QueryId, u64>,
+    next_query: u64,
+}
+
+/// The in-memory bus and the cores on it.
+pub struct System {
+    cfg: umr_config::SystemConfig,
+    slots: Vec<Slot>,
+    sim: umr_sim::SimAgent,
+    sim_subs: Vec<KeyExpr>,
+    sim_queryables: Vec<KeyExpr>,
+    queue: VecDeque<(usize, Input)>,
+    gets: BTreeMap<u64, PendingGet>,
+    next_get: u64,
+    now: SimTime,
+    /// What the director watches: (key, payload) in order.
+    watched: Vec<(String, Vec<u8>)>,
+    watch: Vec<KeyExpr>,
+    /// Agent log lines: (time, agent, text).
+    pub log: Vec<(SimTime, String, String)>,
+}
+
+fn ke(s: &str) -> KeyExpr {
+    KeyExpr::new(s).unwrap_or_else(|e| panic!("key expression {s:?} of our own: {e}"))
+}
+
+fn any_intersects(list: &[KeyExpr], key: &KeyExpr) -> bool {
+    list.iter().any(|k| k.intersects(key))
+}
+
+/// Builds agent `name`/`instance` from the config.
+fn build_core(
+    cfg: &umr_config::SystemConfig,
+    building: &umr_map::Building,
+    name: &str,
+    instance: &str,
+) -> anyhow::Result<Box<dyn Core>> {
+    Ok(match name {
+        "kbase" => {
+            let ac = umr_kbase::AgentConfig::from_system(cfg).map_err(anyhow::Error::msg)?;
+            Box::new(umr_kbase::agent::agent_from_config(&ac)?)
+        }
+        "scheduling" => Box::new(umr_scheduling::core_from_config(cfg)?),
+        "executing-manager" => Box::new(umr_executing_manager::core_from_config(cfg)?),
+        "robot-manager" => {
+            let settings = cfg.agent("robot-manager").settings;
+            let mc = umr_robot_manager::ManagerConfig::from_settings(instance, &settings)
+                .map_err(|e| anyhow::anyhow!("robot-manager/{instance}: {e}"))?;
+            Box::new(umr_robot_manager::RobotManager::new(mc))
+        }
+        "behavior-planner" => {
+            let rc = cfg
+                .robot(instance)
+                .ok_or_else(|| anyhow::anyhow!("no robot {instance}"))?;
+            let settings = cfg.agent("behavior-planner").settings;
+            let pc =
+                umr_behavior_planner::PlannerConfig::from_settings(instance, &rc.dock, &settings)
+                    .map_err(|e| anyhow::anyhow!("behavior-planner/{instance}: {e}"))?;
+            Box::new(umr_behavior_planner::BehaviorPlanner::new(
+                pc,
+                umr_behavior_planner::Site::from_building(building),
+            ))
+        }
+        "navigation" => {
+            let nc =
+                umr_navigation::runtime::config_from_settings(&cfg.agent("navigation").settings)?;
+            let site = Arc::new(umr_navigation::Site::build(
+                building.clone(),
+                &umr_map::PlannerConfig::default(),
+                &nc,
+            ));
+            Box::new(umr_navigation::NavCore::new(instance, site, nc))
+        }
+        other => anyhow::bail!("agent {other} does not run in process"),
+    })
+}
+
+/// The agents that run in process, in start order (the sim is the clock, the interface and
+/// the onboard screens are left out: the director books and presses directly).
+fn agent_list(cfg: &umr_config::SystemConfig) -> Vec<(String, String)> {
+    let mut v: Vec<(String, String)> = ["kbase", "scheduling", "executing-manager"]
+        .iter()
+        .filter(|a| !cfg.agent(a).disabled)
+        .map(|a| (a.to_string(), "main".to_string()))
+        .collect();
+    for r in &cfg.robots {
+        for a in ["robot-manager", "behavior-planner", "navigation"] {
+            if !cfg.agent(a).disabled {
+                v.push((a.to_string(), r.id.clone()));
+            }
+        }
+    }
+    v
+}
+
+impl System {
+    pub fn new(cfg: umr_config::SystemConfig, watch: &[&str]) -> anyhow::Result<System> {
+        let building = umr_map::load(cfg.map_path()).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let sim = umr_sim::from_system(&cfg, SimTime(0))?;
+        let now = sim.world().now();
+        let mut sys = System {
+            slots: Vec::new(),
+            sim,
+            sim_subs: umr_sim::agent::subscriptions()
+                .iter()
+                .map(|s| ke(s))
+                .collect(),
+            sim_queryables: umr_sim::agent::queryables().iter().map(|s| ke(s)).collect(),
+            queue: VecDeque::new(),
+            gets: BTreeMap::new(),
+            next_get: 1,
+            now,
+            watched: Vec::new(),
+            watch: watch.iter().map(|s| ke(s)).collect(),
+            log: Vec::new(),
+            cfg,
+        };
+        for (name, instance) in agent_list(&sys.cfg) {
+            let core = build_core(&sys.cfg, &building, &name, &instance)
+                .with_context(|| format!("building {name}/{instance}"))?;
+            sys.add(name, instance, core);
+        }
+        // Start in order, then tell each who is alive.
+        for i in 0..sys.slots.len() {
+            sys.queue.push_back((i, Input::Start));
+        }
+        sys.pump();
+        for i in 0..sys.slots.len() {
+            sys.announce(i, true);
+        }
+        sys.pump();
+        Ok(sys)
+    }
+
+    fn add(&mut self, name: String, instance: String, core: Box<dyn Core>) -> usize {
+        let d = core.declarations();
+        let slot = Slot {
+            name: (name, instance),
+            subs: d.subscriptions.iter().map(|s| ke(s)).collect(),
+            queryables: d.queryables.iter().map(|s| ke(s)).collect(),
+            live_subs: d.liveliness_subscriptions.iter().map(|s| ke(s)).collect(),
+            core: Some(core),
+            timers: HashMap::new(),
+            queries: HashMap::new(),
+            next_query: 0,
+        };
+        if let Some(i) = self
+            .slots
+            .iter()
+            .position(|s| s.name == slot.name && s.core.is_none())
+        {
+            self.slots[i] = slot;
+            i
+        } else {
+            self.slots.push(slot);
+            self.slots.len() - 1
+        }
+    }
+
+    /// Tells every liveliness subscriber that slot `i`'s token appeared or vanished (and, when
+    /// it appears, tells `i` of every token alive that it subscribes to).
+    fn announce(&mut self, i: usize, alive: bool) {
+        let (a, inst) = self.slots[i].name.clone();
+        let token = keys::alive(&a, &inst);
+        let tk = ke(&token);
+        for j in 0..self.slots.len() {
+            if j != i
+                && self.slots[j].core.is_some()
+                && any_intersects(&self.slots[j].live_subs, &tk)
+            {
+                self.queue.push_back((
+                    j,
+                    Input::Liveliness {
+                        key: token.clone(),
+                        alive,
+                    },
+                ));
+            }
+        }
+        if alive {
+            for j in 0..self.slots.len() {
+                if j == i || self.slots[j].core.is_none() {
+                    continue;
+                }
+                let (b, binst) = &self.slots[j].name;
+                let other = keys::alive(b, binst);
+                if any_intersects(&self.slots[i].live_subs, &ke(&other)) {
+                    self.queue.push_back((
+                        i,
+                        Input::Liveliness {
+                            key: other,
+                            alive: true,
+                        },
+                    ));
+                }
+            }
+        }
+    }
+
+    pub fn now(&self) -> SimTime {
+        self.now
+    }
+
+    fn publish(&mut self, key: &str, payload: &[u8]) {
+        let Ok(k) = KeyExpr::new(key) else {
+            self.log.push((
+                self.now,
+                "bus".into(),
+                format!("publish on a bad key {key:?}"),
+            ));
+            return;
+        };
+        for j in 0..self.slots.len() {
+            if self.slots[j].core.is_some() && any_intersects(&self.slots[j].subs, &k) {
+                self.queue.push_back((
+                    j,
+                    Input::Message {
+                        key: key.to_string(),
+                        payload: payload.to_vec(),
+                    },
+                ));
+            }
+        }
+        if any_intersects(&self.sim_subs, &k) {
+            self.sim.on_sample(key, payload);
+        }
+        if any_intersects(&self.watch, &k) {
+            self.watched.push((key.to_string(), payload.to_vec()));
+        }
+    }
+
+    fn start_get(
+        &mut self,
+        asker: Asker,
+        request: RequestId,
+        selector: &str,
+        payload: &[u8],
+        timeout_ms: u64,
+    ) -> u64 {
+        let gid = self.next_get;
+        self.next_get += 1;
+        let mut pg = PendingGet {
+            asker,
+            request,
+            remaining: 0,
+            deadline: self.now.plus_secs(timeout_ms as f64 / 1000.0),
+            replies: Vec::new(),
+            done: false,
+        };
+        let Ok(sel) = KeyExpr::new(selector) else {
+            pg.done = true;
+            self.gets.insert(gid, pg);
+            self.finish_get(gid);
+            return gid;
+        };
+        if any_intersects(&self.sim_queryables, &sel) {
+            let reply = match self.sim.on_query(selector, payload) {
+                Ok(b) | Err(b) => b,
+            };
+            self.deliver_reply(&mut pg, selector, reply);
+        }
+        for j in 0..self.slots.len() {
+            if self.slots[j].core.is_some() && any_intersects(&self.slots[j].queryables, &sel) {
+                let s = &mut self.slots[j];
+                s.next_query += 1;
+                let qid = QueryId(s.next_query);
+                s.queries.insert(qid, gid);
+                pg.remaining += 1;
+                self.queue.push_back((
+                    j,
+                    Input::Query {
+                        id: qid,
+                        key: selector.to_string(),
+                        payload: payload.to_vec(),
+                    },
+                ));
+            }
+        }
+        let none_left = pg.remaining == 0;
+        self.gets.insert(gid, pg);
+        if none_left {
+            self.finish_get(gid);
+        }
+        gid
+    }
+
+    fn deliver_reply(&mut self, pg: &mut PendingGet, key: &str, payload: Vec<u8>) {
+        match pg.asker {
+            Asker::Director => pg.replies.push(payload),
+            Asker::Core(j) => self.queue.push_back((
+                j,
+                Input::Reply {
+                    request: pg.request,
+                    key: key.to_string(),
+                    payload,
+                },
+            )),
+        }
+    }
+
+    fn finish_get(&mut self, gid: u64) {
+        if let Some(pg) = self.gets.get_mut(&gid) {
+            if pg.done && pg.remaining > 0 {
+                return;
+            }
+            pg.done = true;
+            if let Asker::Core(j) = pg.asker {
+                let request = pg.request;
+                self.queue.push_back((j, Input::RequestDone { request }));
+            }
+            if pg.asker != Asker::Director {
+                self.gets.remove(&gid);
+            }
+        }
+    }
+
+    fn execute(&mut self, i: usize, out: Vec<Output>) {
+        for o in out {
+            match o {
+                Output::Publish { key, payload, .. } => self.publish(&key, &payload),
+                Output::Reply {
+                    query,
+                    key,
+                    payload,
+                } => {
+                    if let Some(gid) = self.slots[i].queries.get(&query).copied() {
+                        if let Some(mut pg) = self.gets.remove(&gid) {
+                            if !pg.done {
+                                self.deliver_reply(&mut pg, &key, payload);
+                            }
+                            self.gets.insert(gid, pg);
+                        }
+                    }
+                }
+                Output::ReplyDone { query } => {
+                    if let Some(gid) = self.slots[i].queries.remove(&query) {
+                        if let Some(pg) = self.gets.get_mut(&gid) {
+                            if !pg.done {
+                                pg.remaining = pg.remaining.saturating_sub(1);
+                                if pg.remaining == 0 {
+                                    self.finish_get(gid);
+                                }
+                            }
+                        }
+                    }
+                }
+                Output::Get {
+                    request,
+                    selector,
+                    payload,
+                    timeout_ms,
+                } => {
+                    self.start_get(Asker::Core(i), request, &selector, &payload, timeout_ms);
+                }
+                Output::SetTimer { id, at } => {
+                    self.slots[i].timers.insert(id, at);
+                }
+                Output::CancelTimer { id } => {
+                    self.slots[i].timers.remove(&id);
+                }
+                Output::Log { level, text } => {
+                    let (a, inst) = &self.slots[i].name;
+                    self.log
+                        .push((self.now, format!("{a}/{inst}"), format!("{level} {text}")));
+                }
+            }
+        }
+    }
+
+    /// Delivers everything queued, and what that causes, until nothing is left.
+    pub fn pump(&mut self) {
+        let mut guard = 0u64;
+        while let Some((i, input)) = self.queue.pop_front() {
+            guard += 1;
+            if guard > 5_000_000 {
+                self.log
+                    .push((self.now, "bus".into(), "message storm: pump stopped".into()));
+                self.queue.clear();
+                break;
+            }
+            let now = self.now;
+            let Some(core) = self.slots[i].core.as_mut() else {
+                continue;
+            };
+            let mut out = Outputs::new();
+            core.handle(now, input, &mut out);
+            self.execute(i, out.0);
+        }
+    }
+
+    /// Fires every timer due by now (in time order), pumping after each.
+    fn fire_timers(&mut self) {
+        loop {
+            let mut due: Option<(SimTime, usize, u64)> = None;
+            for (i, s) in self.slots.iter().enumerate() {
+                if s.core.is_none() {
+                    continue;
+                }
+                for (&id, &at) in &s.timers {
+                    if at <= self.now && due.is_none_or(|d| (at, i, id) < d) {
+                        due = Some((at, i, id));
+                    }
+                }
+            }
+            let Some((_, i, id)) = due else { break };
+            self.slots[i].timers.remove(&id);
+            self.queue.push_back((i, Input::Timer { id }));
+            self.pump();
+        }
+        // Gets whose time ran out.
+        let expired: Vec<u64> = self
+            .gets
+            .iter()
+            .filter(|(_, g)| !g.done && g.deadline <= self.now)
+            .map(|(id, _)| *id)
+            .collect();
+        for gid in expired {
+            if let Some(g) = self.gets.get_mut(&gid) {
+                g.remaining = 0;
+            }
+            self.finish_get(gid);
+            self.pump();
+        }
+    }
+
+    /// Advances the world by `dt_s` simulated seconds and delivers everything it causes.
+    pub fn step(&mut self, dt_s: f64) {
+        let mut pubs = Vec::new();
+        self.sim.advance(dt_s, 0.0, &mut pubs);
+        self.now = self.sim.world().now();
+        for p in pubs {
+            self.publish(&p.key, &p.payload);
+        }
+        self.pump();
+        self.fire_timers();
+    }
+
+    /// A `get` from outside (the director): every reply's payload, once all repliers are done
+    /// (everything is delivered at once, so this returns right away).
+    pub fn ask(&mut self, selector: &str, payload: &[u8]) -> Vec<Vec<u8>> {
+        let gid = self.start_get(Asker::Director, RequestId(0), selector, payload, 10_000);
+        self.pump();
+        self.gets
+            .remove(&gid)
+            .map(|g| g.replies)
+            .unwrap_or_default()
+    }
+
+    /// Publishes from outside (the director) and delivers.
+    pub fn put(&mut self, key: &str, payload: &[u8]) {
+        self.publish(key, payload);
+        self.pump();
+    }
+
+    /// What the director watches that was published since the last call.
+    pub fn take_watched(&mut self) -> Vec<(String, Vec<u8>)> {
+        std::mem::take(&mut self.watched)
+    }
+
+    fn slot_of(&self, label: &str) -> Option<usize> {
+        self.slots.iter().position(|s| {
+            let (a, i) = &s.name;
+            if i == "main" {
+                a == label
+            } else {
+                format!("{a}/{i}") == label
+            }
+        })
+    }
+
+    /// A launcher command, in process: `kill` drops the core and builds it again from the
+    /// config (its state is lost; what it stored in the kbase is not), as a crash and restart
+    /// would; `stop` drops it and its liveliness token; `start` builds it again.
+    pub fn process(&mut self, cmd: &LaunchCommand) -> String {
+        let (label, kill, start) = match cmd {
+            LaunchCommand::Kill { process } => (process, true, true),
+            LaunchCommand::Stop { process } => (process, true, false),
+            LaunchCommand::Start { process } => (process, false, true),
+            LaunchCommand::List => return "in process: no launcher to list".into(),
+        };
+        if label == "router"
+            || label == "interface"
+            || label == "sim"
+            || label.starts_with("onboard-ui")
+        {
+            return format!("in process there is no {label} process; nothing done");
+        }
+        let Some(i) = self.slot_of(label) else {
+            return format!("no process {label}");
+        };
+        if kill && self.slots[i].core.is_some() {
+            self.slots[i].core = None;
+            self.slots[i].timers.clear();
+            self.slots[i].queries.clear();
+            self.announce(i, false);
+            self.pump();
+        }
+        if start && self.slots[i].core.is_none() {
+            let (a, inst) = self.slots[i].name.clone();
+            let building = match umr_map::load(self.cfg.map_path()) {
+                Ok(b) => b,
+                Err(e) => return format!("cannot load the map: {e}"),
+            };
+            match build_core(&self.cfg, &building, &a, &inst) {
+                Ok(core) => {
+                    let i = self.add(a, inst, core);
+                    self.queue.push_back((i, Input::Start));
+                    self.pump();
+                    self.announce(i, true);
+                    self.pump();
+                }
+                Err(e) => return format!("cannot start {label}: {e:#}"),
+            }
+        }
+        format!("{cmd:?} done")
+    }
+}
+
+fn fmt(t: SimTime) -> String {
+    umr_interface::timefmt::format_rfc3339(t)
+}
+
+/// Runs a scenario in process; writes the report and pictures into `out` like [`crate::run::run`].
+pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
+    let wall0 = Instant::now();
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let out = out.canonicalize()?;
+    let data = out.join("data");
+    if data.exists() {
+        std::fs::remove_dir_all(&data)?;
+    }
+    let addr = crate::run::Addresses {
+        // Never listened on in process; the config only needs valid addresses.
+        bus: "127.0.0.1:1".into(),
+        web: "127.0.0.1:2".into(),
+        onboard_base: 3,
+    };
+    let cfg_path = out.join("config.toml");
+    std::fs::write(
+        &cfg_path,
+        crate::run::derived_config(&sc, sc.rtf, &data, &addr)?,
+    )?;
+    let cfg = umr_config::SystemConfig::load(&cfg_path).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let building = umr_map::load(cfg.map_path()).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let zone = sc.zone;
+    let locations = umr_interface::building::locations(&building);
+    let mut sys = System::new(
+        cfg,
+        &[
+            keys::CLOCK,
+            "umr/robot/*/ground_truth",
+            "umr/robot/*/collision",
+            keys::ALL_ROBOT_STATES,
+            "umr/robot/*/ui/show",
+            keys::BOOKING_EVENTS,
+        ],
+    )?;
+    let mut director = Director::new(sc.clone());
+    let mut rec = Recorder::default();
+    let mut booked: Vec<Option<BookResult>> = vec![None; sc.bookings.len()];
+    let mut at_rest: BTreeMap<String, bool> = BTreeMap::new();
+    let mut events_log = String::new();
+    let mut settled_at: Option<SimTime> = None;
+    let ended_why;
+    const DT: f64 = 0.05;
+    loop {
+        sys.step(DT);
+        let now = sys.now();
+        for (key, payload) in sys.take_watched() {
+            let robot = key
+                .strip_prefix("umr/robot/")
+                .and_then(|k| k.split('/').next())
+                .map(String::from);
+            if key == keys::CLOCK {
+                if let Ok(t) = umr_msgs::decode::<ClockTick>(&key, &payload) {
+                    rec.clock(t.now);
+                }
+            } else if key.ends_with("/ground_truth") {
+                if let (Some(r), Ok(o)) = (robot, umr_msgs::decode::<Odometry>(&key, &payload)) {
+                    rec.ground_truth(&r, &o);
+                    director.observe(
+                        now,
+                        Observation::Pose {
+                            robot: r,
+                            floor: o.floor,
+                            x: o.pose.x,
+                            y: o.pose.y,
+                        },
+                    );
+                }
+            } else if key.ends_with("/collision") {
+                if let (Some(r), Ok(c)) = (robot, umr_msgs::decode::<Collision>(&key, &payload)) {
+                    events_log += &format!(
+                        "{} collision {r} with {} at ({:.1}, {:.1})\n",
+                        fmt(now),
+                        c.with,
+                        c.x,
+                        c.y
+                    );
+                    rec.collision(&r, c);
+                }
+            } else if key.ends_with("/state") {
+                if let Ok(st) = umr_msgs::decode::<RobotState>(&key, &payload) {
+                    rec.battery(&st.robot, st.battery);
+                    let rest = match st.status {
+                        umr_msgs::RobotStatus::Executing => false,
+                        umr_msgs::RobotStatus::Idle => st.step.is_none(),
+                        _ => true,
+                    };
+                    at_rest.insert(st.robot.clone(), rest);
+                    director.observe(
+                        now,
+                        Observation::RobotBooking {
+                            robot: st.robot.clone(),
+                            booking_id: st.booking_id,
+                        },
+                    );
+                }
+            } else if key.ends_with("/ui/show") {
+                if let (Some(r), Ok(show)) = (robot, umr_msgs::decode::<UiShow>(&key, &payload)) {
+                    events_log += &format!(
+                        "{} {r} shows {:?} {:?}\n",
+                        fmt(now),
+                        show.text,
+                        show.buttons
+                    );
+                    director.observe(now, Observation::Prompt { robot: r, show });
+                }
+            } else if key == keys::BOOKING_EVENTS {
+                if let Ok(ev) = umr_msgs::decode::<BookingEvent>(&key, &payload) {
+                    events_log += &format!(
+                        "{} booking #{} {:?} {}{}\n",
+                        fmt(now),
+                        ev.booking_id,
+                        ev.status,
+                        ev.robot.as_deref().unwrap_or(""),
+                        ev.detail
+                            .as_ref()
+                            .map(|d| format!(" ({d})"))
+                            .unwrap_or_default()
+                    );
+                    rec.booking(&ev);
+                    director.observe(now, Observation::Booking(ev));
+                }
+            }
+        }
+        for action in director.poll(now) {
+            let line = match action {
+                Action::Book(i) => {
+                    let b = &sc.bookings[i];
+                    let res = book(&mut sys, b, now, zone, &locations);
+                    if let Some(id) = res.booking_id {
+                        director.observe(
+                            now,
+                            Observation::Booked {
+                                index: i,
+                                booking_id: id,
+                            },
+                        );
+                    }
+                    let line = format!(
+                        "{} book {} by {}: {}{}",
+                        fmt(now),
+                        b.label,
+                        b.user,
+                        res.result,
+                        res.booking_id
+                            .map(|id| format!(" #{id}"))
+                            .unwrap_or_default()
+                    );
+                    booked[i] = Some(res);
+                    line
+                }
+                Action::Cancel { label } => match director.accepted.get(&label).copied() {
+                    None => format!("{} cancel {label}: never accepted", fmt(now)),
+                    Some(id) => {
+                        let user = sc
+                            .bookings
+                            .iter()
+                            .find(|b| b.label == label)
+                            .map(|b| b.user.clone())
+                            .unwrap_or_default();
+                        let req = CancelRequest {
+                            booking_id: id,
+                            user,
+                            admin: false,
+                        };
+                        let r = sys.ask(keys::SCHEDULING_CANCEL, &umr_msgs::encode(&req));
+                        let got = r.first().and_then(|p| {
+                            umr_msgs::decode::<CancelReply>(keys::SCHEDULING_CANCEL, p).ok()
+                        });
+                        format!("{} cancel {label} (#{id}): {got:?}", fmt(now))
+                    }
+                },
+                Action::Press { robot, press } => {
+                    sys.put(&keys::robot_ui_press(&robot), &umr_msgs::encode(&press));
+                    format!(
+                        "{} a person presses {:?} on {robot}",
+                        fmt(now),
+                        press.button
+                    )
+                }
+                Action::Sim(cmd) => {
+                    let r = sys.ask(keys::SIM_CONTROL, &umr_msgs::encode(&cmd));
+                    format!(
+                        "{} sim {cmd:?}: {}",
+                        fmt(now),
+                        r.first()
+                            .map(|p| String::from_utf8_lossy(p).into_owned())
+                            .unwrap_or_default()
+                    )
+                }
+                Action::Process(cmd) => format!("{} process: {}", fmt(now), sys.process(&cmd)),
+            };
+            events_log += &format!("{line}\n");
+        }
+        if now >= sc.end {
+            ended_why = format!("reached the end time {}", fmt(sc.end));
+            break;
+        }
+        let all_over = director.timeline_done()
+            && director
+                .accepted
+                .values()
+                .all(|id| rec.last_status(*id).is_some_and(|s| s.is_final()))
+            && at_rest.values().all(|r| *r);
+        if all_over {
+            let t = *settled_at.get_or_insert(now);
+            if now.secs_since(t) >= sc.settle_s {
+                ended_why = "every booking is over and the robots are at rest".to_string();
+                break;
+            }
+        } else {
+            settled_at = None;
+        }
+    }
+    events_log += &format!("{} end: {ended_why}\n", fmt(sys.now()));
+
+    // Final states from the kbase, rendered as the interface renders them.
+    let mut finals = BTreeMap::new();
+    let mut finals_read = true;
+    for user in &sc.users {
+        let key = keys::kbase(umr_msgs::kbase::BOOKINGS_LIST);
+        let body = serde_json::json!({"user": user, "filter": "all", "limit": 10000});
+        let replies = sys.ask(&key, &serde_json::to_vec(&body)?);
+        match replies
+            .first()
+            .map(|p| umr_msgs::decode::<KbaseReply<Vec<umr_msgs::kbase::Booking>>>(&key, p))
+        {
+            Some(Ok(KbaseReply::Ok(list))) => {
+                for rec in list {
+                    let view = umr_interface::api::booking_view(
+                        &umr_interface::bus_backend::record_from_kbase(rec),
+                    );
+                    if let Ok(f) =
+                        serde_json::from_value::<FinalBooking>(serde_json::to_value(&view)?)
+                    {
+                        finals.insert(f.id, f);
+                    }
+                }
+            }
+            other => {
+                finals_read = false;
+                events_log += &format!("cannot list {user}'s bookings: {other:?}\n");
+            }
+        }
+    }
+    let key = keys::kbase(umr_msgs::kbase::LEGS_LIST);
+    let mut legs: Vec<NavLeg> = match sys
+        .ask(&key, b"{}")
+        .first()
+        .map(|p| umr_msgs::decode::<KbaseReply<Vec<NavLeg>>>(&key, p))
+    {
+        Some(Ok(KbaseReply::Ok(l))) => l,
+        _ => Vec::new(),
+    };
+    legs.reverse();
+    let mut logs = String::new();
+    for (t, who, text) in &sys.log {
+        logs += &format!("{} {who}: {text}\n", fmt(*t));
+    }
+    std::fs::write(out.join("agents.log"), logs)?;
+    std::fs::write(out.join("events.log"), events_log)?;
+    let mut report = report::build(report::Inputs {
+        scenario: &sc,
+        mode: "in-process",
+        wall_s: wall0.elapsed().as_secs_f64(),
+        booked: &booked,
+        finals: &finals,
+        finals_read,
+        legs: &legs,
+        record: &rec,
+        prompts_seen: director.prompts_seen,
+        prompts_answered: director.prompts_answered,
+    });
+    report.ended = ended_why;
+    report.rtf = 0.0;
+    report.trajectory_data = rec.trajectories.into_iter().collect();
+    crate::run::write_outputs(&mut report, &building, &out)?;
+    Ok(report)
+}
+
+fn book(
+    sys: &mut System,
+    b: &crate::file::Booking,
+    now: SimTime,
+    zone: umr_interface::timefmt::Zone,
+    locations: &[umr_interface::backend::LocationInfo],
+) -> BookResult {
+    let fail = |result: String, status: u16, detail: String| BookResult {
+        result,
+        http_status: status,
+        booking_id: None,
+        detail: Some(detail),
+        planned_robot: None,
+        planned_start: None,
+        planned_end: None,
+        requested_at: fmt(now),
+    };
+    let body: umr_interface::api::BookingBody = match serde_json::from_value(b.request.clone()) {
+        Ok(x) => x,
+        Err(e) => return fail("refused".into(), 400, e.to_string()),
+    };
+    let user = umr_interface::backend::User {
+        name: b.user.clone(),
+        admin: false,
+    };
+    let req = match body.to_request(&user, now, zone, locations) {
+        Ok(r) => r,
+        Err(e) => return fail("refused".into(), 400, format!("{e:?}")),
+    };
+    let replies = sys.ask(keys::SCHEDULING_BOOK, &umr_msgs::encode(&req));
+    match replies
+        .first()
+        .map(|p| umr_msgs::decode::<QuoteReply>(keys::SCHEDULING_BOOK, p))
+    {
+        Some(Ok(QuoteReply::Fits {
+            booking_id,
+            robot,
+            start,
+            end,
+        })) => BookResult {
+            result: if booking_id.is_some() {
+                "fits".into()
+            } else {
+                "error: no booking id".into()
+            },
+            http_status: 201,
+            booking_id,
+            detail: None,
+            planned_robot: Some(robot),
+            planned_start: Some(fmt(start)),
+            planned_end: Some(fmt(end)),
+            requested_at: fmt(now),
+        },
+        Some(Ok(other)) => fail("does_not_fit".into(), 409, format!("{other:?}")),
+        Some(Err(e)) => fail(format!("error: {e}"), 500, e.to_string()),
+        None => fail(
+            "error: no answer".into(),
+            503,
+            "the scheduling agent did not answer".into(),
+        ),
+    }
+}

@@ -17,14 +17,11 @@ use anyhow::Context;
 use umr_agent::{Core, Input, Output, Outputs, QueryId, RequestId};
 use umr_bus::KeyExpr;
 use umr_msgs::kbase::{KbaseReply, NavLeg};
-use umr_msgs::{
-    keys, BookingEvent, CancelReply, CancelRequest, ClockTick, Collision, LaunchCommand, Odometry,
-    QuoteReply, RobotState, SimTime, UiShow,
-};
+use umr_msgs::{keys, CancelReply, CancelRequest, LaunchCommand, QuoteReply, SimTime};
 
 use crate::director::{Action, Director, Observation};
 use crate::file::Scenario;
-use crate::record::Recorder;
+use crate::record::{Ending, Watch};
 use crate::report::{self, BookResult, FinalBooking, Report};
 
 /// Who sent a `get`, to route its replies.
@@ -599,105 +596,18 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
     let building = umr_map::load(cfg.map_path()).map_err(|e| anyhow::anyhow!("{e}"))?;
     let zone = sc.zone;
     let locations = umr_interface::building::locations(&building);
-    let mut sys = System::new(
-        cfg,
-        &[
-            keys::CLOCK,
-            "umr/robot/*/ground_truth",
-            "umr/robot/*/collision",
-            keys::ALL_ROBOT_STATES,
-            "umr/robot/*/ui/show",
-            keys::BOOKING_EVENTS,
-        ],
-    )?;
+    let mut sys = System::new(cfg, &crate::record::WATCHED)?;
     let mut director = Director::new(sc.clone());
-    let mut rec = Recorder::default();
+    let mut watch = Watch::default();
     let mut booked: Vec<Option<BookResult>> = vec![None; sc.bookings.len()];
-    let mut at_rest: BTreeMap<String, bool> = BTreeMap::new();
-    let mut events_log = String::new();
-    let mut settled_at: Option<SimTime> = None;
+    let mut ending = Ending::default();
     let ended_why;
     const DT: f64 = 0.05;
     loop {
         sys.step(DT);
         let now = sys.now();
         for (key, payload) in sys.take_watched() {
-            let robot = key
-                .strip_prefix("umr/robot/")
-                .and_then(|k| k.split('/').next())
-                .map(String::from);
-            if key == keys::CLOCK {
-                if let Ok(t) = umr_msgs::decode::<ClockTick>(&key, &payload) {
-                    rec.clock(t.now);
-                }
-            } else if key.ends_with("/ground_truth") {
-                if let (Some(r), Ok(o)) = (robot, umr_msgs::decode::<Odometry>(&key, &payload)) {
-                    rec.ground_truth(&r, &o);
-                    director.observe(
-                        now,
-                        Observation::Pose {
-                            robot: r,
-                            floor: o.floor,
-                            x: o.pose.x,
-                            y: o.pose.y,
-                        },
-                    );
-                }
-            } else if key.ends_with("/collision") {
-                if let (Some(r), Ok(c)) = (robot, umr_msgs::decode::<Collision>(&key, &payload)) {
-                    events_log += &format!(
-                        "{} collision {r} with {} at ({:.1}, {:.1})\n",
-                        fmt(now),
-                        c.with,
-                        c.x,
-                        c.y
-                    );
-                    rec.collision(&r, c);
-                }
-            } else if key.ends_with("/state") {
-                if let Ok(st) = umr_msgs::decode::<RobotState>(&key, &payload) {
-                    rec.battery(&st.robot, st.battery);
-                    let rest = match st.status {
-                        umr_msgs::RobotStatus::Executing => false,
-                        umr_msgs::RobotStatus::Idle => st.step.is_none(),
-                        _ => true,
-                    };
-                    at_rest.insert(st.robot.clone(), rest);
-                    director.observe(
-                        now,
-                        Observation::RobotBooking {
-                            robot: st.robot.clone(),
-                            booking_id: st.booking_id,
-                        },
-                    );
-                }
-            } else if key.ends_with("/ui/show") {
-                if let (Some(r), Ok(show)) = (robot, umr_msgs::decode::<UiShow>(&key, &payload)) {
-                    events_log += &format!(
-                        "{} {r} shows {:?} {:?}\n",
-                        fmt(now),
-                        show.text,
-                        show.buttons
-                    );
-                    director.observe(now, Observation::Prompt { robot: r, show });
-                }
-            } else if key == keys::BOOKING_EVENTS {
-                if let Ok(ev) = umr_msgs::decode::<BookingEvent>(&key, &payload) {
-                    events_log += &format!(
-                        "{} booking #{} {:?} {}{}\n",
-                        fmt(now),
-                        ev.booking_id,
-                        ev.status,
-                        ev.robot.as_deref().unwrap_or(""),
-                        ev.detail
-                            .as_ref()
-                            .map(|d| format!(" ({d})"))
-                            .unwrap_or_default()
-                    );
-                    rec.booking(&ev);
-                    director.observe(now, Observation::Booking(ev));
-                }
-            }
+            watch.sample(now, &key, &payload, &mut director);
         }
         for action in director.poll(now) {
             let line = match action {
@@ -767,29 +677,14 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
                 }
                 Action::Process(cmd) => format!("{} process: {}", fmt(now), sys.process(&cmd)),
             };
-            events_log += &format!("{line}\n");
+            watch.log += &format!("{line}\n");
         }
-        if now >= sc.end {
-            ended_why = format!("reached the end time {}", fmt(sc.end));
+        if let Some(why) = ending.check(now, &sc, &director, &watch) {
+            ended_why = why;
             break;
         }
-        let all_over = director.timeline_done()
-            && director
-                .accepted
-                .values()
-                .all(|id| rec.last_status(*id).is_some_and(|s| s.is_final()))
-            && at_rest.values().all(|r| *r);
-        if all_over {
-            let t = *settled_at.get_or_insert(now);
-            if now.secs_since(t) >= sc.settle_s {
-                ended_why = "every booking is over and the robots are at rest".to_string();
-                break;
-            }
-        } else {
-            settled_at = None;
-        }
     }
-    events_log += &format!("{} end: {ended_why}\n", fmt(sys.now()));
+    watch.log += &format!("{} end: {ended_why}\n", fmt(sys.now()));
 
     // Final states from the kbase, rendered as the interface renders them.
     let mut finals = BTreeMap::new();
@@ -816,7 +711,7 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
             }
             other => {
                 finals_read = false;
-                events_log += &format!("cannot list {user}'s bookings: {other:?}\n");
+                watch.log += &format!("cannot list {user}'s bookings: {other:?}\n");
             }
         }
     }
@@ -835,7 +730,7 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
         logs += &format!("{} {who}: {text}\n", fmt(*t));
     }
     std::fs::write(out.join("agents.log"), logs)?;
-    std::fs::write(out.join("events.log"), events_log)?;
+    std::fs::write(out.join("events.log"), &watch.log)?;
     let mut report = report::build(report::Inputs {
         scenario: &sc,
         mode: "in-process",
@@ -844,13 +739,15 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
         finals: &finals,
         finals_read,
         legs: &legs,
-        record: &rec,
+        record: &watch.record,
         prompts_seen: director.prompts_seen,
         prompts_answered: director.prompts_answered,
     });
     report.ended = ended_why;
     report.rtf = 0.0;
-    report.trajectory_data = rec.trajectories.into_iter().collect();
+    report.trajectory_data = std::mem::take(&mut watch.record.trajectories)
+        .into_iter()
+        .collect();
     crate::run::write_outputs(&mut report, &building, &out)?;
     Ok(report)
 }

@@ -137,3 +137,172 @@ mod tests {
         assert_eq!(r.last_status(1), Some(BookingStatus::Executing));
     }
 }
+
+/// What a run watches on the bus, turned into records and the director's observations: one
+/// place for both the process runner and the in-process one.
+#[derive(Debug, Default)]
+pub struct Watch {
+    pub record: Recorder,
+    /// Every action, prompt, booking change and collision, a line each.
+    pub log: String,
+    /// Per robot: whether its last state said it was at rest, and when that state came.
+    rest: BTreeMap<String, (bool, SimTime)>,
+}
+
+/// A robot whose state stopped this long ago counts as at rest (it is offline).
+const SILENT_S: f64 = 30.0;
+
+/// The keys a run watches.
+pub const WATCHED: [&str; 6] = [
+    umr_msgs::keys::CLOCK,
+    "umr/robot/*/ground_truth",
+    "umr/robot/*/collision",
+    umr_msgs::keys::ALL_ROBOT_STATES,
+    "umr/robot/*/ui/show",
+    umr_msgs::keys::BOOKING_EVENTS,
+];
+
+fn fmt(t: SimTime) -> String {
+    umr_interface::timefmt::format_rfc3339(t)
+}
+
+impl Watch {
+    /// One sample on a watched key. Returns the sim time if it was a clock tick.
+    pub fn sample(
+        &mut self,
+        now: SimTime,
+        key: &str,
+        payload: &[u8],
+        director: &mut crate::director::Director,
+    ) -> Option<SimTime> {
+        use crate::director::Observation;
+        use umr_msgs::{decode, keys, ClockTick, RobotStatus, UiShow};
+        let robot = key
+            .strip_prefix("umr/robot/")
+            .and_then(|k| k.split('/').next())
+            .map(String::from);
+        if key == keys::CLOCK {
+            let t = decode::<ClockTick>(key, payload).ok()?;
+            self.record.clock(t.now);
+            return Some(t.now);
+        }
+        if key == keys::BOOKING_EVENTS {
+            if let Ok(ev) = decode::<BookingEvent>(key, payload) {
+                self.log += &format!(
+                    "{} booking #{} {:?} {}{}\n",
+                    fmt(now),
+                    ev.booking_id,
+                    ev.status,
+                    ev.robot.as_deref().unwrap_or(""),
+                    ev.detail
+                        .as_ref()
+                        .map(|d| format!(" ({d})"))
+                        .unwrap_or_default()
+                );
+                self.record.booking(&ev);
+                director.observe(now, Observation::Booking(ev));
+            }
+            return None;
+        }
+        let robot = robot?;
+        if key.ends_with("/ground_truth") {
+            if let Ok(o) = decode::<Odometry>(key, payload) {
+                self.record.ground_truth(&robot, &o);
+                director.observe(
+                    now,
+                    Observation::Pose {
+                        robot,
+                        floor: o.floor,
+                        x: o.pose.x,
+                        y: o.pose.y,
+                    },
+                );
+            }
+        } else if key.ends_with("/collision") {
+            if let Ok(c) = decode::<Collision>(key, payload) {
+                self.log += &format!(
+                    "{} collision {robot} with {} at ({:.1}, {:.1})\n",
+                    fmt(now),
+                    c.with,
+                    c.x,
+                    c.y
+                );
+                self.record.collision(&robot, c);
+            }
+        } else if key.ends_with("/state") {
+            if let Ok(st) = decode::<umr_msgs::RobotState>(key, payload) {
+                self.record.battery(&st.robot, st.battery);
+                let rest = match st.status {
+                    RobotStatus::Executing => false,
+                    RobotStatus::Idle => st.step.is_none(),
+                    RobotStatus::Charging | RobotStatus::Offline => true,
+                };
+                self.rest.insert(st.robot.clone(), (rest, now));
+                director.observe(
+                    now,
+                    Observation::RobotBooking {
+                        robot: st.robot.clone(),
+                        booking_id: st.booking_id,
+                    },
+                );
+            }
+        } else if key.ends_with("/ui/show") {
+            if let Ok(show) = decode::<UiShow>(key, payload) {
+                self.log += &format!(
+                    "{} {robot} shows {:?} {:?}\n",
+                    fmt(now),
+                    show.text,
+                    show.buttons
+                );
+                self.record
+                    .prompts
+                    .push((now, robot.clone(), show.text.clone()));
+                director.observe(now, Observation::Prompt { robot, show });
+            }
+        }
+        None
+    }
+
+    /// Whether every robot is at rest: idle with nothing to do, charging, offline, or silent.
+    pub fn robots_at_rest(&self, now: SimTime) -> bool {
+        self.rest
+            .values()
+            .all(|(rest, at)| *rest || now.secs_since(*at) > SILENT_S)
+    }
+}
+
+/// When a run is over: the end time, or everything done and settled.
+#[derive(Debug, Default)]
+pub struct Ending {
+    settled_at: Option<SimTime>,
+}
+
+impl Ending {
+    /// `Some(why)` once the run should end.
+    pub fn check(
+        &mut self,
+        now: SimTime,
+        sc: &crate::file::Scenario,
+        director: &crate::director::Director,
+        watch: &Watch,
+    ) -> Option<String> {
+        if now >= sc.end {
+            return Some(format!("reached the end time {}", fmt(sc.end)));
+        }
+        let all_over = director.timeline_done()
+            && director
+                .accepted
+                .values()
+                .all(|id| watch.record.last_status(*id).is_some_and(|s| s.is_final()))
+            && watch.robots_at_rest(now);
+        if all_over {
+            let t = *self.settled_at.get_or_insert(now);
+            if now.secs_since(t) >= sc.settle_s {
+                return Some("every booking is over and the robots are at rest".into());
+            }
+        } else {
+            self.settled_at = None;
+        }
+        None
+    }
+}

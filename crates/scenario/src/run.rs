@@ -12,12 +12,12 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context};
 use umr_bus::Session;
 use umr_msgs::kbase::{KbaseReply, NavLeg};
-use umr_msgs::{keys, BookingEvent, ClockTick, Collision, Odometry, RobotState, SimTime, UiShow};
+use umr_msgs::{keys, SimTime};
 
 use crate::director::{Action, Director, Observation};
 use crate::file::Scenario;
 use crate::http;
-use crate::record::Recorder;
+use crate::record::{Ending, Recorder, Watch};
 use crate::report::{self, BookResult, FinalBooking, Report};
 
 /// How to run.
@@ -158,11 +158,6 @@ fn tail(path: &Path, lines: usize) -> String {
     let text = std::fs::read_to_string(path).unwrap_or_default();
     let v: Vec<&str> = text.lines().collect();
     v[v.len().saturating_sub(lines)..].join("\n")
-}
-
-/// The robot id in `umr/robot/{id}/...`.
-fn robot_of(key: &str) -> Option<&str> {
-    key.strip_prefix("umr/robot/")?.split('/').next()
 }
 
 /// Runs the scenario; the report is returned (and written to `OUT/report.json`), with its
@@ -306,22 +301,22 @@ async fn drive(
     let session = umr_bus::open(umr_bus::Config::connect(addr.bus.clone()).name("scenario"))
         .await
         .context("cannot connect to the system's bus")?;
-    let sub = |key: &'static str| session.declare_subscriber(key).capacity(4096);
-    let clock = sub(keys::CLOCK).await?;
-    let truth = session
-        .declare_subscriber("umr/robot/*/ground_truth")
-        .capacity(4096)
-        .await?;
-    let collisions = session
-        .declare_subscriber("umr/robot/*/collision")
-        .capacity(4096)
-        .await?;
-    let states = sub(keys::ALL_ROBOT_STATES).await?;
-    let prompts = session
-        .declare_subscriber("umr/robot/*/ui/show")
-        .capacity(4096)
-        .await?;
-    let bookings_sub = sub(keys::BOOKING_EVENTS).await?;
+    // Every watched key, merged into one stream (each subscriber forwards into the channel).
+    let (tx, mut samples) = tokio::sync::mpsc::channel::<(String, Vec<u8>)>(16_384);
+    let mut subscribers = Vec::new();
+    for key in crate::record::WATCHED {
+        let sub = session.declare_subscriber(key).capacity(8192).await?;
+        let tx = tx.clone();
+        subscribers.push(tokio::spawn(async move {
+            while let Ok(s) = sub.recv_async().await {
+                let item = (s.key_expr().as_str().to_string(), s.payload().to_vec());
+                if tx.send(item).await.is_err() {
+                    break;
+                }
+            }
+        }));
+    }
+    drop(tx);
 
     // Log in every user who books.
     let mut tokens = BTreeMap::new();
@@ -351,86 +346,29 @@ async fn drive(
         tokens.insert(u.clone(), token);
     }
 
-    let mut events_log = String::new();
+    let mut watch = Watch::default();
     let set_rtf = umr_msgs::SimCommand::SetRtf { rtf };
     match ask(&session, keys::SIM_CONTROL, umr_msgs::encode(&set_rtf)).await {
-        Ok(r) => events_log += &format!("start: rtf {rtf}: {r}\n"),
+        Ok(r) => watch.log += &format!("start: rtf {rtf}: {r}\n"),
         Err(e) => bail!("cannot set the sim's real-time factor to {rtf}: {e}"),
     }
-    // Which robots are at rest (idle with nothing to do, charging, or offline).
-    let mut at_rest: BTreeMap<String, bool> = BTreeMap::new();
     let mut director = Director::new(sc.clone());
-    let mut rec = Recorder::default();
     let mut booked: Vec<Option<BookResult>> = vec![None; sc.bookings.len()];
     let mut now = SimTime(0);
     let span_s = sc.end.secs_since(sc.start);
     let wall_timeout = opts
         .wall_timeout
         .unwrap_or_else(|| Duration::from_secs_f64(span_s / rtf * 3.0 + 180.0));
-    let mut settled_at: Option<SimTime> = None;
+    let mut ending = Ending::default();
     let ended_why;
     let mut last_clock_wall = Instant::now();
     loop {
         tokio::select! {
-            s = clock.recv_async() => {
-                if let Ok(s) = s {
-                    if let Ok(t) = umr_msgs::decode::<ClockTick>(keys::CLOCK, s.payload()) {
-                        now = t.now;
-                        rec.clock(now);
+            item = samples.recv() => {
+                if let Some((key, payload)) = item {
+                    if let Some(t) = watch.sample(now, &key, &payload, &mut director) {
+                        now = t;
                         last_clock_wall = Instant::now();
-                    }
-                }
-            }
-            s = truth.recv_async() => {
-                if let Ok(s) = s {
-                    let key = s.key_expr().as_str().to_string();
-                    if let (Some(r), Ok(o)) = (robot_of(&key), umr_msgs::decode::<Odometry>(&key, s.payload())) {
-                        rec.ground_truth(r, &o);
-                        director.observe(now, Observation::Pose { robot: r.to_string(), floor: o.floor, x: o.pose.x, y: o.pose.y });
-                    }
-                }
-            }
-            s = collisions.recv_async() => {
-                if let Ok(s) = s {
-                    let key = s.key_expr().as_str().to_string();
-                    if let (Some(r), Ok(c)) = (robot_of(&key), umr_msgs::decode::<Collision>(&key, s.payload())) {
-                        events_log += &format!("{} collision {r} with {} at ({:.1}, {:.1})\n", fmt(now), c.with, c.x, c.y);
-                        rec.collision(r, c);
-                    }
-                }
-            }
-            s = states.recv_async() => {
-                if let Ok(s) = s {
-                    let key = s.key_expr().as_str().to_string();
-                    if let Ok(st) = umr_msgs::decode::<RobotState>(&key, s.payload()) {
-                        rec.battery(&st.robot, st.battery);
-                        let rest = match st.status {
-                            umr_msgs::RobotStatus::Executing => false,
-                            umr_msgs::RobotStatus::Idle => st.step.is_none(),
-                            umr_msgs::RobotStatus::Charging | umr_msgs::RobotStatus::Offline => true,
-                        };
-                        at_rest.insert(st.robot.clone(), rest);
-                        director.observe(now, Observation::RobotBooking { robot: st.robot.clone(), booking_id: st.booking_id });
-                    }
-                }
-            }
-            s = prompts.recv_async() => {
-                if let Ok(s) = s {
-                    let key = s.key_expr().as_str().to_string();
-                    if let (Some(r), Ok(show)) = (robot_of(&key), umr_msgs::decode::<UiShow>(&key, s.payload())) {
-                        events_log += &format!("{} {r} shows {:?} {:?}\n", fmt(now), show.text, show.buttons);
-                        rec.prompts.push((now, r.to_string(), show.text.clone()));
-                        director.observe(now, Observation::Prompt { robot: r.to_string(), show });
-                    }
-                }
-            }
-            s = bookings_sub.recv_async() => {
-                if let Ok(s) = s {
-                    if let Ok(ev) = umr_msgs::decode::<BookingEvent>(keys::BOOKING_EVENTS, s.payload()) {
-                        events_log += &format!("{} booking #{} {:?} {}{}\n", fmt(now), ev.booking_id, ev.status,
-                            ev.robot.as_deref().unwrap_or(""), ev.detail.as_ref().map(|d| format!(" ({d})")).unwrap_or_default());
-                        rec.booking(&ev);
-                        director.observe(now, Observation::Booking(ev));
                     }
                 }
             }
@@ -456,27 +394,11 @@ async fn drive(
             )
             .await;
             eprintln!("  {}", line);
-            events_log += &format!("{line}\n");
+            watch.log += &format!("{line}\n");
         }
-        // The end: the scenario's end time, or everything over and settled.
-        if now >= sc.end {
-            ended_why = format!("reached the end time {}", fmt(sc.end));
+        if let Some(why) = ending.check(now, sc, &director, &watch) {
+            ended_why = why;
             break;
-        }
-        let all_over = director.timeline_done()
-            && director
-                .accepted
-                .values()
-                .all(|id| rec.last_status(*id).is_some_and(|s| s.is_final()))
-            && at_rest.values().all(|r| *r);
-        if all_over {
-            let t = *settled_at.get_or_insert(now);
-            if now.secs_since(t) >= sc.settle_s {
-                ended_why = "every booking is over and the robots are at rest".into();
-                break;
-            }
-        } else {
-            settled_at = None;
         }
         if wall0.elapsed() > wall_timeout {
             ended_why = format!(
@@ -491,7 +413,10 @@ async fn drive(
         }
     }
     eprintln!("scenario {}: {ended_why} at {}", sc.name, fmt(now));
-    events_log += &format!("{} end: {ended_why}\n", fmt(now));
+    watch.log += &format!("{} end: {ended_why}\n", fmt(now));
+    for s in subscribers {
+        s.abort();
+    }
 
     // The final state of every booking, as their owners see it.
     let mut finals = BTreeMap::new();
@@ -534,7 +459,7 @@ async fn drive(
         eprintln!("scenario: cannot read the navigation legs: {e}");
         Vec::new()
     });
-    std::fs::write(out.join("events.log"), events_log)?;
+    std::fs::write(out.join("events.log"), &watch.log)?;
     session.close().await;
     let mut report = report::build(report::Inputs {
         scenario: sc,
@@ -544,13 +469,15 @@ async fn drive(
         finals: &finals,
         finals_read,
         legs: &legs,
-        record: &rec,
+        record: &watch.record,
         prompts_seen: director.prompts_seen,
         prompts_answered: director.prompts_answered,
     });
     report.ended = ended_why;
     report.rtf = rtf;
-    report.trajectory_data = rec.trajectories.into_iter().collect();
+    report.trajectory_data = std::mem::take(&mut watch.record.trajectories)
+        .into_iter()
+        .collect();
     Ok(report)
 }
 

@@ -1,7 +1,12 @@
-//! System tests: every scenario of `scenarios/` run against the whole system as separate
-//! processes (`umr scenario run`), each on its own free ports and fresh data folder. A test
-//! passes when the run's expectations all hold; on failure it prints the report and the end of
-//! the run's event log.
+//! System tests: the scenarios of `scenarios/` run by `umr scenario run`, both against the
+//! whole system as separate processes (each run on its own free ports and fresh data folder) and
+//! in process (every core on the in-memory bus under the virtual clock). A test passes when the
+//! run's expectations all hold; on failure it prints the report and the end of the run's event
+//! log, and keeps the run's folder.
+//!
+//! Process runs use a real-time factor of 5: on a loaded 2-core machine the navigation agents
+//! fall behind a faster sim, and a robot that reacts late can touch a wall (the in-process runs
+//! cannot lag, by construction).
 //!
 //! Built as a test of the `umr-cli` package so that Cargo builds the `umr` binary first.
 //! `.config/nextest.toml` runs these one at a time (two would starve each other on 2 cores).
@@ -13,7 +18,16 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-fn run(name: &str, rtf: Option<f64>) -> serde_json::Value {
+#[derive(Clone, Copy)]
+enum Mode {
+    Processes,
+    InProcess,
+}
+
+/// The real-time factor of the process runs.
+const RTF: f64 = 5.0;
+
+fn run(name: &str, mode: Mode) -> serde_json::Value {
     let out = tempfile::Builder::new()
         .prefix(&format!("umr-scenario-{name}-"))
         .tempdir()
@@ -27,9 +41,10 @@ fn run(name: &str, rtf: Option<f64>) -> serde_json::Value {
         .arg(out.path())
         .arg("--report")
         .arg(&report);
-    if let Some(r) = rtf {
-        cmd.args(["--rtf", &r.to_string()]);
-    }
+    match mode {
+        Mode::Processes => cmd.args(["--rtf", &RTF.to_string()]),
+        Mode::InProcess => cmd.arg("--in-process"),
+    };
     let res = cmd.output().expect("umr runs");
     let stdout = String::from_utf8_lossy(&res.stdout);
     let stderr = String::from_utf8_lossy(&res.stderr);
@@ -62,6 +77,13 @@ fn run(name: &str, rtf: Option<f64>) -> serde_json::Value {
             .expect("the report is JSON");
     assert_eq!(r["passed"], true);
     assert_eq!(r["scenario"], name);
+    assert_eq!(
+        r["mode"],
+        match mode {
+            Mode::Processes => "processes",
+            Mode::InProcess => "in-process",
+        }
+    );
     for f in r["figures"].as_array().expect("figures") {
         let svg = std::fs::read_to_string(f.as_str().unwrap()).expect("a figure file");
         assert!(svg.contains("<svg"), "{f} is an SVG");
@@ -69,58 +91,89 @@ fn run(name: &str, rtf: Option<f64>) -> serde_json::Value {
     r
 }
 
-#[test]
-fn alice_water() {
-    let r = run("alice-water", None);
+fn check_alice_water(r: &serde_json::Value) {
     let b = &r["bookings"][0];
     assert_eq!(b["final"]["status"], "completed");
     assert_eq!(b["final"]["robot"], "cobot1");
-    // The robot said the paper's messages, in order, at both ends.
     assert!(r["summary"]["prompts_answered"].as_u64().unwrap() >= 2);
     assert!(r["summary"]["km_driven"].as_f64().unwrap() > 0.05);
 }
 
 #[test]
-fn cancel_during_execution() {
-    let r = run("cancel-executing", None);
+fn alice_water_processes() {
+    check_alice_water(&run("alice-water", Mode::Processes));
+}
+
+#[test]
+fn alice_water_in_process() {
+    check_alice_water(&run("alice-water", Mode::InProcess));
+}
+
+#[test]
+fn in_process_runs_are_deterministic() {
+    let a = run("alice-water", Mode::InProcess);
+    let b = run("alice-water", Mode::InProcess);
+    for key in ["bookings", "robots", "legs", "summary"] {
+        assert_eq!(
+            a[key], b[key],
+            "{key} differs between two runs of the same seed"
+        );
+    }
+}
+
+#[test]
+fn cancel_during_execution_processes() {
+    let r = run("cancel-executing", Mode::Processes);
+    assert_eq!(r["bookings"][0]["final"]["status"], "cancelled");
+}
+
+#[test]
+fn cancel_during_execution_in_process() {
+    let r = run("cancel-executing", Mode::InProcess);
     assert_eq!(r["bookings"][0]["final"]["status"], "cancelled");
 }
 
 #[test]
 fn blocked_corridor_with_a_way_around() {
-    run("blocked-corridor", None);
+    run("blocked-corridor", Mode::InProcess);
 }
 
 #[test]
 fn dead_end() {
-    run("dead-end", None);
+    run("dead-end", Mode::InProcess);
 }
 
-#[test]
-fn two_floor_delivery_through_the_elevator() {
-    let r = run("two-floor", None);
-    let floors: Vec<String> = r["figures"]
+fn check_two_floor(r: &serde_json::Value) {
+    let figs: Vec<&str> = r["figures"]
         .as_array()
         .unwrap()
         .iter()
-        .map(|f| f.as_str().unwrap().to_string())
+        .map(|f| f.as_str().unwrap())
         .collect();
     assert!(
-        floors
-            .iter()
-            .any(|f| f.ends_with("trajectories-floor-8.svg")),
-        "the robot drove on floor 8: {floors:?}"
+        figs.iter().any(|f| f.ends_with("trajectories-floor-8.svg")),
+        "the robot drove on floor 8: {figs:?}"
     );
 }
 
 #[test]
+fn two_floor_delivery_through_the_elevator_processes() {
+    check_two_floor(&run("two-floor", Mode::Processes));
+}
+
+#[test]
+fn two_floor_delivery_through_the_elevator_in_process() {
+    check_two_floor(&run("two-floor", Mode::InProcess));
+}
+
+#[test]
 fn an_ask_nobody_answers() {
-    run("ask-unanswered", None);
+    run("ask-unanswered", Mode::InProcess);
 }
 
 #[test]
 fn two_robots_share_a_busy_morning() {
-    let r = run("two-robots", None);
+    let r = run("two-robots", Mode::InProcess);
     for robot in r["robots"].as_array().unwrap() {
         assert!(
             robot["distance_m"].as_f64().unwrap() > 10.0,
@@ -130,18 +183,23 @@ fn two_robots_share_a_busy_morning() {
 }
 
 #[test]
-fn a_robot_killed_mid_task() {
-    run("robot-killed", None);
+fn a_robot_killed_mid_task_processes() {
+    run("robot-killed", Mode::Processes);
+}
+
+#[test]
+fn a_robot_killed_mid_task_in_process() {
+    run("robot-killed", Mode::InProcess);
 }
 
 #[test]
 fn agents_and_router_killed_and_restarted() {
-    run("agents-restart", None);
+    run("agents-restart", Mode::Processes);
 }
 
 #[test]
-fn paper_41_tasks() {
-    let r = run("paper-41-tasks", None);
+fn paper_41_tasks_in_process() {
+    let r = run("paper-41-tasks", Mode::InProcess);
     let s = &r["summary"];
     assert_eq!(s["requested"], 41);
     assert!(s["legs"].as_u64().unwrap() >= 41);

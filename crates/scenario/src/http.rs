@@ -63,3 +63,85 @@ async fn request_inner(
     let body = serde_json::from_slice(&body).unwrap_or(serde_json::Value::Null);
     Ok(Response { status, body })
 }
+
+/// The web API as the scenario's users: each logs in with their demo password, and logs in
+/// again when the interface has forgotten the session (it was restarted).
+pub struct Client {
+    addr: String,
+    tokens: std::collections::BTreeMap<String, String>,
+}
+
+impl Client {
+    pub fn new(addr: &str) -> Client {
+        Client {
+            addr: addr.to_string(),
+            tokens: Default::default(),
+        }
+    }
+
+    /// Logs `user` in (password = name), retrying for up to ~20 s while the interface starts.
+    pub async fn login(&mut self, user: &str) -> anyhow::Result<()> {
+        let mut last = String::new();
+        for _ in 0..40 {
+            let r = request(
+                &self.addr,
+                "POST",
+                "/api/login",
+                None,
+                Some(&serde_json::json!({"username": user, "password": user})),
+                Duration::from_secs(10),
+            )
+            .await;
+            match r {
+                Ok(r) if r.status == 200 => {
+                    let token = r.body["token"].as_str().unwrap_or_default().to_string();
+                    self.tokens.insert(user.to_string(), token);
+                    return Ok(());
+                }
+                Ok(r) => last = format!("HTTP {} {}", r.status, r.body),
+                Err(e) => last = e.to_string(),
+            }
+            tokio::time::sleep(Duration::from_millis(500)).await;
+        }
+        anyhow::bail!("cannot log in as {user}: {last}")
+    }
+
+    /// A request as `user`. A connection refused (the interface is restarting) is retried for
+    /// up to ~20 s, a 401 after a fresh login once; nothing else is retried (a booking must not
+    /// be made twice).
+    pub async fn call(
+        &mut self,
+        user: &str,
+        method: &str,
+        path: &str,
+        body: Option<&serde_json::Value>,
+        timeout: Duration,
+    ) -> anyhow::Result<Response> {
+        let mut relogged = false;
+        let mut refused = 0;
+        loop {
+            let token = self.tokens.get(user).cloned();
+            match request(&self.addr, method, path, token.as_deref(), body, timeout).await {
+                Ok(r) if r.status == 401 && !relogged => {
+                    relogged = true;
+                    self.login(user).await?;
+                }
+                Ok(r) => return Ok(r),
+                Err(e)
+                    if refused < 40
+                        && e.downcast_ref::<std::io::Error>().is_some_and(|io| {
+                            io.kind() == std::io::ErrorKind::ConnectionRefused
+                        }) =>
+                {
+                    refused += 1;
+                    tokio::time::sleep(Duration::from_millis(500)).await;
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    pub fn users(&self) -> Vec<String> {
+        self.tokens.keys().cloned().collect()
+    }
+}

@@ -14,6 +14,9 @@ pub struct Trajectory {
     last: Option<(i32, f64, f64)>,
 }
 
+/// Faster than this a robot counts as moving, m/s.
+pub const MOVING_M_S: f64 = 0.05;
+
 /// Points closer than this to the last one are not kept (the distance still counts).
 const KEEP_EVERY_M: f64 = 0.2;
 /// A jump longer than this between two samples is not driving (an elevator ride, a reset).
@@ -47,7 +50,9 @@ impl Trajectory {
 #[derive(Debug, Default)]
 pub struct Recorder {
     pub trajectories: BTreeMap<String, Trajectory>,
-    pub collisions: Vec<(String, Collision)>,
+    /// Each collision with the robot's speed then (m/s).
+    pub collisions: Vec<(String, Collision, f64)>,
+    speeds: BTreeMap<String, f64>,
     pub min_battery: BTreeMap<String, f64>,
     /// Each booking's changes, in order (booking id → (status, stamp, detail)).
     pub booking_history: BTreeMap<u64, Vec<(BookingStatus, SimTime, Option<String>)>>,
@@ -63,6 +68,8 @@ impl Recorder {
     }
 
     pub fn ground_truth(&mut self, robot: &str, odom: &Odometry) {
+        self.speeds
+            .insert(robot.to_string(), odom.velocity.vx.hypot(odom.velocity.vy));
         self.trajectories.entry(robot.to_string()).or_default().add(
             odom.floor,
             odom.pose.x,
@@ -71,7 +78,17 @@ impl Recorder {
     }
 
     pub fn collision(&mut self, robot: &str, c: Collision) {
-        self.collisions.push((robot.to_string(), c));
+        let speed = self.speeds.get(robot).copied().unwrap_or(0.0);
+        self.collisions.push((robot.to_string(), c, speed));
+    }
+
+    /// Collisions while the robot itself was moving (faster than 5 cm/s): a person walking
+    /// into a robot that stands still is recorded but is not the robot's doing.
+    pub fn moving_collisions(&self) -> usize {
+        self.collisions
+            .iter()
+            .filter(|(_, _, v)| *v > MOVING_M_S)
+            .count()
     }
 
     pub fn battery(&mut self, robot: &str, charge: f64) {

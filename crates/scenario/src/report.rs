@@ -70,6 +70,8 @@ pub struct RobotReport {
 #[derive(Debug, Clone, Serialize)]
 pub struct CollisionReport {
     pub robot: String,
+    /// The robot's own speed then, m/s (a person can walk into a robot standing still).
+    pub robot_speed_mps: f64,
     pub at: String,
     pub floor: i32,
     pub x: f64,
@@ -103,6 +105,8 @@ pub struct Summary {
     pub navigation_minutes: f64,
     pub legs: usize,
     pub collisions: usize,
+    /// Of those, while the robot itself was moving.
+    pub collisions_moving: usize,
     pub prompts_seen: u32,
     pub prompts_answered: u32,
 }
@@ -266,6 +270,7 @@ pub fn build(i: Inputs<'_>) -> Report {
     summary.legs = i.legs.len();
     summary.navigation_minutes = i.legs.iter().map(|l| l.duration_s).sum::<f64>() / 60.0;
     summary.collisions = i.record.collisions.len();
+    summary.collisions_moving = i.record.moving_collisions();
 
     // Per-booking expectations.
     for x in &sc.expects {
@@ -333,19 +338,29 @@ pub fn build(i: Inputs<'_>) -> Report {
 
     // Whole-run expectations.
     let ea = &sc.expect_all;
+    let moving = i.record.moving_collisions();
     exps.push(ExpectResult {
-        what: format!("at most {} collisions", ea.max_collisions),
-        ok: i.record.collisions.len() <= ea.max_collisions as usize,
+        what: format!("at most {} collisions of a moving robot", ea.max_collisions),
+        ok: moving <= ea.max_collisions as usize,
         detail: if i.record.collisions.is_empty() {
             "none".into()
         } else {
-            i.record
-                .collisions
-                .iter()
-                .take(5)
-                .map(|(r, c)| format!("{r} hit {} at ({:.1}, {:.1})", c.with, c.x, c.y))
-                .collect::<Vec<_>>()
-                .join("; ")
+            format!(
+                "{moving} while moving, {} while standing: {}",
+                i.record.collisions.len() - moving,
+                i.record
+                    .collisions
+                    .iter()
+                    .take(6)
+                    .map(|(r, c, v)| {
+                        format!(
+                            "{r} ({v:.2} m/s) and {} at ({:.1}, {:.1})",
+                            c.with, c.x, c.y
+                        )
+                    })
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            )
         },
     });
     let accepted: Vec<&BookingReport> = bookings
@@ -445,15 +460,21 @@ pub fn build(i: Inputs<'_>) -> Report {
                 .map(|t| t.distance_m)
                 .unwrap_or(0.0),
             min_battery: i.record.min_battery.get(r).copied(),
-            collisions: i.record.collisions.iter().filter(|(x, _)| x == r).count(),
+            collisions: i
+                .record
+                .collisions
+                .iter()
+                .filter(|(x, _, _)| x == r)
+                .count(),
         })
         .collect();
     let collisions = i
         .record
         .collisions
         .iter()
-        .map(|(r, c)| CollisionReport {
+        .map(|(r, c, v)| CollisionReport {
             robot: r.clone(),
+            robot_speed_mps: *v,
             at: fmt(c.stamp),
             floor: c.floor,
             x: c.x,

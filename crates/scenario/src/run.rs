@@ -319,31 +319,9 @@ async fn drive(
     drop(tx);
 
     // Log in every user who books.
-    let mut tokens = BTreeMap::new();
+    let mut client = http::Client::new(&addr.web);
     for u in &sc.users {
-        let mut tries = 0;
-        let token = loop {
-            let r = http::request(
-                &addr.web,
-                "POST",
-                "/api/login",
-                None,
-                Some(&serde_json::json!({"username": u, "password": u})),
-                Duration::from_secs(10),
-            )
-            .await;
-            match r {
-                Ok(r) if r.status == 200 => {
-                    break r.body["token"].as_str().unwrap_or_default().to_string()
-                }
-                other if tries >= 10 => bail!("cannot log in as {u}: {other:?}"),
-                _ => {
-                    tries += 1;
-                    tokio::time::sleep(Duration::from_millis(500)).await;
-                }
-            }
-        };
-        tokens.insert(u.clone(), token);
+        client.login(u).await?;
     }
 
     let mut watch = Watch::default();
@@ -385,8 +363,7 @@ async fn drive(
             let line = execute(
                 &session,
                 sc,
-                &addr.web,
-                &tokens,
+                &mut client,
                 &mut director,
                 &mut booked,
                 now,
@@ -421,18 +398,12 @@ async fn drive(
     // The final state of every booking, as their owners see it.
     let mut finals = BTreeMap::new();
     let mut finals_read = true;
-    for (u, token) in &tokens {
+    for u in client.users() {
         let mut got = None;
         for _ in 0..10 {
-            match http::request(
-                &addr.web,
-                "GET",
-                "/api/bookings",
-                Some(token),
-                None,
-                Duration::from_secs(10),
-            )
-            .await
+            match client
+                .call(&u, "GET", "/api/bookings", None, Duration::from_secs(10))
+                .await
             {
                 Ok(r) if r.status == 200 => {
                     got = Some(r.body);
@@ -507,8 +478,7 @@ async fn read_legs(session: &Session) -> anyhow::Result<Vec<NavLeg>> {
 async fn execute(
     session: &Session,
     sc: &Scenario,
-    web: &str,
-    tokens: &BTreeMap<String, String>,
+    client: &mut http::Client,
     director: &mut Director,
     booked: &mut [Option<BookResult>],
     now: SimTime,
@@ -518,16 +488,15 @@ async fn execute(
     match action {
         Action::Book(i) => {
             let b = &sc.bookings[i];
-            let token = tokens.get(&b.user).map(String::as_str);
-            let r = http::request(
-                web,
-                "POST",
-                "/api/bookings",
-                token,
-                Some(&b.request),
-                Duration::from_secs(20),
-            )
-            .await;
+            let r = client
+                .call(
+                    &b.user,
+                    "POST",
+                    "/api/bookings",
+                    Some(&b.request),
+                    Duration::from_secs(20),
+                )
+                .await;
             let res = match r {
                 Ok(r) => {
                     let s = |k: &str| r.body[k].as_str().map(String::from);
@@ -599,16 +568,15 @@ async fn execute(
                 .find(|b| b.label == label)
                 .map(|b| b.user.clone())
                 .unwrap_or_default();
-            let token = tokens.get(&user).map(String::as_str);
-            match http::request(
-                web,
-                "DELETE",
-                &format!("/api/bookings/{id}"),
-                token,
-                None,
-                Duration::from_secs(20),
-            )
-            .await
+            match client
+                .call(
+                    &user,
+                    "DELETE",
+                    &format!("/api/bookings/{id}"),
+                    None,
+                    Duration::from_secs(20),
+                )
+                .await
             {
                 Ok(r) => format!("{at} cancel {label} (#{id}): HTTP {} {}", r.status, r.body),
                 Err(e) => format!("{at} cancel {label} (#{id}): {e}"),

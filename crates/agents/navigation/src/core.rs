@@ -355,14 +355,31 @@ impl NavCore {
         }
         let end = to;
         let blockers = self.temporary_obstacles();
-        let path = site
-            .nav
-            .plan_avoiding(
+        let plan = |blockers: &[Blocker]| {
+            site.nav.plan_avoiding(
                 Place { floor, at: start },
                 Place { floor, at: end },
-                &blockers,
+                blockers,
             )
-            .map_err(|e| e.to_string())?;
+        };
+        let path = match plan(&blockers) {
+            Ok(p) => p,
+            // What the robot saw right around itself can shut every way out: its own
+            // localization error makes a wall beside it look like an obstacle, and a robot
+            // standing in a doorway then never leaves. Try once more without those; if they
+            // are real, the safety layer stops the robot short of them and they are seen again.
+            Err(first) => {
+                let far: Vec<Blocker> = blockers
+                    .iter()
+                    .filter(|b| b.floor != floor || b.shape.distance(start) > NEAR_SELF_M)
+                    .cloned()
+                    .collect();
+                if far.len() == blockers.len() {
+                    return Err(first.to_string());
+                }
+                plan(&far).map_err(|_| first.to_string())?
+            }
+        };
         for leg in path.legs {
             if let Leg::Drive { waypoints, .. } = leg {
                 pts.extend(waypoints);
@@ -728,6 +745,8 @@ impl NavCore {
 }
 
 /// Obstacle points seen on the path become discs this far apart, of this radius.
+/// Temporary obstacles this near the robot may be its own misreading (see `plan_points`).
+const NEAR_SELF_M: f64 = 0.8;
 const BLOCKER_SPACING_M: f64 = 0.15;
 const BLOCKER_RADIUS_M: f64 = 0.12;
 

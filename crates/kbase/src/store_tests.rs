@@ -278,6 +278,7 @@ fn everything_is_there_after_dropping_the_connection() {
                 robot: "cobot1".into(),
                 stamp: SimTime(50),
                 tasks: vec![],
+                charges: vec![],
             })
             .unwrap();
         // Leaked, not closed: no orderly shutdown of the connection at all.
@@ -869,6 +870,7 @@ fn plans_are_replaced_per_robot() {
                 end_location: "7005".into(),
             })
             .collect(),
+        charges: vec![],
     };
     store.set_plan(&plan("cobot1", 1, 2)).unwrap();
     store.set_plan(&plan("cobot2", 1, 1)).unwrap();

@@ -120,12 +120,26 @@ pub struct PlannedTask {
     pub end_location: String,
 }
 
+/// A stop the schedule plans at the robot's dock: it arrives about `start` and charges until
+/// `end` (to the scheduler's battery capacity), so that the tasks after it keep the battery above
+/// its reserve. The executing manager sends the robot there ([`crate::TaskCommand::Charge`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlannedCharge {
+    pub start: SimTime,
+    pub end: SimTime,
+    /// The robot's dock (a location of the map).
+    pub dock: String,
+}
+
 /// `umr/schedule/{robot}`: the robot's plan, in order.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RobotPlan {
     pub robot: String,
     pub stamp: SimTime,
     pub tasks: Vec<PlannedTask>,
+    /// Charge stops between the tasks, in order (absent from the JSON when there are none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub charges: Vec<PlannedCharge>,
 }
 
 impl Validate for RobotPlan {}

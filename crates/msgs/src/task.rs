@@ -134,6 +134,9 @@ pub enum TaskCommand {
     },
     /// Stop the task at once, say why, and go home.
     Abort { booking_id: u64, reason: String },
+    /// Not busy with a task: go to the dock and charge (a charge stop of the schedule). The
+    /// robot charges until its planner's `charged` level, or until its next task starts.
+    Charge { reason: String },
 }
 
 impl Validate for TaskCommand {
@@ -141,6 +144,14 @@ impl Validate for TaskCommand {
         match self {
             TaskCommand::Start { spec, .. } => spec.validate(),
             TaskCommand::Abort { .. } => Ok(()),
+            TaskCommand::Charge { reason } => {
+                if reason.chars().count() > MAX_TEXT_CHARS {
+                    return Err(format!(
+                        "charge reason is longer than {MAX_TEXT_CHARS} characters"
+                    ));
+                }
+                Ok(())
+            }
         }
     }
 }

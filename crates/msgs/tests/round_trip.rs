@@ -324,6 +324,21 @@ fn every_message_round_trips() {
                 start_location: "7705".into(),
                 end_location: "7005".into(),
             }],
+            charges: vec![PlannedCharge {
+                start: t.plus_secs(60.0),
+                end: t.plus_secs(3660.0),
+                dock: "dock-1".into(),
+            }],
+        },
+    );
+    // A plan without charge stops (as older agents write it) still reads.
+    let plan: RobotPlan =
+        serde_json::from_str(r#"{"robot":"cobot1","stamp":0,"tasks":[]}"#).unwrap();
+    assert!(plan.charges.is_empty());
+    round_trip(
+        "umr/robot/cobot1/task",
+        TaskCommand::Charge {
+            reason: "a charge stop before booking #5".into(),
         },
     );
 }

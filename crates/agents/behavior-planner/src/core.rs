@@ -316,7 +316,44 @@ impl BehaviorPlanner {
                     );
                 }
             }
+            TaskCommand::Charge { reason } => self.on_charge_stop(now, &reason, out),
         }
+    }
+
+    /// A charge stop of the schedule: from idle or on the way home, go to the dock and charge
+    /// (until `charged`, or until the next task pre-empts it). Never interrupts a task.
+    fn on_charge_stop(&mut self, now: SimTime, reason: &str, out: &mut Outputs) {
+        let busy = match &self.phase {
+            Phase::Run(run) => match run.purpose {
+                Purpose::Task { booking_id, .. } => Some(format!("busy with booking {booking_id}")),
+                Purpose::Charge => return,
+                // Not in the middle of an elevator ride home (it ends on another floor).
+                Purpose::Home if matches!(run.wait, Wait::Ride { .. }) => {
+                    Some("riding the elevator home".to_string())
+                }
+                Purpose::Home => None,
+            },
+            Phase::Charging => return,
+            Phase::Idle => None,
+        };
+        let busy = busy.or_else(|| {
+            self.deferred
+                .as_ref()
+                .map(|d| format!("booking {} waits for the elevator ride", d.booking_id))
+        });
+        if let Some(busy) = busy {
+            out.log(
+                Level::WARN,
+                format!("charge stop ({reason}) ignored: {busy}"),
+            );
+            return;
+        }
+        out.log(Level::INFO, format!("charge stop: {reason}"));
+        if let Some(run) = self.take_run() {
+            self.stop_wait(now, &run, out);
+        }
+        self.stranded = None;
+        self.go_charge(now, "I need more charge for my next tasks.", out);
     }
 
     fn refuse(&self, now: SimTime, booking_id: u64, detail: String, out: &mut Outputs) {

@@ -803,6 +803,45 @@ fn low_battery_abandons_the_task_and_charges() {
 }
 
 #[test]
+fn a_charge_stop_of_the_schedule_charges_between_tasks_only() {
+    let mut w = World::new();
+    w.battery(0.5, false);
+    let charge = |w: &mut World| {
+        let key = w.keys.command.clone();
+        w.send(
+            &key,
+            &TaskCommand::Charge {
+                reason: "a charge stop before booking #12".into(),
+            },
+        )
+    };
+    // During a task it is ignored: the task goes on.
+    w.start(10, goto("7412"), "alice");
+    let n = w.nav().len();
+    charge(&mut w);
+    assert_eq!(w.nav().len(), n);
+    assert_eq!(w.status().mode, PlanMode::Executing);
+    w.drive_and_arrive(10.0, 20.0);
+    assert!(matches!(w.events().last(), Some(TaskEvent::Done { .. })));
+    // On the way home it turns into a trip to the dock, where it charges.
+    charge(&mut w);
+    assert_eq!(w.status().mode, PlanMode::Charging);
+    assert_eq!(w.goal_name(), "dock-7");
+    assert!(w.texts().last().unwrap().ends_with("Going to charge"));
+    w.drive_and_arrive(10.0, 20.0);
+    assert_eq!(w.wait_kind(), "charging");
+    // Another one while charging changes nothing; the next task cuts the charge short.
+    let n = w.nav().len();
+    charge(&mut w);
+    assert_eq!(w.nav().len(), n);
+    w.battery(0.7, true);
+    assert_eq!(w.status().mode, PlanMode::Charging);
+    w.start(12, goto("7705"), "bob");
+    assert_eq!(w.status().mode, PlanMode::Executing);
+    assert_eq!(w.goal_name(), "7705");
+}
+
+#[test]
 fn low_battery_while_idle_goes_to_charge_and_retries_later() {
     let mut w = World::new();
     w.battery(0.1, false);

@@ -131,6 +131,7 @@ impl World {
                 robot: "cobot1".into(),
                 stamp: self.now,
                 tasks: vec![task.clone()],
+                charges: vec![],
             },
         );
         task

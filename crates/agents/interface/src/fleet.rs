@@ -239,6 +239,7 @@ mod tests {
             robot: "cobot2".into(),
             stamp: SimTime(0),
             tasks: vec![],
+            charges: vec![],
         };
         assert!(f.apply_plan(plan.clone()).is_none());
         f.apply_state(state(0.0, 7, 0));

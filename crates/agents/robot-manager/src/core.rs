@@ -226,6 +226,24 @@ impl RobotManager {
                 out.publish(self.keys.plan_command.clone(), &cmd);
             }
             TaskCommand::Abort { .. } => out.publish(self.keys.plan_command.clone(), &cmd),
+            TaskCommand::Charge { reason } => {
+                // A charge stop of the schedule: only between tasks, never cutting one short.
+                if let Some(busy) = self.current.or(self.pending) {
+                    out.log(
+                        Level::WARN,
+                        format!("charge stop ({reason}) ignored: busy with booking {busy}"),
+                    );
+                } else if !self.planner_alive(now) {
+                    out.log(
+                        Level::WARN,
+                        format!(
+                            "charge stop ({reason}) ignored: the behaviour planner is not running"
+                        ),
+                    );
+                } else {
+                    out.publish(self.keys.plan_command.clone(), &cmd);
+                }
+            }
         }
     }
 
@@ -440,6 +458,32 @@ mod tests {
                 _ => None,
             })
             .collect()
+    }
+
+    #[test]
+    fn forwards_a_charge_stop_only_between_tasks() {
+        let mut h = H::new();
+        let charge = TaskCommand::Charge {
+            reason: "a charge stop before booking #2".into(),
+        };
+        // No planner heard from yet: not forwarded.
+        let out = h.send(keys::robot_task(R), &charge);
+        assert!(out
+            .published::<TaskCommand>(&keys::robot_plan_command(R))
+            .is_empty());
+        h.plan(PlanMode::Idle, None);
+        let out = h.send(keys::robot_task(R), &charge);
+        assert_eq!(
+            out.published::<TaskCommand>(&keys::robot_plan_command(R)),
+            std::slice::from_ref(&charge)
+        );
+        // With a task pending (or running) it is ignored, and nothing is refused.
+        h.start(1);
+        let out = h.send(keys::robot_task(R), &charge);
+        assert!(out
+            .published::<TaskCommand>(&keys::robot_plan_command(R))
+            .is_empty());
+        assert!(refused(&out).is_empty());
     }
 
     #[test]

@@ -1,40 +1,117 @@
 //! The scheduling agent's logic, with no I/O.
 //!
 //! It keeps every accepted booking that is not over yet ("active"), the robots it can give them
-//! to (online while their robot manager's liveliness token is up), and where each robot is.
-//! Every change — a booking, a cancel, a task that ends or overruns, a robot that comes or goes —
+//! to (online while their robot manager's liveliness token is up), where each robot is and its
+//! battery charge (from the robot states), and each robot's travel-time table (the map's, fitted
+//! to the robot's recorded navigation legs: [`Calibration`]). Every change — a booking, a
+//! cancel, a task that ends or overruns, a robot that comes or goes, a new travel-time fit —
 //! rebuilds one scheduling instance over all robots and all active bookings and solves it with
-//! the exact solver (the heuristic backs it up if the exact one runs out of time). A booking is
-//! answered `fits` only once the KBase has durably stored it; book and cancel requests are
-//! handled one at a time so that two requests never take the same slot.
+//! the exact solver (the heuristic backs it up if the exact one runs out of time). A request is
+//! placed with `umr_schedule::advice::place_request` (it fits with every accepted booking, or
+//! the bookings it collides with and the earliest times it would fit); a schedule that became
+//! impossible loses the fewest bookings `umr_schedule::advice::fewest_to_abandon` finds, and
+//! their owners are told why. A booking is answered `fits` only once the KBase has durably
+//! stored it; book and cancel requests are handled one at a time so that two requests never
+//! take the same slot.
 //!
 //! Times in an instance are whole seconds from "now"; a robot that is executing a task becomes
 //! free where that task ends, when it is expected to end (its plan, or later if it overran).
+//!
+//! One instance has one travel matrix, while each robot has its own: the instance uses the
+//! entry-wise slowest table of all robots (so no robot is planned to arrive sooner than it can),
+//! and once tasks are placed, each robot's sequence is timed again with its own table (its tasks
+//! as early as their windows allow; never later than the solved times, so nothing that fitted
+//! stops fitting). The published plans and the quotes carry those per-robot times.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
+use std::time::{Duration, Instant};
 
 use serde::Deserialize;
 use umr_agent::{Core, Declarations, Input, Outputs, QueryId, RequestId};
 use umr_msgs::kbase::{
     self, Assignment, Booking, BookingChange, BookingFilter, BookingRecord, CreateBooking,
-    GetBooking, KbaseReply, KbaseRequest, ListBookings, UpdateBooking,
+    GetBooking, KbaseReply, KbaseRequest, ListBookings, TravelFit, UpdateBooking,
 };
 use umr_msgs::{
     decode, keys, BookingEvent, BookingRequest, BookingStatus, CancelRefusal, CancelReply,
-    CancelRequest, FailureReason, PlannedTask, QuoteReply, RobotPlan, RobotState, SimTime,
-    TaskEvent, TaskSpec,
+    CancelRequest, FailureReason, PlannedCharge, PlannedTask, QuoteReply, RobotPlan, RobotState,
+    SimTime, TaskEvent, TaskSpec,
 };
-use umr_schedule::{Instance, Limits, Objective, Robot, SolverKind, Status, Task};
+use umr_schedule::advice::{self, AdviceError, RequestAnswer};
+use umr_schedule::{
+    Battery, ChargeStop, Instance, Limits, Objective, Robot, SolverKind, Status, Task,
+};
 
 use crate::tasks::{self, Durations};
-use crate::travel::TravelTable;
+use crate::travel::{Calibration, TravelTable};
 
 /// A robot the scheduler may give tasks to.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobotSetup {
     pub id: String,
-    /// Its home: where it is assumed to be until its state says otherwise.
+    /// Its home: where it is assumed to be until its state says otherwise, and where it charges.
     pub dock: String,
+}
+
+/// How the schedule keeps the robots' batteries above their reserve (`[agents.scheduling.
+/// battery]`). Charges are fractions of a full battery, as the robots report them. The rates
+/// default to the sim's battery (1e-4 per metre driven at 0.6 m/s plus 0.125 per hour of
+/// electronics; 0.5 per hour on the dock, less that drain).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BatteryModel {
+    /// Plan charge stops from the charge the robots report (off: batteries are left to the
+    /// robots, which go to charge by themselves when low).
+    pub enabled: bool,
+    /// The charge a robot keeps at all times (at least the planner's `min_start_battery`).
+    pub reserve: f64,
+    /// What a charge stop charges to (the planner's `charged`).
+    pub capacity: f64,
+    /// Used per second of driving between tasks.
+    pub drive_per_s: f64,
+    /// Used per second of a task.
+    pub task_per_s: f64,
+    /// Gained per second on the dock.
+    pub charge_per_s: f64,
+}
+
+impl Default for BatteryModel {
+    fn default() -> Self {
+        BatteryModel {
+            enabled: true,
+            reserve: 0.3,
+            capacity: 0.95,
+            drive_per_s: 1.0e-4,
+            task_per_s: 5.0e-5,
+            charge_per_s: 1.0e-4,
+        }
+    }
+}
+
+impl BatteryModel {
+    pub fn validate(&self) -> Result<(), String> {
+        for (name, v) in [
+            ("reserve", self.reserve),
+            ("capacity", self.capacity),
+            ("drive_per_s", self.drive_per_s),
+            ("task_per_s", self.task_per_s),
+            ("charge_per_s", self.charge_per_s),
+        ] {
+            if !v.is_finite() || v < 0.0 {
+                return Err(format!("battery.{name} must be finite and >= 0, got {v}"));
+            }
+        }
+        if !(self.reserve <= self.capacity && self.capacity <= 1.0) {
+            return Err(format!(
+                "battery: 0 <= reserve ({}) <= capacity ({}) <= 1 does not hold",
+                self.reserve, self.capacity
+            ));
+        }
+        if self.charge_per_s <= 0.0 {
+            return Err("battery.charge_per_s must be > 0".into());
+        }
+        Ok(())
+    }
 }
 
 /// The agent's settings (`[agents.scheduling]` in the system config).
@@ -57,11 +134,15 @@ pub struct Settings {
     pub overrun_check_s: i64,
     /// How often every plan is published again (for late subscribers), seconds of sim time.
     pub plan_republish_s: i64,
+    /// How often to ask the KBase for new travel-time fits once robots have driven new legs,
+    /// seconds of sim time.
+    pub fit_refresh_s: i64,
     /// How long to wait for the KBase, ms.
     pub kbase_timeout_ms: u64,
     /// How long a robot that went offline keeps its tasks before they are moved, seconds.
     pub offline_grace_s: i64,
     pub durations: Durations,
+    pub battery: BatteryModel,
 }
 
 impl Default for Settings {
@@ -75,10 +156,34 @@ impl Default for Settings {
             proposal_horizon_s: 8 * 3600,
             overrun_check_s: 30,
             plan_republish_s: 10,
+            fit_refresh_s: 30,
             kbase_timeout_ms: 5_000,
             offline_grace_s: 60,
             durations: Durations::default(),
+            battery: BatteryModel::default(),
         }
+    }
+}
+
+impl Settings {
+    pub fn validate(&self) -> Result<(), String> {
+        self.battery.validate()?;
+        if !(self.solve_time_limit_s.is_finite() && self.solve_time_limit_s > 0.0) {
+            return Err(format!(
+                "solve_time_limit_s must be > 0, got {}",
+                self.solve_time_limit_s
+            ));
+        }
+        for (name, v) in [
+            ("overrun_check_s", self.overrun_check_s),
+            ("plan_republish_s", self.plan_republish_s),
+            ("fit_refresh_s", self.fit_refresh_s),
+        ] {
+            if v <= 0 {
+                return Err(format!("{name} must be > 0, got {v}"));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -89,6 +194,7 @@ struct Active {
     user: String,
     spec: TaskSpec,
     window: (SimTime, SimTime),
+    /// On its robot (with that robot's travel times), seconds.
     duration_s: i64,
     start_loc: usize,
     end_loc: usize,
@@ -109,6 +215,9 @@ impl Active {
 #[derive(Debug, Clone)]
 struct RobotInfo {
     location: usize,
+    dock: usize,
+    /// The charge its latest state reported.
+    battery: Option<f64>,
     online: bool,
     /// When it was last seen going offline (or when the agent started, before its first
     /// liveliness news). Within the grace period it keeps its tasks: a robot manager that
@@ -132,6 +241,7 @@ enum Pending {
         query: QueryId,
         active: Active,
         moves: Vec<Move>,
+        charges: BTreeMap<String, Vec<PlannedCharge>>,
     },
     CancelLookup {
         query: QueryId,
@@ -146,6 +256,8 @@ enum Pending {
     Update {
         event: BookingEvent,
     },
+    /// Every robot's travel-time fit.
+    Fits,
 }
 
 /// A new assignment of an active booking.
@@ -154,12 +266,21 @@ struct Move {
     booking_id: u64,
     robot: String,
     start: SimTime,
+    duration_s: i64,
+}
+
+/// Where every task of an instance went, timed on each robot's own travel table.
+#[derive(Debug, Clone, Default)]
+struct Placement {
+    /// Task key → (robot, start, duration on that robot).
+    tasks: BTreeMap<Key, (String, SimTime, i64)>,
+    /// Each robot's charge stops.
+    charges: BTreeMap<String, Vec<PlannedCharge>>,
 }
 
 /// The outcome of one solve.
 enum Fit {
-    /// Every task placed: task key → (robot, start).
-    Placed(BTreeMap<Key, (String, SimTime)>),
+    Placed(Placement),
     /// No schedule exists (or none was found in time).
     Impossible(String),
 }
@@ -170,42 +291,107 @@ enum Key {
     New,
 }
 
+impl Key {
+    fn id(self) -> String {
+        match self {
+            Key::Booking(b) => format!("b{b}"),
+            Key::New => "new".to_string(),
+        }
+    }
+}
+
 /// The candidate request being evaluated.
+#[derive(Debug, Clone)]
 struct Candidate {
+    spec: TaskSpec,
     window: (SimTime, SimTime),
+    /// With the slowest robot's travel times, seconds.
     duration_s: i64,
     start_loc: usize,
     end_loc: usize,
+}
+
+/// A scheduling instance built from the agent's state, and what its tasks stand for.
+struct Built {
+    /// The travel table the instance uses: the slowest of its robots'.
+    table: TravelTable,
+    inst: Instance,
+    keys: Vec<Key>,
+    specs: Vec<TaskSpec>,
+}
+
+impl Built {
+    fn push(
+        &mut self,
+        key: Key,
+        window_s: [i64; 2],
+        duration_s: i64,
+        start: usize,
+        end: usize,
+        spec: &TaskSpec,
+    ) {
+        self.inst.tasks.push(Task {
+            id: key.id(),
+            window_s,
+            duration_s,
+            start,
+            end,
+            fixed: None,
+        });
+        self.keys.push(key);
+        self.specs.push(spec.clone());
+    }
+
+    fn push_request(&mut self, task: Task, spec: &TaskSpec) {
+        self.inst.tasks.push(task);
+        self.keys.push(Key::New);
+        self.specs.push(spec.clone());
+    }
+}
+
+/// Why a request could not be evaluated against the current bookings.
+enum Refused {
+    Reply(QuoteReply),
+    /// The accepted bookings themselves no longer fit: reschedule first.
+    NeedsReplan,
 }
 
 const TIMER_OVERRUN: u64 = 1;
 const TIMER_REPUBLISH: u64 = 2;
 const TIMER_RELOAD: u64 = 3;
 const TIMER_GRACE: u64 = 4;
+const TIMER_FIT: u64 = 5;
 
 pub struct SchedulingCore {
-    travel: TravelTable,
+    cal: Calibration,
     settings: Settings,
     robots: BTreeMap<String, RobotInfo>,
     active: BTreeMap<u64, Active>,
+    /// Each robot's charge stops of the current schedule.
+    charges: BTreeMap<String, Vec<PlannedCharge>>,
     loaded: bool,
     queue: VecDeque<(QueryId, Op)>,
     /// A book or cancel waiting for the KBase: nothing else is booked meanwhile.
     busy: bool,
     pending: HashMap<RequestId, Pending>,
     next_request: u64,
+    /// A robot drove a leg since the fits were last asked for.
+    fits_stale: bool,
 }
 
 impl SchedulingCore {
     pub fn new(travel: TravelTable, robots: &[RobotSetup], settings: Settings) -> Self {
-        let robots = robots
+        let ids: Vec<String> = robots.iter().map(|r| r.id.clone()).collect();
+        let robots_info = robots
             .iter()
             .map(|r| {
-                let location = travel.index(&r.dock).unwrap_or(0);
+                let dock = travel.index(&r.dock).unwrap_or(0);
                 (
                     r.id.clone(),
                     RobotInfo {
-                        location,
+                        location: dock,
+                        dock,
+                        battery: None,
                         online: false,
                         offline_since: None,
                     },
@@ -213,16 +399,23 @@ impl SchedulingCore {
             })
             .collect();
         SchedulingCore {
-            travel,
+            cal: Calibration::new(travel, &ids),
             settings,
-            robots,
+            robots: robots_info,
             active: BTreeMap::new(),
+            charges: BTreeMap::new(),
             loaded: false,
             queue: VecDeque::new(),
             busy: false,
             pending: HashMap::new(),
             next_request: 0,
+            fits_stale: true,
         }
+    }
+
+    /// The travel-time fit the robot's table comes from, once the KBase sent one.
+    pub fn travel_fit(&self, robot: &str) -> Option<&TravelFit> {
+        self.cal.fit(robot)
     }
 
     /// Whether a robot may be given tasks: online, or offline for less than the grace period.
@@ -244,6 +437,12 @@ impl SchedulingCore {
         self.pending.insert(id, why);
     }
 
+    fn ask_fits(&mut self, out: &mut Outputs) {
+        self.fits_stale = false;
+        let req = KbaseRequest::FitLegs(self.cal.request());
+        self.kbase(out, req, Pending::Fits);
+    }
+
     // ----- solving -----
 
     fn rel(now: SimTime, t: SimTime) -> i64 {
@@ -255,25 +454,50 @@ impl SchedulingCore {
         SimTime(now.0.div_euclid(1000) * 1000 + s * 1000)
     }
 
-    /// Solves for every active booking not in `skip`, plus `extra`.
-    fn solve(
+    /// A window in instance seconds; empty (end < start) once it has passed.
+    fn rel_window(now: SimTime, w: (SimTime, SimTime)) -> (i64, i64) {
+        let lo = ((w.0 .0 - now.0).max(0) + 999) / 1000;
+        (lo, Self::rel(now, w.1))
+    }
+
+    fn booking_of(task_id: &str) -> Option<u64> {
+        task_id.strip_prefix('b')?.parse().ok()
+    }
+
+    /// A task's duration with the travel times of `table` (`fallback` if its places are gone).
+    fn duration_on(&self, spec: &TaskSpec, table: &TravelTable, fallback: i64) -> i64 {
+        tasks::shape(spec, table, &self.settings.durations)
+            .map(|s| s.2)
+            .unwrap_or(fallback)
+    }
+
+    /// The instance over every schedulable robot and every active booking not executing and
+    /// not in `skip` (bookings whose window passed are left out: [`Self::replan`] abandons
+    /// them), plus `extra`. Its travel matrix and durations are the slowest of its robots'.
+    fn build(
         &self,
         now: SimTime,
         extra: Option<&Candidate>,
         skip: &BTreeSet<u64>,
-        time_limit_s: f64,
-    ) -> Fit {
+    ) -> Result<Built, String> {
+        let slow = self.cal.slowest_of(
+            self.robots
+                .iter()
+                .filter(|(_, info)| self.schedulable(info, now))
+                .map(|(id, _)| id.as_str()),
+        );
+        let slow = &slow;
+        let bm = &self.settings.battery;
         let mut robots = Vec::new();
-        let mut robot_ids = Vec::new();
         for (id, info) in &self.robots {
             if !self.schedulable(info, now) {
                 continue;
             }
-            let (location, available) = match self
+            let executing = self
                 .active
                 .values()
-                .find(|a| a.executing_since.is_some() && a.robot.as_deref() == Some(id))
-            {
+                .find(|a| a.executing_since.is_some() && a.robot.as_deref() == Some(id));
+            let (location, available) = match executing {
                 Some(a) => {
                     // Expected end: the plan, or a minute from now if it overran.
                     let end = a.planned_end().unwrap_or(now).max(now.plus_secs(60.0));
@@ -281,78 +505,101 @@ impl SchedulingCore {
                 }
                 None => (info.location, 0),
             };
+            let battery = match info.battery {
+                Some(charge) if bm.enabled => {
+                    let charge =
+                        (charge - bm.task_per_s * available as f64).clamp(0.0, bm.capacity);
+                    // A robot already near its reserve may still drive to its dock to charge.
+                    let to_dock = bm.drive_per_s * slow.secs(location, info.dock) as f64;
+                    Some(Battery {
+                        charge,
+                        capacity: bm.capacity,
+                        reserve: bm.reserve.min((charge - to_dock).max(0.0)),
+                        drive_per_s: bm.drive_per_s,
+                        task_per_s: bm.task_per_s,
+                        charge_per_s: bm.charge_per_s,
+                        dock: info.dock,
+                    })
+                }
+                _ => None,
+            };
             robots.push(Robot {
                 id: id.clone(),
                 location,
                 available_s: available,
-                battery: None,
+                battery,
             });
-            robot_ids.push(id.clone());
         }
         if robots.is_empty() {
-            return Fit::Impossible("no robot is online".into());
+            return Err("no robot is online".into());
         }
-        let mut tasks = Vec::new();
-        let mut keys_of = Vec::new();
-        let mut push = |key: Key, window: (SimTime, SimTime), d: i64, s: usize, e: usize| {
-            let lo = ((window.0 .0 - now.0).max(0) + 999) / 1000;
-            let hi = Self::rel(now, window.1);
-            tasks.push(Task {
-                id: format!("{key:?}"),
-                window_s: [lo, hi.max(lo - 1)],
-                duration_s: d,
-                start: s,
-                end: e,
-                fixed: None,
-            });
-            keys_of.push(key);
-            hi >= lo
+        let mut b = Built {
+            table: slow.clone(),
+            inst: Instance {
+                name: None,
+                locations: slow.names().to_vec(),
+                travel_s: slow.matrix().to_vec(),
+                robots: Some(robots),
+                tasks: Vec::new(),
+                objective: Objective::SumStart,
+            },
+            keys: Vec::new(),
+            specs: Vec::new(),
         };
-        let mut all_open = true;
         for a in self.active.values() {
             if a.executing_since.is_some() || skip.contains(&a.id) {
                 continue;
             }
-            all_open &= push(
+            let (lo, hi) = Self::rel_window(now, a.window);
+            if hi < lo {
+                continue;
+            }
+            let d = self.duration_on(&a.spec, slow, a.duration_s);
+            b.push(
                 Key::Booking(a.id),
-                a.window,
-                a.duration_s,
+                [lo, hi],
+                d,
                 a.start_loc,
                 a.end_loc,
+                &a.spec,
             );
         }
         if let Some(c) = extra {
-            all_open &= push(Key::New, c.window, c.duration_s, c.start_loc, c.end_loc);
+            let task = self.request_task(c, now, &b)?;
+            b.push_request(task, &c.spec);
         }
-        if !all_open {
-            return Fit::Impossible("a booking's window has passed".into());
+        Ok(b)
+    }
+
+    /// The request as a task of instance `b`.
+    fn request_task(&self, c: &Candidate, now: SimTime, b: &Built) -> Result<Task, String> {
+        let (lo, hi) = Self::rel_window(now, c.window);
+        if hi < lo {
+            return Err("the requested time has passed".into());
         }
-        if tasks.is_empty() {
-            return Fit::Placed(BTreeMap::new());
+        Ok(Task {
+            id: Key::New.id(),
+            window_s: [lo, hi],
+            duration_s: self.duration_on(&c.spec, &b.table, c.duration_s),
+            start: c.start_loc,
+            end: c.end_loc,
+            fixed: None,
+        })
+    }
+
+    /// Solves an instance (exact, then the heuristic if the exact one ran out of time).
+    fn solve_built(&self, now: SimTime, b: &Built, time_limit_s: f64) -> Fit {
+        if b.inst.tasks.is_empty() {
+            return Fit::Placed(Placement::default());
         }
-        let inst = Instance {
-            name: None,
-            locations: self.travel.names().to_vec(),
-            travel_s: self.travel.matrix().to_vec(),
-            robots: Some(robots),
-            tasks,
-            objective: Objective::SumStart,
-        };
-        let mut sol = umr_schedule::solve(&inst, SolverKind::Exact, Limits::seconds(time_limit_s));
+        let limits = Limits::seconds(time_limit_s);
+        let mut sol = umr_schedule::solve(&b.inst, SolverKind::Exact, limits);
         if matches!(&sol, Ok(s) if s.status == Status::Unknown) {
-            sol = umr_schedule::solve(&inst, SolverKind::Heuristic, Limits::seconds(time_limit_s));
+            sol = umr_schedule::solve(&b.inst, SolverKind::Heuristic, limits);
         }
         match sol {
             Ok(s) if matches!(s.status, Status::Optimal | Status::Feasible) => {
-                let mut placed = BTreeMap::new();
-                for asg in s.schedule {
-                    let Some(i) = inst.tasks.iter().position(|t| t.id == asg.task) else {
-                        continue;
-                    };
-                    let robot = asg.robot.unwrap_or_else(|| robot_ids[0].clone());
-                    placed.insert(keys_of[i], (robot, Self::abs(now, asg.start_s)));
-                }
-                Fit::Placed(placed)
+                Fit::Placed(self.place(now, b, &s.schedule, &s.charges))
             }
             Ok(s) if s.status == Status::Infeasible => {
                 Fit::Impossible("no schedule fits every booking".into())
@@ -362,19 +609,120 @@ impl SchedulingCore {
         }
     }
 
+    /// Solves for every active booking not in `skip`, plus `extra`.
+    fn solve(
+        &self,
+        now: SimTime,
+        extra: Option<&Candidate>,
+        skip: &BTreeSet<u64>,
+        time_limit_s: f64,
+    ) -> Fit {
+        match self.build(now, extra, skip) {
+            Ok(b) => self.solve_built(now, &b, time_limit_s),
+            Err(why) => Fit::Impossible(why),
+        }
+    }
+
+    /// Times each robot's tasks and charge stops, in the solved order, with the robot's own
+    /// travel table: each task as early as its window and the robot allow, each charge stop
+    /// as long as solved. Since a robot's table is never slower than the instance's, nothing
+    /// starts later than solved.
+    fn place(
+        &self,
+        now: SimTime,
+        b: &Built,
+        schedule: &[umr_schedule::Assignment],
+        charges: &[ChargeStop],
+    ) -> Placement {
+        #[derive(Clone, Copy)]
+        enum Item {
+            Task(usize),
+            Charge(i64, i64),
+        }
+        let robots = b.inst.robots.as_deref().unwrap_or(&[]);
+        let mut per: BTreeMap<String, Vec<(i64, Item)>> = BTreeMap::new();
+        for asg in schedule {
+            let Some(i) = b.inst.tasks.iter().position(|t| t.id == asg.task) else {
+                continue;
+            };
+            let Some(robot) = asg
+                .robot
+                .clone()
+                .or_else(|| robots.first().map(|r| r.id.clone()))
+            else {
+                continue;
+            };
+            per.entry(robot)
+                .or_default()
+                .push((asg.start_s, Item::Task(i)));
+        }
+        for c in charges {
+            per.entry(c.robot.clone())
+                .or_default()
+                .push((c.start_s, Item::Charge(c.start_s, c.end_s)));
+        }
+        let names = self.cal.nominal().names();
+        let mut out = Placement::default();
+        for (robot_id, mut items) in per {
+            // A charge stop comes before a task solved at the same time.
+            items.sort_by_key(|(t, item)| (*t, matches!(item, Item::Task(_))));
+            let Some(r) = robots.iter().find(|r| r.id == robot_id) else {
+                continue;
+            };
+            let table = self.cal.robot(&robot_id);
+            let dock = self.robots.get(&robot_id).map_or(r.location, |i| i.dock);
+            let (mut at, mut free) = (r.location, r.available_s);
+            for (solved, item) in items {
+                match item {
+                    Item::Task(i) => {
+                        let task = &b.inst.tasks[i];
+                        let d = self
+                            .duration_on(&b.specs[i], table, task.duration_s)
+                            .min(task.duration_s);
+                        let start = task.window_s[0]
+                            .max(free + table.secs(at, task.start))
+                            .min(solved);
+                        out.tasks
+                            .insert(b.keys[i], (robot_id.clone(), Self::abs(now, start), d));
+                        free = start + d;
+                        at = task.end;
+                    }
+                    Item::Charge(s, e) => {
+                        let start = (free + table.secs(at, dock)).min(s);
+                        let end = start + (e - s);
+                        out.charges
+                            .entry(robot_id.clone())
+                            .or_default()
+                            .push(PlannedCharge {
+                                start: Self::abs(now, start),
+                                end: Self::abs(now, end),
+                                dock: names[dock].clone(),
+                            });
+                        free = end;
+                        at = dock;
+                    }
+                }
+            }
+        }
+        out
+    }
+
     /// The moves of active bookings that a placement implies.
-    fn moves(&self, placed: &BTreeMap<Key, (String, SimTime)>) -> Vec<Move> {
+    fn moves(&self, placed: &Placement) -> Vec<Move> {
         placed
+            .tasks
             .iter()
-            .filter_map(|(k, (robot, start))| match k {
+            .filter_map(|(k, (robot, start, d))| match k {
                 Key::Booking(id) => {
                     let a = self.active.get(id)?;
                     let same = a.robot.as_deref() == Some(robot.as_str())
-                        && a.planned_start == Some(*start);
+                        && a.planned_start == Some(*start)
+                        && a.duration_s == *d;
                     (!same).then(|| Move {
                         booking_id: *id,
                         robot: robot.clone(),
                         start: *start,
+                        duration_s: *d,
                     })
                 }
                 Key::New => None,
@@ -384,7 +732,8 @@ impl SchedulingCore {
 
     fn candidate(&self, req: &BookingRequest, now: SimTime) -> Result<Candidate, String> {
         let (start_loc, end_loc, duration_s) =
-            tasks::shape(&req.spec, &self.travel, &self.settings.durations).map_err(|r| r.0)?;
+            tasks::shape(&req.spec, self.cal.slowest(), &self.settings.durations)
+                .map_err(|r| r.0)?;
         let window = tasks::window(
             &req.when,
             now,
@@ -393,6 +742,7 @@ impl SchedulingCore {
         )
         .map_err(|r| r.0)?;
         Ok(Candidate {
+            spec: req.spec.clone(),
             window,
             duration_s,
             start_loc,
@@ -400,33 +750,117 @@ impl SchedulingCore {
         })
     }
 
-    /// Quotes a request: it fits (robot, start, end, and the moves it implies), or why not.
+    fn deadline(&self) -> Instant {
+        Instant::now() + Duration::from_secs_f64(self.settings.solve_time_limit_s)
+    }
+
+    /// Places a request among the accepted bookings (`advice::place_request`): where it and
+    /// every booking go, or why it does not fit — the bookings it collides with, and start
+    /// times on the proposal grid from the earliest one at which it would fit.
     fn evaluate(
         &self,
         req: &BookingRequest,
         now: SimTime,
-    ) -> Result<(String, SimTime, SimTime, Vec<Move>, i64), QuoteReply> {
+    ) -> Result<(Candidate, Placement), Refused> {
         let c = self
             .candidate(req, now)
-            .map_err(|error| QuoteReply::Invalid { error })?;
-        match self.solve(
-            now,
-            Some(&c),
-            &BTreeSet::new(),
-            self.settings.solve_time_limit_s,
-        ) {
-            Fit::Placed(placed) => {
-                let (robot, start) = placed
-                    .get(&Key::New)
-                    .cloned()
-                    .expect("the new task is placed");
-                let end = start.plus_secs(c.duration_s as f64);
-                Ok((robot, start, end, self.moves(&placed), c.duration_s))
+            .map_err(|error| Refused::Reply(QuoteReply::Invalid { error }))?;
+        if !self.robots.values().any(|r| self.schedulable(r, now)) {
+            return Err(Refused::Reply(QuoteReply::DoesNotFit {
+                reason: "no robot is online to take it".into(),
+                conflicts: Vec::new(),
+                proposals: Vec::new(),
+            }));
+        }
+        let none = BTreeSet::new();
+        let refuse = |why: String| Refused::Reply(self.does_not_fit(&c, now, why));
+        let accepted = self.build(now, None, &none).map_err(refuse)?;
+        let request = self.request_task(&c, now, &accepted).map_err(refuse)?;
+        match advice::place_request(&accepted.inst, &request, self.deadline()) {
+            Ok(RequestAnswer::Fits { plan, .. }) => {
+                let mut joint = accepted;
+                joint.push_request(request, &c.spec);
+                let (schedule, charges) = plan.to_assignments(&joint.inst);
+                let placed = self.place(now, &joint, &schedule, &charges);
+                Ok((c, placed))
             }
-            Fit::Impossible(why) => Err(self.does_not_fit(&c, now, why)),
+            Ok(RequestAnswer::DoesNotFit {
+                collides_with,
+                proposals_s,
+            }) => {
+                let conflicts: Vec<u64> = collides_with
+                    .iter()
+                    .filter_map(|id| Self::booking_of(id))
+                    .collect();
+                let reason = Self::reason(
+                    &conflicts,
+                    "a robot cannot get there and do it within the requested time",
+                );
+                let proposals = match proposals_s.first() {
+                    Some(&s) => self.grid_proposals(&c, now, Self::abs(now, s)),
+                    None => Vec::new(),
+                };
+                Err(Refused::Reply(QuoteReply::DoesNotFit {
+                    reason,
+                    conflicts,
+                    proposals,
+                }))
+            }
+            Err(AdviceError::AcceptedInfeasible) => Err(Refused::NeedsReplan),
+            Ok(RequestAnswer::Undecided) | Err(AdviceError::Undecided) => {
+                // Undecided in time: one solve with the request (exact, then heuristic).
+                match self.solve(now, Some(&c), &none, self.settings.solve_time_limit_s) {
+                    Fit::Placed(placed) => Ok((c, placed)),
+                    Fit::Impossible(why) => Err(refuse(why)),
+                }
+            }
+            Err(AdviceError::Invalid(e)) => {
+                Err(refuse(format!("the scheduling problem was refused: {e}")))
+            }
         }
     }
 
+    /// [`Self::evaluate`], rescheduling first if the accepted bookings no longer fit together
+    /// (an overrun or a lost robot not yet acted on).
+    fn evaluate_now(
+        &mut self,
+        req: &BookingRequest,
+        now: SimTime,
+        out: &mut Outputs,
+    ) -> Result<(Candidate, Placement), QuoteReply> {
+        let first = match self.evaluate(req, now) {
+            Err(Refused::NeedsReplan) => {
+                self.replan(now, out);
+                self.evaluate(req, now)
+            }
+            other => other,
+        };
+        first.map_err(|r| match r {
+            Refused::Reply(reply) => reply,
+            Refused::NeedsReplan => QuoteReply::DoesNotFit {
+                reason: "the accepted bookings no longer fit together and are being \
+                         rescheduled; ask again in a moment"
+                    .into(),
+                conflicts: Vec::new(),
+                proposals: Vec::new(),
+            },
+        })
+    }
+
+    fn reason(conflicts: &[u64], otherwise: &str) -> String {
+        if conflicts.is_empty() {
+            return format!("it cannot fit in the requested time ({otherwise})");
+        }
+        let list: Vec<String> = conflicts.iter().map(|id| format!("#{id}")).collect();
+        format!(
+            "every robot is busy then: it collides with booking{} {}",
+            if list.len() == 1 { "" } else { "s" },
+            list.join(", ")
+        )
+    }
+
+    /// A does-not-fit answer when the advice could not decide: the bookings planned within
+    /// the request's reach, and grid proposals from its window's start.
     fn does_not_fit(&self, c: &Candidate, now: SimTime, why: String) -> QuoteReply {
         let reach_end = c.window.1.plus_secs(c.duration_s as f64);
         let conflicts: Vec<u64> = self
@@ -439,43 +873,35 @@ impl SchedulingCore {
             .map(|a| a.id)
             .collect();
         let online = self.robots.values().any(|r| self.schedulable(r, now));
-        let reason = if !online {
-            "no robot is online to take it".to_string()
-        } else if conflicts.is_empty() {
-            format!("it cannot fit in the requested time ({why})")
-        } else {
-            let list: Vec<String> = conflicts.iter().map(|id| format!("#{id}")).collect();
-            format!(
-                "every robot is busy then: it collides with booking{} {}",
-                if list.len() == 1 { "" } else { "s" },
-                list.join(", ")
-            )
-        };
-        let proposals = if online {
-            self.proposals(c, now)
-        } else {
-            Vec::new()
-        };
+        if !online {
+            return QuoteReply::DoesNotFit {
+                reason: "no robot is online to take it".into(),
+                conflicts,
+                proposals: Vec::new(),
+            };
+        }
         QuoteReply::DoesNotFit {
-            reason,
+            reason: Self::reason(&conflicts, &why),
             conflicts,
-            proposals,
+            proposals: self.grid_proposals(c, now, c.window.0),
         }
     }
 
-    /// The earliest start times on the proposal grid at which the request would fit.
-    fn proposals(&self, c: &Candidate, now: SimTime) -> Vec<SimTime> {
+    /// The earliest start times on the proposal grid, from `from` on, at which the request
+    /// would fit as an exact time.
+    fn grid_proposals(&self, c: &Candidate, now: SimTime, from: SimTime) -> Vec<SimTime> {
         let step_ms = self.settings.proposal_step_s.max(60) * 1000;
-        let earliest = now.plus_secs(self.settings.lead_s as f64).max(c.window.0);
+        let earliest = now
+            .plus_secs(self.settings.lead_s as f64)
+            .max(c.window.0)
+            .max(from);
         let mut t = SimTime((earliest.0 + step_ms - 1).div_euclid(step_ms) * step_ms);
         let last = now.plus_secs(self.settings.proposal_horizon_s as f64);
         let mut found = Vec::new();
         while t <= last && found.len() < self.settings.proposals {
             let probe = Candidate {
                 window: (t, t),
-                duration_s: c.duration_s,
-                start_loc: c.start_loc,
-                end_loc: c.end_loc,
+                ..c.clone()
             };
             let limit = (self.settings.solve_time_limit_s / 5.0).max(0.05);
             if let Fit::Placed(_) = self.solve(now, Some(&probe), &BTreeSet::new(), limit) {
@@ -488,8 +914,9 @@ impl SchedulingCore {
 
     // ----- applying schedules -----
 
-    /// Reschedules every active booking. When no schedule fits, abandons as few bookings as
-    /// it can (the newest first among equals) and tells their owners why.
+    /// Reschedules every active booking. Bookings whose window passed unstarted are
+    /// abandoned; when no schedule fits the rest, the fewest bookings are abandoned
+    /// (`advice::fewest_to_abandon`) and their owners told why.
     fn replan(&mut self, now: SimTime, out: &mut Outputs) {
         if !self.robots.values().any(|r| self.schedulable(r, now)) {
             // No robot at all: keep every booking as it is until one comes back (or its window
@@ -497,70 +924,83 @@ impl SchedulingCore {
             self.publish_plans(now, out);
             return;
         }
+        let passed: Vec<u64> = self
+            .active
+            .values()
+            .filter(|a| a.executing_since.is_none())
+            .filter(|a| {
+                let (lo, hi) = Self::rel_window(now, a.window);
+                hi < lo
+            })
+            .map(|a| a.id)
+            .collect();
+        for id in passed {
+            self.abandon(
+                id,
+                "its time window passed before a robot could start it",
+                now,
+                out,
+            );
+        }
         let none = BTreeSet::new();
-        let placed = match self.solve(now, None, &none, self.settings.solve_time_limit_s) {
-            Fit::Placed(p) => p,
-            Fit::Impossible(why) => {
-                let (dropped, placed) = self.fewest_to_abandon(now);
-                for id in dropped {
-                    self.abandon(id, &why, now, out);
+        let placed = match self.build(now, None, &none) {
+            Ok(b) => match self.solve_built(now, &b, self.settings.solve_time_limit_s) {
+                Fit::Placed(p) => p,
+                Fit::Impossible(why) => {
+                    let (dropped, placed) = self.fewest_to_abandon(now, &b);
+                    let why = format!("the schedule became impossible ({why})");
+                    for id in dropped {
+                        self.abandon(id, &why, now, out);
+                    }
+                    placed
                 }
-                placed
-            }
+            },
+            Err(_) => Placement::default(),
         };
+        self.charges = placed.charges.clone();
         let moves = self.moves(&placed);
         self.apply(moves, now, out);
         self.publish_plans(now, out);
     }
 
-    fn fewest_to_abandon(&self, now: SimTime) -> (Vec<u64>, BTreeMap<Key, (String, SimTime)>) {
+    /// The fewest bookings to give up so that the rest fit, and where the rest go. Exact by
+    /// `advice::fewest_to_abandon` (ties: Σ starts); if that is undecided in time, the newest
+    /// bookings go first until the rest fit.
+    fn fewest_to_abandon(&self, now: SimTime, b: &Built) -> (Vec<u64>, Placement) {
+        if let Ok(ab) = advice::fewest_to_abandon(&b.inst, self.deadline()) {
+            let (schedule, charges) = ab.plan.to_assignments(&b.inst);
+            let dropped = ab
+                .abandon
+                .iter()
+                .filter_map(|id| Self::booking_of(id))
+                .collect();
+            return (dropped, self.place(now, b, &schedule, &charges));
+        }
         let limit = (self.settings.solve_time_limit_s / 4.0).max(0.05);
-        let mut ids: Vec<u64> = self
-            .active
-            .values()
-            .filter(|a| a.executing_since.is_none())
-            .map(|a| a.id)
+        let mut ids: Vec<u64> = b
+            .keys
+            .iter()
+            .filter_map(|k| match k {
+                Key::Booking(id) => Some(*id),
+                Key::New => None,
+            })
             .collect();
         ids.reverse(); // newest first
-        let try_skip = |skip: &BTreeSet<u64>| match self.solve(now, None, skip, limit) {
-            Fit::Placed(p) => Some(p),
-            Fit::Impossible(_) => None,
-        };
-        // Exhaustive over one and two bookings (bounded), then greedy, newest first.
-        for &a in &ids {
-            let skip = BTreeSet::from([a]);
-            if let Some(p) = try_skip(&skip) {
-                return (vec![a], p);
-            }
-        }
-        let mut tried = 0;
-        for (i, &a) in ids.iter().enumerate() {
-            for &b in &ids[i + 1..] {
-                tried += 1;
-                if tried > 200 {
-                    break;
-                }
-                let skip = BTreeSet::from([a, b]);
-                if let Some(p) = try_skip(&skip) {
-                    return (vec![a, b], p);
-                }
-            }
-        }
         let mut skip = BTreeSet::new();
         for &a in &ids {
             skip.insert(a);
-            if let Some(p) = try_skip(&skip) {
+            if let Fit::Placed(p) = self.solve(now, None, &skip, limit) {
                 return (skip.into_iter().collect(), p);
             }
         }
-        (ids, BTreeMap::new())
+        (ids, Placement::default())
     }
 
     fn abandon(&mut self, id: u64, why: &str, now: SimTime, out: &mut Outputs) {
         let Some(a) = self.active.remove(&id) else {
             return;
         };
-        let detail = format!("abandoned when the schedule became impossible: {why}");
+        let detail = format!("abandoned: {why}");
         let change = BookingChange::Aborted {
             reason: FailureReason::Aborted,
             detail: detail.clone(),
@@ -595,6 +1035,7 @@ impl SchedulingCore {
             };
             a.robot = Some(m.robot.clone());
             a.planned_start = Some(m.start);
+            a.duration_s = m.duration_s;
             let end = m.start.plus_secs(a.duration_s as f64);
             let event = BookingEvent {
                 booking_id: a.id,
@@ -640,16 +1081,22 @@ impl SchedulingCore {
                             spec: a.spec.clone(),
                             start: a.planned_start?,
                             end: a.planned_end()?,
-                            start_location: self.travel.names()[a.start_loc].clone(),
-                            end_location: self.travel.names()[a.end_loc].clone(),
+                            start_location: self.cal.nominal().names()[a.start_loc].clone(),
+                            end_location: self.cal.nominal().names()[a.end_loc].clone(),
                         })
                     })
                     .collect();
                 tasks.sort_by_key(|t| (t.start, t.booking_id));
+                let charges = self
+                    .charges
+                    .get(robot)
+                    .map(|cs| cs.iter().filter(|c| c.end > now).cloned().collect())
+                    .unwrap_or_default();
                 RobotPlan {
                     robot: robot.clone(),
                     stamp: now,
                     tasks,
+                    charges,
                 }
             })
             .collect()
@@ -678,20 +1125,29 @@ impl SchedulingCore {
             };
             match op {
                 Op::Quote(req) => {
-                    let reply = match self.evaluate(&req, now) {
-                        Ok((robot, start, end, _, _)) => QuoteReply::Fits {
-                            booking_id: None,
-                            robot,
-                            start,
-                            end,
+                    let reply = match self.evaluate_now(&req, now, out) {
+                        Ok((_, placed)) => match placed.tasks.get(&Key::New) {
+                            Some((robot, start, d)) => QuoteReply::Fits {
+                                booking_id: None,
+                                robot: robot.clone(),
+                                start: *start,
+                                end: start.plus_secs(*d as f64),
+                            },
+                            None => Self::unplaced(),
                         },
                         Err(r) => r,
                     };
                     out.reply_once(query, keys::SCHEDULING_QUOTE, &reply);
                 }
-                Op::Book(req) => match self.evaluate(&req, now) {
-                    Ok((robot, start, end, moves, duration_s)) => {
-                        let c = self.candidate(&req, now).expect("evaluated already");
+                Op::Book(req) => match self.evaluate_now(&req, now, out) {
+                    Ok((c, placed)) => {
+                        let Some((robot, start, duration_s)) = placed.tasks.get(&Key::New).cloned()
+                        else {
+                            out.reply_once(query, keys::SCHEDULING_BOOK, &Self::unplaced());
+                            continue;
+                        };
+                        let end = start.plus_secs(duration_s as f64);
+                        let moves = self.moves(&placed);
                         let active = Active {
                             id: 0,
                             user: req.user.clone(),
@@ -725,6 +1181,7 @@ impl SchedulingCore {
                                 query,
                                 active,
                                 moves,
+                                charges: placed.charges,
                             },
                         );
                     }
@@ -732,6 +1189,14 @@ impl SchedulingCore {
                 },
                 Op::Cancel(req) => self.cancel(query, req, now, out),
             }
+        }
+    }
+
+    fn unplaced() -> QuoteReply {
+        QuoteReply::DoesNotFit {
+            reason: "the scheduler placed every booking but this one; ask again".into(),
+            conflicts: Vec::new(),
+            proposals: Vec::new(),
         }
     }
 
@@ -806,6 +1271,7 @@ impl SchedulingCore {
                 query,
                 mut active,
                 moves,
+                charges,
             } => {
                 self.busy = false;
                 match decode::<KbaseReply<Booking>>("kbase", payload)
@@ -834,6 +1300,7 @@ impl SchedulingCore {
                             },
                         );
                         self.active.insert(stored.id, active);
+                        self.charges = charges;
                         self.apply(moves, now, out);
                         self.publish_plans(now, out);
                         out.reply_once(query, keys::SCHEDULING_BOOK, &reply);
@@ -928,6 +1395,38 @@ impl SchedulingCore {
                     ),
                 }
             }
+            Pending::Fits => match decode::<KbaseReply<Vec<TravelFit>>>("kbase", payload)
+                .map_err(|e| e.to_string())
+                .and_then(|r| r.into_result().map_err(|e| e.to_string()))
+            {
+                Ok(fits) => {
+                    let summary: Vec<String> = fits
+                        .iter()
+                        .map(|f| {
+                            format!(
+                                "{} {:?} {:.2} m/s + {:.1} s",
+                                f.robot, f.method, f.speed_mps, f.intercept_s
+                            )
+                        })
+                        .collect();
+                    if self.cal.update(fits) {
+                        out.log(
+                            tracing::Level::INFO,
+                            format!("travel times refitted: {}", summary.join("; ")),
+                        );
+                        if self.loaded {
+                            self.replan(now, out);
+                        }
+                    }
+                }
+                Err(e) => {
+                    out.log(
+                        tracing::Level::WARN,
+                        format!("cannot get the travel-time fits: {e}"),
+                    );
+                    self.fits_stale = true;
+                }
+            },
             Pending::Update { event } => {
                 if matches!(
                     decode::<KbaseReply<Booking>>("kbase", payload),
@@ -952,8 +1451,12 @@ impl SchedulingCore {
             if b.status.is_final() {
                 continue;
             }
+            let table = match &b.robot {
+                Some(r) => self.cal.robot(r),
+                None => self.cal.slowest(),
+            };
             let Ok((start_loc, end_loc, duration_s)) =
-                tasks::shape(&b.spec, &self.travel, &self.settings.durations)
+                tasks::shape(&b.spec, table, &self.settings.durations)
             else {
                 continue;
             };
@@ -992,6 +1495,7 @@ impl SchedulingCore {
                 }
             }
             TaskEvent::Done { booking_id, .. } | TaskEvent::Failed { booking_id, .. } => {
+                self.fits_stale = true;
                 let done = matches!(ev, TaskEvent::Done { .. });
                 if let Some(a) = self.active.remove(&booking_id) {
                     if done {
@@ -1002,7 +1506,9 @@ impl SchedulingCore {
                     self.replan(now, out);
                 }
             }
-            TaskEvent::Step { .. } | TaskEvent::Leg { .. } => {}
+            // The executing manager records the leg; the next fit refresh picks it up.
+            TaskEvent::Leg { .. } => self.fits_stale = true,
+            TaskEvent::Step { .. } => {}
         }
     }
 }
@@ -1057,6 +1563,8 @@ impl Core for SchedulingCore {
                     TIMER_REPUBLISH,
                     now.plus_secs(self.settings.plan_republish_s as f64),
                 );
+                self.ask_fits(out);
+                out.timer(TIMER_FIT, now.plus_secs(self.settings.fit_refresh_s as f64));
             }
             Input::Query { id, key, payload } => {
                 let op = match key.as_str() {
@@ -1126,10 +1634,12 @@ impl Core for SchedulingCore {
                     }
                 } else if key.ends_with("/state") {
                     if let Ok(s) = decode::<RobotState>(&key, &payload) {
-                        if let Some(loc) = self.travel.nearest(s.floor, s.pose.x, s.pose.y) {
-                            if let Some(r) = self.robots.get_mut(&robot) {
+                        let loc = self.cal.nominal().nearest(s.floor, s.pose.x, s.pose.y);
+                        if let Some(r) = self.robots.get_mut(&robot) {
+                            if let Some(loc) = loc {
                                 r.location = loc;
                             }
+                            r.battery = Some(s.battery);
                         }
                     }
                 }
@@ -1196,6 +1706,12 @@ impl Core for SchedulingCore {
                     );
                 }
                 TIMER_RELOAD => self.handle(now, Input::Start, out),
+                TIMER_FIT => {
+                    if self.fits_stale {
+                        self.ask_fits(out);
+                    }
+                    out.timer(TIMER_FIT, now.plus_secs(self.settings.fit_refresh_s as f64));
+                }
                 TIMER_GRACE if self.loaded => self.replan(now, out),
                 _ => {}
             },

@@ -2,7 +2,8 @@
 //! interface, keeps every accepted booking scheduled on the robots, and publishes each robot's
 //! plan on `umr/schedule/{robot}`.
 //!
-//! - [`travel`]: the travel-time table between named locations that the schedules are built on;
+//! - [`travel`]: the travel-time tables between named locations that the schedules are built
+//!   on — the map's, and each robot's fitted to its recorded navigation legs;
 //! - [`tasks`]: how a booking becomes a scheduling task (its window and its duration);
 //! - [`core`]: the agent's logic, with no I/O.
 
@@ -10,9 +11,9 @@ pub mod core;
 pub mod tasks;
 pub mod travel;
 
-pub use crate::core::{RobotSetup, SchedulingCore, Settings};
+pub use crate::core::{BatteryModel, RobotSetup, SchedulingCore, Settings};
 pub use tasks::Durations;
-pub use travel::TravelTable;
+pub use travel::{Calibration, TravelTable};
 
 /// Runs the scheduling agent on the bus with the `[agents.scheduling]` settings of the system
 /// config, following the sim clock, until `stop`.
@@ -22,6 +23,9 @@ pub async fn run_from_config(
     stop: impl std::future::Future<Output = ()>,
 ) -> anyhow::Result<()> {
     let settings: Settings = toml_settings(&system.agent("scheduling").settings, "scheduling")?;
+    settings
+        .validate()
+        .map_err(|e| anyhow::anyhow!("[agents.scheduling]: {e}"))?;
     let travel = TravelTable::from_map(&system.map_path())?;
     let robots: Vec<RobotSetup> = system
         .robots

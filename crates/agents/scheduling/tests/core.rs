@@ -466,6 +466,37 @@ fn the_default_maps_travel_table_covers_the_papers_rooms() {
     // The nearest named location to 7705's own stop is 7705.
     let dock = t.index("dock-1").expect("the default map has dock-1");
     assert!(t.secs(dock, a) > 0);
+    // Lengths come with the table: at the nominal speed they give back its drive times.
+    let nominal = t.length_m(a, b) / t.nominal_speed_mps();
+    assert!(
+        (nominal.ceil() as i64 - t.secs(a, b)).abs() <= 1,
+        "{nominal}"
+    );
+    // A slow robot's table of this map is a valid scheduling matrix (shortest paths).
+    let fit = kbase::TravelFit {
+        robot: "cobot1".into(),
+        method: kbase::FitMethod::TheilSen,
+        intercept_s: 3.0,
+        speed_mps: 0.3,
+        legs_total: 20,
+        legs_used: 20,
+        outliers: 0,
+        median_abs_error_s: 1.0,
+        inlier_rmse_s: 1.0,
+        nominal_median_abs_error_s: 10.0,
+        note: None,
+    };
+    let slow = t.calibrated(&fit);
+    assert!(slow.secs(a, b) > t.secs(a, b));
+    let inst = umr_schedule::Instance {
+        name: None,
+        locations: slow.names().to_vec(),
+        travel_s: slow.matrix().to_vec(),
+        robots: None,
+        tasks: vec![],
+        objective: umr_schedule::Objective::SumStart,
+    };
+    inst.validate().unwrap();
 }
 
 #[test]
@@ -480,4 +511,310 @@ fn its_declarations_are_valid_key_expressions() {
     {
         umr_bus::KeyExpr::new(k.as_str()).unwrap_or_else(|e| panic!("{k}: {e}"));
     }
+}
+
+// ----- travel-time calibration, batteries, and the rest of the list -----
+
+impl World {
+    /// The KBase records six legs of `robot` at `speed` m/s (5 s overhead each); the robot then
+    /// reports a leg, and the next fit refresh (30 s later) brings the new fit.
+    fn drive_legs(&mut self, robot: &str, speed: f64) {
+        for d in [10.0, 20.0, 30.0, 40.0, 50.0, 60.0] {
+            let leg = kbase::NavLeg {
+                robot: robot.into(),
+                booking_id: None,
+                stamp: self.now,
+                distance_m: d,
+                duration_s: d / speed,
+                arrived: true,
+            };
+            let reply =
+                self.kbase
+                    .handle_key(&keys::kbase(kbase::LEGS_RECORD), &encode(&leg), self.now);
+            let r: KbaseReply<kbase::Written> = serde_json::from_slice(&reply).unwrap();
+            r.into_result().unwrap();
+        }
+        self.input(Input::Message {
+            key: keys::robot_task_event(robot),
+            payload: encode(&TaskEvent::Leg {
+                booking_id: 0,
+                stamp: self.now,
+                distance_m: 60.0,
+                duration_s: 60.0 / speed,
+                arrived: true,
+            }),
+        });
+        self.advance(30.0);
+        self.input(Input::Timer { id: 5 });
+    }
+
+    fn state(&mut self, robot: &str, x: f64, y: f64, battery: f64, status: RobotStatus) {
+        let s = RobotState {
+            robot: robot.into(),
+            stamp: self.now,
+            floor: 7,
+            pose: Pose { x, y, theta: 0.0 },
+            battery,
+            status,
+            booking_id: None,
+            step: None,
+            progress: None,
+            path: vec![],
+        };
+        self.input(Input::Message {
+            key: keys::robot_state(robot),
+            payload: encode(&s),
+        });
+    }
+
+    fn accepted(&mut self, robot: &str, booking_id: u64) {
+        self.input(Input::Message {
+            key: keys::robot_task_event(robot),
+            payload: encode(&TaskEvent::Accepted {
+                booking_id,
+                stamp: self.now,
+            }),
+        });
+    }
+
+    fn events(&self) -> Vec<BookingEvent> {
+        self.published
+            .iter()
+            .filter(|(k, _)| k == keys::BOOKING_EVENTS)
+            .map(|(_, p)| serde_json::from_slice(p).unwrap())
+            .collect()
+    }
+}
+
+#[test]
+fn a_slower_robot_gets_longer_travel_once_its_legs_are_fitted() {
+    let mut w = World::new(1);
+    // Nominal (1 m/s in this table): dock-1 → 7101 is 36 s.
+    let (_, _, s, _) = fits(&w.quote(goto("7101"), TimeRequest::Asap));
+    assert_eq!(s, w.now.plus_secs(36.0));
+    let (id, _, start, _) = fits(&w.book("alice", goto("7101"), TimeRequest::Asap));
+    assert_eq!(start, w.now.plus_secs(36.0));
+    assert!(w.sched.travel_fit("cobot1").is_none());
+    // Its legs say 0.5 m/s: the fit arrives and the booking is moved, stored and published.
+    w.drive_legs("cobot1", 0.5);
+    let fit = w.sched.travel_fit("cobot1").expect("a fit");
+    assert_eq!(fit.method, kbase::FitMethod::TheilSen);
+    assert!((fit.speed_mps - 0.5).abs() < 1e-9, "{fit:?}");
+    let moved = w.now.plus_secs(72.0);
+    assert_eq!(w.stored(id).planned_start, Some(moved));
+    assert_eq!(w.last_plan("cobot1").tasks[0].start, moved);
+    // A new quote pays the slow drive too: after the booking (60 s), 7101 → 7005 is 36 s at
+    // 1 m/s, 72 s at 0.5.
+    let (_, _, s, _) = fits(&w.quote(goto("7005"), TimeRequest::Asap));
+    assert_eq!(s, moved.plus_secs(60.0 + 72.0));
+    // A transport's own drive (7705 → 7005, 50 m) is part of its duration: 90 + 100 + 90.
+    let (_, _, s, e) = fits(&w.quote(water(), TimeRequest::Asap));
+    assert_eq!(e, s.plus_secs(280.0));
+}
+
+#[test]
+fn each_robot_is_timed_with_its_own_fit() {
+    let mut w = World::new(2);
+    w.drive_legs("cobot1", 0.5);
+    // Only cobot2 (nominal speed) is left: its drive from dock-2 to 7101 is 54 s, not the
+    // 108 s the slow robot would need.
+    w.set_online("cobot1", false);
+    w.advance(61.0);
+    w.input(Input::Timer { id: 4 });
+    let (_, robot, s, _) = fits(&w.quote(goto("7101"), TimeRequest::Asap));
+    assert_eq!((robot.as_str(), s), ("cobot2", w.now.plus_secs(54.0)));
+    // With both, the plan of each robot uses its own table: cobot1's drive to 7705 (10 m)
+    // takes 20 s, but the lead (30 s) decides; cobot2's 7005 (20 m) 30 s.
+    w.set_online("cobot1", true);
+    let at = w.now.plus_secs(1800.0);
+    let (_, r1, s1, _) = fits(&w.book(
+        "alice",
+        goto("7705"),
+        TimeRequest::Window(at, at.plus_secs(600.0)),
+    ));
+    let (_, r2, s2, _) = fits(&w.book(
+        "bob",
+        goto("7005"),
+        TimeRequest::Window(at, at.plus_secs(600.0)),
+    ));
+    assert_ne!(r1, r2);
+    assert_eq!((s1, s2), (at, at));
+}
+
+#[test]
+fn a_low_battery_gets_a_charge_stop_in_the_plan_before_the_task() {
+    let mut w = World::new(1);
+    // At its dock with 30.5 %: a 36 s drive (1e-4/s) and a 60 s task (5e-5/s) would take it
+    // below the 30 % reserve.
+    w.state("cobot1", 0.0, 0.0, 0.305, RobotStatus::Idle);
+    let (id, _, start, _) = fits(&w.book("alice", goto("7101"), TimeRequest::Asap));
+    let plan = w.last_plan("cobot1");
+    assert_eq!(plan.charges.len(), 1, "{plan:?}");
+    let c = &plan.charges[0];
+    assert_eq!(c.dock, "dock-1");
+    assert_eq!(c.start, w.now);
+    // From 30.5 % to 95 % at 1e-4 per second: 6450 s; then the drive to 7101.
+    assert_eq!(c.end, c.start.plus_secs(6450.0));
+    assert_eq!(start, c.end.plus_secs(36.0));
+    assert_eq!(w.stored(id).planned_start, Some(start));
+    // With a fuller battery there is no stop, and the republished plan drops it.
+    w.state("cobot1", 0.0, 0.0, 0.9, RobotStatus::Idle);
+    let (id2, _, _, _) = fits(&w.book("bob", goto("7705"), TimeRequest::Asap));
+    assert!(w.last_plan("cobot1").charges.is_empty());
+    assert!(w.stored(id).planned_start.unwrap() < start);
+    assert!(w.stored(id2).planned_start.is_some());
+    // A robot already below its reserve is still sent to charge first, not written off.
+    let mut w = World::new(1);
+    w.state("cobot1", 10.0, 0.0, 0.2, RobotStatus::Idle);
+    let (_, _, start, _) = fits(&w.book("alice", goto("7101"), TimeRequest::Asap));
+    let plan = w.last_plan("cobot1");
+    assert_eq!(plan.charges.len(), 1, "{plan:?}");
+    assert_eq!(
+        plan.charges[0].start,
+        w.now.plus_secs(10.0),
+        "the drive to the dock"
+    );
+    assert!(start > plan.charges[0].end);
+    // With the model off, the battery is left to the robot.
+    let mut w = World::new(1);
+    w.sched = SchedulingCore::new(
+        table(),
+        &robots(1),
+        Settings {
+            battery: umr_scheduling::BatteryModel {
+                enabled: false,
+                ..Default::default()
+            },
+            ..Settings::default()
+        },
+    );
+    w.input(Input::Start);
+    w.set_online("cobot1", true);
+    w.state("cobot1", 0.0, 0.0, 0.305, RobotStatus::Idle);
+    let (_, _, start, _) = fits(&w.book("alice", goto("7101"), TimeRequest::Asap));
+    assert_eq!(start, w.now.plus_secs(36.0));
+    assert!(w.last_plan("cobot1").charges.is_empty());
+}
+
+#[test]
+fn a_cancel_while_executing_is_stored_and_announced_for_the_abort() {
+    let mut w = World::new(1);
+    let (id, _, start, _) = fits(&w.book("alice", water(), TimeRequest::Asap));
+    w.now = start;
+    w.accepted("cobot1", id);
+    // Not bob's to cancel, even while it runs.
+    assert!(matches!(
+        w.cancel("bob", id, false),
+        CancelReply::Refused {
+            kind: CancelRefusal::Forbidden,
+            ..
+        }
+    ));
+    w.advance(20.0);
+    assert_eq!(
+        w.cancel("alice", id, false),
+        CancelReply::Cancelled {
+            booking_id: id,
+            was_executing: true
+        }
+    );
+    let b = w.stored(id);
+    assert_eq!(b.status, BookingStatus::Cancelled);
+    assert_eq!(b.actual_end, Some(w.now));
+    assert!(w.events().iter().any(|e| e.booking_id == id
+        && e.status == BookingStatus::Cancelled
+        && e.robot.as_deref() == Some("cobot1")));
+    assert!(w.last_plan("cobot1").tasks.is_empty());
+    // The robot is free at once: the next request is not held up by the cancelled task.
+    let (_, _, s, _) = fits(&w.quote(goto("7705"), TimeRequest::Asap));
+    assert!(s <= w.now.plus_secs(60.0), "{s:?}");
+}
+
+#[test]
+fn a_robot_lost_mid_task_has_its_later_tasks_moved_to_the_other() {
+    let mut w = World::new(2);
+    let at = w.now.plus_secs(600.0);
+    let win = |t: SimTime| TimeRequest::Window(t, t.plus_secs(3600.0));
+    let (a, ra, sa, _) = fits(&w.book("alice", water(), TimeRequest::At(at)));
+    // A later task of the same robot (flexible window), and one of the other robot.
+    let (b, rb, _, _) = fits(&w.book("bob", goto("7101"), TimeRequest::At(at.plus_secs(400.0))));
+    assert_eq!(rb, ra, "the robot that is nearby after the transport");
+    let (c, _, _, _) = fits(&w.book("carol", goto("7705"), win(at.plus_secs(2000.0))));
+    w.now = sa;
+    w.accepted(&ra, a);
+    // Its robot manager dies mid-task: the executing manager fails the running task; here, it
+    // leaves the active set, and after the grace period the rest moves to the other robot.
+    w.set_online(&ra, false);
+    w.advance(61.0);
+    w.input(Input::Timer { id: 4 });
+    let other = if ra == "cobot1" { "cobot2" } else { "cobot1" };
+    for id in [b, c] {
+        let s = w.stored(id);
+        assert_eq!(s.status, BookingStatus::Scheduled, "#{id}");
+        assert_eq!(s.robot.as_deref(), Some(other), "#{id}");
+    }
+    assert!(w.last_plan(&ra).tasks.is_empty());
+    assert_eq!(w.last_plan(other).tasks.len(), 2);
+}
+
+#[test]
+fn abandoned_bookings_are_told_why_and_never_dropped_silently() {
+    let mut w = World::new(1);
+    // A transport first (ASAP), then three exact times after it, at 7705, 7005 and 7101.
+    let (first, _, start, end) = fits(&w.book("dave", water(), TimeRequest::Asap));
+    let at = end.plus_secs(111.0);
+    let (a, _, _, _) = fits(&w.book("alice", goto("7705"), TimeRequest::At(at)));
+    let (b, _, _, _) = fits(&w.book("bob", goto("7005"), TimeRequest::At(at.plus_secs(200.0))));
+    let (c, _, _, _) = fits(&w.book("carol", goto("7101"), TimeRequest::At(at.plus_secs(400.0))));
+    w.now = start;
+    w.accepted("cobot1", first);
+    // The transport overruns: seen 31 s after its planned end, it is expected to take another
+    // minute, so the robot reaches 7705 (50 s from 7005) 30 s after #a's time, which has not
+    // passed yet. Dropping #a alone is the fewest.
+    w.now = end.plus_secs(31.0);
+    w.input(Input::Timer { id: 1 });
+    // Only #a (exact, missed) has to go; #b and #c keep their times.
+    assert_eq!(w.stored(a).status, BookingStatus::Aborted);
+    let detail = w.stored(a).failure_detail.unwrap();
+    assert!(detail.contains("impossible"), "{detail}");
+    assert_eq!(w.stored(b).status, BookingStatus::Scheduled);
+    assert_eq!(w.stored(c).status, BookingStatus::Scheduled);
+    let told = w
+        .events()
+        .into_iter()
+        .find(|e| e.booking_id == a && e.status == BookingStatus::Aborted)
+        .expect("alice is told");
+    assert_eq!(told.user, "alice");
+    assert!(told.detail.unwrap().contains("impossible"));
+}
+
+#[test]
+fn more_bad_requests_get_clear_errors() {
+    let mut w = World::new(1);
+    let invalid = |r: QuoteReply| match r {
+        QuoteReply::Invalid { error } => error,
+        other => panic!("expected invalid, got {other:?}"),
+    };
+    // A window wholly in the past, and an end before the start given as typed values.
+    let past = TimeRequest::Window(w.now.plus_secs(-600.0), w.now.plus_secs(-60.0));
+    assert!(invalid(w.quote(goto("7705"), past)).contains("past"));
+    let backwards = TimeRequest::Window(w.now.plus_secs(900.0), w.now.plus_secs(600.0));
+    let e = invalid(w.book("alice", goto("7705"), backwards));
+    assert!(
+        e.contains("ends before it starts") || e.contains("before its start"),
+        "{e}"
+    );
+    // An unknown place in each field of a transport is named.
+    let e = invalid(w.book(
+        "alice",
+        TaskSpec::Transport {
+            from: "7705".into(),
+            to: "7999".into(),
+            object: "a box".into(),
+        },
+        TimeRequest::Asap,
+    ));
+    assert!(e.contains("drop-off") && e.contains("7999"), "{e}");
+    // Nothing was stored for any of them.
+    assert!(w.last_plan("cobot1").tasks.is_empty());
 }

@@ -3,19 +3,23 @@
 //! Per robot it holds the latest plan (from the scheduling agent), the latest state (from the
 //! robot manager), whether the robot is online, and the task it has sent it. Once a second of
 //! sim time it looks at every idle robot: the first planned task is sent when the robot, driving
-//! from where it is, would otherwise arrive late — `start − travel − margin`. Everything the
+//! from where it is, would otherwise arrive late — `start − travel − margin`, with the robot's
+//! own travel times (the map's, fitted to its recorded legs: the KBase's `legs/fit`, asked
+//! again when new legs came in). A charge stop of the plan that comes before the next task is
+//! carried out the same way: the robot is sent to its dock ([`TaskCommand::Charge`]) in time to
+//! arrive when the stop begins, and charges there until its next task is sent. Everything the
 //! robot reports is written to the KBase, and the booking event goes out once it is stored.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use serde::Deserialize;
 use umr_agent::{Core, Declarations, Input, Output, Outputs, RequestId};
-use umr_msgs::kbase::{BookingChange, KbaseReply, KbaseRequest, NavLeg, UpdateBooking};
+use umr_msgs::kbase::{BookingChange, KbaseReply, KbaseRequest, NavLeg, TravelFit, UpdateBooking};
 use umr_msgs::{
-    decode, keys, BookingEvent, BookingStatus, FailureReason, PlannedTask, RobotPlan, RobotState,
-    RobotStatus, SimTime, TaskCommand, TaskEvent,
+    decode, keys, BookingEvent, BookingStatus, FailureReason, PlannedCharge, PlannedTask,
+    RobotPlan, RobotState, RobotStatus, SimTime, TaskCommand, TaskEvent,
 };
-use umr_scheduling::TravelTable;
+use umr_scheduling::{Calibration, TravelTable};
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -28,6 +32,11 @@ pub struct ExecSettings {
     pub accept_timeout_s: f64,
     /// How long to wait for the KBase, ms.
     pub kbase_timeout_ms: u64,
+    /// How often to ask the KBase for new travel-time fits once legs came in, seconds.
+    pub fit_refresh_s: f64,
+    /// A charge stop the robot has not begun (it was busy going home, say) is sent again after
+    /// this long, seconds.
+    pub charge_retry_s: f64,
 }
 
 impl Default for ExecSettings {
@@ -37,6 +46,8 @@ impl Default for ExecSettings {
             silence_s: 15.0,
             accept_timeout_s: 60.0,
             kbase_timeout_ms: 5_000,
+            fit_refresh_s: 30.0,
+            charge_retry_s: 30.0,
         }
     }
 }
@@ -54,6 +65,9 @@ struct Sent {
 #[derive(Debug, Clone, Default)]
 struct RobotView {
     plan: Vec<PlannedTask>,
+    charges: Vec<PlannedCharge>,
+    /// When a charge stop was last sent.
+    charge_sent: Option<SimTime>,
     state: Option<RobotState>,
     last_state_at: Option<SimTime>,
     /// Its robot manager's liveliness token is up.
@@ -64,9 +78,10 @@ struct RobotView {
 }
 
 const TIMER_TICK: u64 = 1;
+const TIMER_FIT: u64 = 2;
 
 pub struct ExecutingCore {
-    travel: TravelTable,
+    cal: Calibration,
     settings: ExecSettings,
     robots: BTreeMap<String, RobotView>,
     /// Bookings that are over (done, failed, cancelled, aborted): never sent again.
@@ -74,12 +89,16 @@ pub struct ExecutingCore {
     /// Stored changes whose booking event goes out when the KBase confirms them.
     pending: HashMap<RequestId, BookingEvent>,
     next_request: u64,
+    /// The `legs/fit` request in flight.
+    fit_request: Option<RequestId>,
+    /// Legs came in since the fits were last asked for.
+    fits_stale: bool,
 }
 
 impl ExecutingCore {
     pub fn new(travel: TravelTable, robots: &[String], settings: ExecSettings) -> Self {
         ExecutingCore {
-            travel,
+            cal: Calibration::new(travel, robots),
             settings,
             robots: robots
                 .iter()
@@ -88,7 +107,28 @@ impl ExecutingCore {
             over: BTreeSet::new(),
             pending: HashMap::new(),
             next_request: 0,
+            fit_request: None,
+            fits_stale: true,
         }
+    }
+
+    /// The travel-time fit a robot's dispatch times come from, once the KBase sent one.
+    pub fn travel_fit(&self, robot: &str) -> Option<&TravelFit> {
+        self.cal.fit(robot)
+    }
+
+    fn ask_fits(&mut self, out: &mut Outputs) {
+        self.fits_stale = false;
+        let req = KbaseRequest::FitLegs(self.cal.request());
+        self.next_request += 1;
+        let id = RequestId(self.next_request);
+        out.0.push(Output::Get {
+            request: id,
+            selector: keys::kbase(req.suffix()),
+            payload: req.body(),
+            timeout_ms: self.settings.kbase_timeout_ms,
+        });
+        self.fit_request = Some(id);
     }
 
     fn kbase(&mut self, out: &mut Outputs, req: KbaseRequest, event: Option<BookingEvent>) {
@@ -139,16 +179,18 @@ impl ExecutingCore {
         );
     }
 
-    /// Seconds the robot needs to drive from where it is to `location`.
-    fn drive_s(&self, view: &RobotView, location: &str) -> f64 {
-        let Some(to) = self.travel.index(location) else {
+    /// Seconds robot `id` needs to drive from where it is to `location`, with its own
+    /// travel times.
+    fn drive_s(&self, id: &str, view: &RobotView, location: &str) -> f64 {
+        let table: &TravelTable = self.cal.robot(id);
+        let Some(to) = table.index(location) else {
             return 0.0;
         };
         let from = view
             .state
             .as_ref()
-            .and_then(|s| self.travel.nearest(s.floor, s.pose.x, s.pose.y));
-        from.map(|f| self.travel.secs(f, to) as f64).unwrap_or(0.0)
+            .and_then(|s| table.nearest(s.floor, s.pose.x, s.pose.y));
+        from.map(|f| table.secs(f, to) as f64).unwrap_or(0.0)
     }
 
     fn tick(&mut self, now: SimTime, out: &mut Outputs) {
@@ -214,16 +256,18 @@ impl ExecutingCore {
         if !usable {
             return;
         }
-        let Some(next) = view
+        let next = view
             .plan
             .iter()
             .find(|t| !self.over.contains(&t.booking_id))
-            .cloned()
-        else {
+            .cloned();
+        self.maybe_charge(id, next.as_ref(), now, out);
+        let view = &self.robots[id];
+        let Some(next) = next else {
             return;
         };
         let leave_at = next.start.plus_secs(
-            -(self.drive_s(view, &next.start_location) + self.settings.dispatch_margin_s),
+            -(self.drive_s(id, view, &next.start_location) + self.settings.dispatch_margin_s),
         );
         if now < leave_at {
             return;
@@ -250,6 +294,54 @@ impl ExecutingCore {
         });
     }
 
+    /// Sends an idle robot to its dock for the plan's charge stop that comes before `next`,
+    /// in time to arrive when the stop begins (unless it is charging already).
+    fn maybe_charge(
+        &mut self,
+        id: &str,
+        next: Option<&PlannedTask>,
+        now: SimTime,
+        out: &mut Outputs,
+    ) {
+        let view = &self.robots[id];
+        let Some(stop) = view
+            .charges
+            .iter()
+            .find(|c| c.end > now && next.is_none_or(|t| c.start <= t.start))
+        else {
+            return;
+        };
+        let charging = view
+            .state
+            .as_ref()
+            .is_some_and(|s| s.status == RobotStatus::Charging);
+        let recently = view
+            .charge_sent
+            .is_some_and(|t| now.secs_since(t) < self.settings.charge_retry_s);
+        if charging || recently {
+            return;
+        }
+        let leave_at = stop
+            .start
+            .plus_secs(-(self.drive_s(id, view, &stop.dock) + self.settings.dispatch_margin_s));
+        if now < leave_at {
+            return;
+        }
+        let reason = match next {
+            Some(t) => format!(
+                "the schedule plans a charge at {} before booking #{}",
+                stop.dock, t.booking_id
+            ),
+            None => format!("the schedule plans a charge at {}", stop.dock),
+        };
+        out.log(
+            tracing::Level::INFO,
+            format!("sent {id} to charge: {reason}"),
+        );
+        out.publish(keys::robot_task(id), &TaskCommand::Charge { reason });
+        self.robots.get_mut(id).expect("known robot").charge_sent = Some(now);
+    }
+
     /// The robot is gone (token vanished, or silent): its task fails with that reason.
     fn robot_gone(&mut self, id: &str, why: &str, now: SimTime, out: &mut Outputs) {
         let view = self.robots.get_mut(id).expect("known robot");
@@ -272,6 +364,9 @@ impl ExecutingCore {
     }
 
     fn on_task_event(&mut self, id: &str, ev: TaskEvent, now: SimTime, out: &mut Outputs) {
+        if matches!(ev, TaskEvent::Leg { .. }) {
+            self.fits_stale = true;
+        }
         let Some(view) = self.robots.get_mut(id) else {
             return;
         };
@@ -411,8 +506,18 @@ impl Core for ExecutingCore {
     fn handle(&mut self, now: SimTime, input: Input, out: &mut Outputs) {
         match input {
             Input::Start | Input::Timer { id: TIMER_TICK } => {
+                if matches!(input, Input::Start) {
+                    self.ask_fits(out);
+                    out.timer(TIMER_FIT, now.plus_secs(self.settings.fit_refresh_s));
+                }
                 self.tick(now, out);
                 out.timer(TIMER_TICK, now.plus_secs(1.0));
+            }
+            Input::Timer { id: TIMER_FIT } => {
+                if self.fits_stale && self.fit_request.is_none() {
+                    self.ask_fits(out);
+                }
+                out.timer(TIMER_FIT, now.plus_secs(self.settings.fit_refresh_s));
             }
             Input::Message { key, payload } => {
                 if key == keys::BOOKING_EVENTS {
@@ -427,6 +532,7 @@ impl Core for ExecutingCore {
                         decode::<RobotPlan>(&key, &payload),
                     ) {
                         view.plan = plan.tasks;
+                        view.charges = plan.charges;
                     }
                     return;
                 }
@@ -469,6 +575,28 @@ impl Core for ExecutingCore {
             Input::Reply {
                 request, payload, ..
             } => {
+                if self.fit_request == Some(request) {
+                    self.fit_request = None;
+                    match decode::<KbaseReply<Vec<TravelFit>>>("kbase", &payload) {
+                        Ok(KbaseReply::Ok(fits)) => {
+                            if self.cal.update(fits) {
+                                out.log(tracing::Level::INFO, "travel times refitted");
+                            }
+                        }
+                        Ok(KbaseReply::Error(e)) => {
+                            self.fits_stale = true;
+                            out.log(
+                                tracing::Level::WARN,
+                                format!("cannot get the travel-time fits: {e}"),
+                            );
+                        }
+                        Err(e) => {
+                            self.fits_stale = true;
+                            out.log(tracing::Level::WARN, format!("bad KBase reply: {e}"));
+                        }
+                    }
+                    return;
+                }
                 if let Some(event) = self.pending.remove(&request) {
                     match decode::<KbaseReply<serde_json::Value>>("kbase", &payload) {
                         Ok(KbaseReply::Ok(_)) => out.publish(keys::BOOKING_EVENTS, &event),
@@ -484,6 +612,11 @@ impl Core for ExecutingCore {
                 }
             }
             Input::RequestDone { request } => {
+                if self.fit_request == Some(request) {
+                    // Ended without a reply: ask again at the next refresh.
+                    self.fit_request = None;
+                    self.fits_stale = true;
+                }
                 if let Some(event) = self.pending.remove(&request) {
                     out.log(
                         tracing::Level::WARN,

@@ -1,5 +1,6 @@
 //! The executing manager (DESIGN §2): sends each robot its next task at the right time (so that
-//! it reaches the task's start location when planned), follows the task through the robot's
+//! it reaches the task's start location when planned, with the robot's own fitted travel
+//! times), sends it to its dock for the plan's charge stops, follows the task through the robot's
 //! events, records actual times, outcomes and navigation legs in the KBase, aborts a task whose
 //! booking was cancelled or abandoned, and notices a robot that goes silent — its liveliness
 //! token vanishes or its state stops — whose task then fails with that reason (the scheduling

@@ -349,3 +349,167 @@ fn a_task_the_robot_never_accepts_fails() {
     assert_eq!(s.status, BookingStatus::Failed);
     assert_eq!(s.failure_reason, Some(FailureReason::Refused));
 }
+
+impl World {
+    /// The robot reports itself at `x` on the corridor with `status`.
+    fn state_with(&mut self, x: f64, status: RobotStatus) {
+        self.msg(
+            keys::robot_state("cobot1"),
+            &RobotState {
+                robot: "cobot1".into(),
+                stamp: self.now,
+                floor: 7,
+                pose: Pose {
+                    x,
+                    y: 0.0,
+                    theta: 0.0,
+                },
+                battery: 0.35,
+                status,
+                booking_id: None,
+                step: None,
+                progress: None,
+                path: vec![],
+            },
+        );
+    }
+
+    fn plan(&mut self, tasks: Vec<PlannedTask>, charges: Vec<PlannedCharge>) {
+        self.msg(
+            keys::schedule("cobot1"),
+            &RobotPlan {
+                robot: "cobot1".into(),
+                stamp: self.now,
+                tasks,
+                charges,
+            },
+        );
+    }
+
+    fn charges_sent(&self) -> usize {
+        self.commands()
+            .iter()
+            .filter(|c| matches!(c, TaskCommand::Charge { .. }))
+            .count()
+    }
+}
+
+#[test]
+fn a_planned_charge_stop_sends_the_robot_to_its_dock_before_the_next_task() {
+    let mut w = World::new();
+    let task = w.book(SimTime(T0).plus_secs(5200.0));
+    let stop = PlannedCharge {
+        start: SimTime(T0).plus_secs(1000.0),
+        end: SimTime(T0).plus_secs(5000.0),
+        dock: "dock-1".into(),
+    };
+    w.plan(vec![task.clone()], vec![stop.clone()]);
+    // At 7005 (40 s from the dock), margin 30 s: it leaves at the stop's start − 70 s.
+    w.now = SimTime(T0).plus_secs(929.0);
+    w.state_with(40.0, RobotStatus::Idle);
+    w.input(Input::Timer { id: 1 });
+    assert_eq!(w.charges_sent(), 0, "too early");
+    w.now = SimTime(T0).plus_secs(931.0);
+    w.state_with(40.0, RobotStatus::Idle);
+    w.input(Input::Timer { id: 1 });
+    assert_eq!(w.charges_sent(), 1);
+    match w.commands().last().unwrap() {
+        TaskCommand::Charge { reason } => {
+            assert!(
+                reason.contains("dock-1") && reason.contains(&format!("#{}", task.booking_id)),
+                "{reason}"
+            )
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(w.starts().is_empty(), "the task waits for its time");
+    // Not sent again while the robot goes (or is) charging, nor within the retry time.
+    w.now = SimTime(T0).plus_secs(945.0);
+    w.state_with(40.0, RobotStatus::Idle);
+    w.input(Input::Timer { id: 1 });
+    w.now = SimTime(T0).plus_secs(2000.0);
+    w.state_with(0.0, RobotStatus::Charging);
+    w.input(Input::Timer { id: 1 });
+    assert_eq!(w.charges_sent(), 1);
+    // The task is sent at its own time (the drive from the dock to 7705: 100 s), which ends
+    // the charge.
+    w.now = task.start.plus_secs(-131.0);
+    w.state_with(0.0, RobotStatus::Charging);
+    w.input(Input::Timer { id: 1 });
+    assert!(w.starts().is_empty());
+    w.now = task.start.plus_secs(-129.0);
+    w.state_with(0.0, RobotStatus::Charging);
+    w.input(Input::Timer { id: 1 });
+    assert_eq!(w.starts(), vec![task.booking_id]);
+    assert_eq!(w.charges_sent(), 1);
+}
+
+#[test]
+fn a_charge_stop_after_the_next_task_waits_for_it() {
+    let mut w = World::new();
+    let task = w.book(SimTime(T0).plus_secs(200.0));
+    let stop = PlannedCharge {
+        start: SimTime(T0).plus_secs(500.0),
+        end: SimTime(T0).plus_secs(4000.0),
+        dock: "dock-1".into(),
+    };
+    w.plan(vec![task.clone()], vec![stop]);
+    w.live_tick_at(SimTime(T0).plus_secs(100.0));
+    assert_eq!(w.starts(), vec![task.booking_id]);
+    assert_eq!(w.charges_sent(), 0);
+    // Once the task is done, the stop is next.
+    w.event(TaskEvent::Accepted {
+        booking_id: task.booking_id,
+        stamp: w.now,
+    });
+    w.now = SimTime(T0).plus_secs(460.0);
+    w.event(TaskEvent::Done {
+        booking_id: task.booking_id,
+        stamp: w.now,
+        distance_m: 150.0,
+    });
+    w.now = SimTime(T0).plus_secs(461.0);
+    w.state_with(40.0, RobotStatus::Idle);
+    w.input(Input::Timer { id: 1 });
+    assert_eq!(w.charges_sent(), 1);
+}
+
+#[test]
+fn dispatch_uses_the_robots_fitted_travel_times() {
+    let mut w = World::new();
+    // cobot1's legs say 0.5 m/s (the table assumes 1 m/s).
+    for d in [10.0, 20.0, 30.0, 40.0, 50.0, 60.0] {
+        let leg = NavLeg {
+            robot: "cobot1".into(),
+            booking_id: None,
+            stamp: w.now,
+            distance_m: d,
+            duration_s: d / 0.5,
+            arrived: true,
+        };
+        w.kbase
+            .handle_key("umr/kbase/legs/record", &encode(&leg), w.now);
+    }
+    w.event(TaskEvent::Leg {
+        booking_id: 99,
+        stamp: w.now,
+        distance_m: 60.0,
+        duration_s: 120.0,
+        arrived: true,
+    });
+    assert!(
+        w.em.travel_fit("cobot1").is_none(),
+        "not before the refresh"
+    );
+    w.now = SimTime(T0).plus_secs(30.0);
+    w.input(Input::Timer { id: 2 });
+    let fit = w.em.travel_fit("cobot1").expect("fitted");
+    assert!((fit.speed_mps - 0.5).abs() < 1e-9, "{fit:?}");
+    // The drive from the dock to 7705 now takes 200 s: leave at start − 230 s.
+    let start = SimTime(T0).plus_secs(2000.0);
+    let task = w.book(start);
+    w.live_tick_at(start.plus_secs(-231.0));
+    assert!(w.starts().is_empty());
+    w.live_tick_at(start.plus_secs(-229.0));
+    assert_eq!(w.starts(), vec![task.booking_id]);
+}

@@ -250,6 +250,11 @@ pub struct Calibration {
 }
 
 impl Calibration {
+    /// A trip must change by more than this many seconds …
+    pub const MIN_CHANGE_S: i64 = 1;
+    /// … and this fraction of its time for a new fit to replace a robot's table.
+    pub const MIN_CHANGE: f64 = 0.02;
+
     /// Every robot on the nominal table until its fit arrives.
     pub fn new(nominal: TravelTable, robots: &[String]) -> Calibration {
         let tables = robots
@@ -304,7 +309,10 @@ impl Calibration {
     }
 
     /// Takes the KBase's fits (robots it does not know are ignored; a robot without a fit in
-    /// `fits` keeps its table). Returns whether any robot's table changed.
+    /// `fits` keeps its table). A robot's table is replaced only when some trip changes by more
+    /// than [`Calibration::MIN_CHANGE_S`] and [`Calibration::MIN_CHANGE`] of its time, so that
+    /// every new leg does not move every booking by a second. Returns whether any table
+    /// changed.
     pub fn update(&mut self, fits: Vec<TravelFit>) -> bool {
         let mut changed = false;
         for fit in fits {
@@ -312,7 +320,16 @@ impl Calibration {
                 continue;
             };
             let new = self.nominal.calibrated(&fit);
-            if new.secs != table.secs {
+            let material = new
+                .secs
+                .iter()
+                .flatten()
+                .zip(table.secs.iter().flatten())
+                .any(|(&a, &b)| {
+                    let d = (a - b).abs();
+                    d > Self::MIN_CHANGE_S && d as f64 > Self::MIN_CHANGE * a.max(b) as f64
+                });
+            if material {
                 *table = new;
                 changed = true;
             }
@@ -426,9 +443,14 @@ mod tests {
             fit("r1", FitMethod::TheilSen, 0.0, 0.25),
             fit("r9", FitMethod::TheilSen, 0.0, 0.1)
         ]));
+        // A fit that moves no trip by more than 2 % (and 1 s) keeps the table.
+        assert!(!c.update(vec![fit("r1", FitMethod::TheilSen, 0.0, 0.249)]));
+        assert_eq!(c.fit("r1").unwrap().speed_mps, 0.249);
+        assert!(c.update(vec![fit("r1", FitMethod::TheilSen, 0.0, 0.2)]));
+        assert_eq!(c.robot("r1").secs(0, 1), 50);
         assert!(c.update(vec![fit("r2", FitMethod::TheilSen, 0.0, 0.1)]));
         assert_eq!(c.slowest().secs(0, 1), 100);
-        assert_eq!(c.slowest_of(["r1"]).secs(0, 1), 40);
+        assert_eq!(c.slowest_of(["r1"]).secs(0, 1), 50);
         assert_eq!(c.slowest_of([]).secs(0, 1), 20);
         assert_eq!(c.fit("r2").unwrap().speed_mps, 0.1);
     }

@@ -120,18 +120,16 @@ impl ExecutingCore {
     fn ask_fits(&mut self, out: &mut Outputs) {
         self.fits_stale = false;
         let req = KbaseRequest::FitLegs(self.cal.request());
-        self.next_request += 1;
-        let id = RequestId(self.next_request);
-        out.0.push(Output::Get {
-            request: id,
-            selector: keys::kbase(req.suffix()),
-            payload: req.body(),
-            timeout_ms: self.settings.kbase_timeout_ms,
-        });
-        self.fit_request = Some(id);
+        self.fit_request = Some(self.kbase(out, req, None));
     }
 
-    fn kbase(&mut self, out: &mut Outputs, req: KbaseRequest, event: Option<BookingEvent>) {
+    /// Sends a KBase query; `event` goes out once the KBase confirms it.
+    fn kbase(
+        &mut self,
+        out: &mut Outputs,
+        req: KbaseRequest,
+        event: Option<BookingEvent>,
+    ) -> RequestId {
         self.next_request += 1;
         let id = RequestId(self.next_request);
         out.0.push(Output::Get {
@@ -143,6 +141,7 @@ impl ExecutingCore {
         if let Some(e) = event {
             self.pending.insert(id, e);
         }
+        id
     }
 
     /// Records a booking's change and, once stored, announces it.

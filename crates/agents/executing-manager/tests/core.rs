@@ -70,25 +70,7 @@ impl World {
 
     /// The robot reports itself at `x` on the corridor, idle.
     fn state(&mut self, x: f64) {
-        self.msg(
-            keys::robot_state("cobot1"),
-            &RobotState {
-                robot: "cobot1".into(),
-                stamp: self.now,
-                floor: 7,
-                pose: Pose {
-                    x,
-                    y: 0.0,
-                    theta: 0.0,
-                },
-                battery: 0.9,
-                status: RobotStatus::Idle,
-                booking_id: None,
-                step: None,
-                progress: None,
-                path: vec![],
-            },
-        );
+        self.state_with(x, RobotStatus::Idle);
     }
 
     fn book(&mut self, start: SimTime) -> PlannedTask {
@@ -364,7 +346,7 @@ impl World {
                     y: 0.0,
                     theta: 0.0,
                 },
-                battery: 0.35,
+                battery: 0.9,
                 status,
                 booking_id: None,
                 step: None,

@@ -623,22 +623,14 @@ fn each_robot_is_timed_with_its_own_fit() {
     w.input(Input::Timer { id: 4 });
     let (_, robot, s, _) = fits(&w.quote(goto("7101"), TimeRequest::Asap));
     assert_eq!((robot.as_str(), s), ("cobot2", w.now.plus_secs(54.0)));
-    // With both, the plan of each robot uses its own table: cobot1's drive to 7705 (10 m)
-    // takes 20 s, but the lead (30 s) decides; cobot2's 7005 (20 m) 30 s.
+    // With both back, the instance is planned on the slower table (cobot2's drive from
+    // dock-2 to 7005, 20 m, counts 40 s there), but cobot2's plan is timed with its own: the
+    // lead (30 s) decides, not 40 s.
     w.set_online("cobot1", true);
-    let at = w.now.plus_secs(1800.0);
-    let (_, r1, s1, _) = fits(&w.book(
-        "alice",
-        goto("7705"),
-        TimeRequest::Window(at, at.plus_secs(600.0)),
-    ));
-    let (_, r2, s2, _) = fits(&w.book(
-        "bob",
-        goto("7005"),
-        TimeRequest::Window(at, at.plus_secs(600.0)),
-    ));
-    assert_ne!(r1, r2);
-    assert_eq!((s1, s2), (at, at));
+    let (id, robot, s, _) = fits(&w.book("alice", goto("7005"), TimeRequest::Asap));
+    assert_eq!((robot.as_str(), s), ("cobot2", w.now.plus_secs(30.0)));
+    assert_eq!(w.stored(id).planned_start, Some(s));
+    assert_eq!(w.last_plan("cobot2").tasks[0].start, s);
 }
 
 #[test]

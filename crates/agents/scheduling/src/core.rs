@@ -75,6 +75,9 @@ pub struct BatteryModel {
     pub task_per_s: f64,
     /// Gained per second on the dock.
     pub charge_per_s: f64,
+    /// A robot's charge moving this far from the one its schedule was made with reschedules
+    /// (checked with the overruns).
+    pub replan_delta: f64,
 }
 
 impl Default for BatteryModel {
@@ -86,6 +89,7 @@ impl Default for BatteryModel {
             drive_per_s: 1.0e-4,
             task_per_s: 5.0e-5,
             charge_per_s: 1.0e-4,
+            replan_delta: 0.05,
         }
     }
 }
@@ -98,6 +102,7 @@ impl BatteryModel {
             ("drive_per_s", self.drive_per_s),
             ("task_per_s", self.task_per_s),
             ("charge_per_s", self.charge_per_s),
+            ("replan_delta", self.replan_delta),
         ] {
             if !v.is_finite() || v < 0.0 {
                 return Err(format!("battery.{name} must be finite and >= 0, got {v}"));
@@ -220,6 +225,8 @@ struct RobotInfo {
     dock: usize,
     /// The charge its latest state reported.
     battery: Option<f64>,
+    /// The charge its current schedule was made with.
+    planned_battery: Option<f64>,
     online: bool,
     /// When it was last seen going offline (or when the agent started, before its first
     /// liveliness news). Within the grace period it keeps its tasks: a robot manager that
@@ -394,6 +401,7 @@ impl SchedulingCore {
                         location: dock,
                         dock,
                         battery: None,
+                        planned_battery: None,
                         online: false,
                         offline_since: None,
                     },
@@ -418,6 +426,26 @@ impl SchedulingCore {
     /// The travel-time fit the robot's table comes from, once the KBase sent one.
     pub fn travel_fit(&self, robot: &str) -> Option<&TravelFit> {
         self.cal.fit(robot)
+    }
+
+    /// Whether some robot with tasks reports a charge that differs from the one its schedule
+    /// was made with by more than `battery.replan_delta` (a schedule made on a full battery may
+    /// need a charge stop now).
+    fn battery_drifted(&self) -> bool {
+        let bm = &self.settings.battery;
+        bm.enabled
+            && self.robots.iter().any(|(id, r)| {
+                let has_tasks = self
+                    .active
+                    .values()
+                    .any(|a| a.robot.as_deref() == Some(id.as_str()));
+                let drifted = match (r.battery, r.planned_battery) {
+                    (Some(b), Some(p)) => (b - p).abs() > bm.replan_delta,
+                    (Some(_), None) => true,
+                    _ => false,
+                };
+                has_tasks && drifted
+            })
     }
 
     /// Whether a robot may be given tasks: online, or offline for less than the grace period.
@@ -553,7 +581,11 @@ impl SchedulingCore {
             .collect()
     }
 
+    /// Publishes (and stores) every robot's plan, just made with the robots' latest charges.
     fn publish_plans(&mut self, now: SimTime, out: &mut Outputs) {
+        for r in self.robots.values_mut() {
+            r.planned_battery = r.battery;
+        }
         for plan in self.plans(now) {
             out.publish(keys::schedule(&plan.robot), &plan);
             self.next_request += 1;
@@ -1137,7 +1169,7 @@ impl Core for SchedulingCore {
                         a.executing_since.is_some()
                             && a.planned_end().is_some_and(|e| e.plus_secs(30.0) < now)
                     });
-                    if overran && self.loaded {
+                    if (overran || self.battery_drifted()) && self.loaded {
                         self.replan(now, out);
                     }
                     out.timer(

@@ -689,6 +689,36 @@ fn a_low_battery_gets_a_charge_stop_in_the_plan_before_the_task() {
 }
 
 #[test]
+fn a_draining_battery_reschedules_with_a_charge_stop() {
+    let mut w = World::new(1);
+    w.state("cobot1", 0.0, 0.0, 0.9, RobotStatus::Idle);
+    let at = w.now.plus_secs(3.0 * 3600.0);
+    let (id, _, _, _) = fits(&w.book(
+        "alice",
+        goto("7101"),
+        TimeRequest::Window(at, at.plus_secs(3600.0)),
+    ));
+    assert!(w.last_plan("cobot1").charges.is_empty());
+    // Small changes do nothing; a drop past the reserve's reach at the next check reschedules.
+    w.state("cobot1", 0.0, 0.0, 0.88, RobotStatus::Idle);
+    w.advance(30.0);
+    let n = w.published.len();
+    w.input(Input::Timer { id: 1 });
+    assert_eq!(w.published.len(), n, "no reschedule for 2 %");
+    w.state("cobot1", 0.0, 0.0, 0.305, RobotStatus::Idle);
+    w.advance(30.0);
+    w.input(Input::Timer { id: 1 });
+    let plan = w.last_plan("cobot1");
+    assert_eq!(plan.charges.len(), 1, "{plan:?}");
+    assert!(plan.charges[0].end <= at);
+    assert_eq!(
+        w.stored(id).planned_start,
+        Some(at),
+        "the booking keeps its time"
+    );
+}
+
+#[test]
 fn a_cancel_while_executing_is_stored_and_announced_for_the_abort() {
     let mut w = World::new(1);
     let (id, _, start, _) = fits(&w.book("alice", water(), TimeRequest::Asap));

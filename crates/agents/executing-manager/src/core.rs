@@ -19,7 +19,7 @@ use umr_msgs::{
     decode, keys, BookingEvent, BookingStatus, FailureReason, PlannedCharge, PlannedTask,
     RobotPlan, RobotState, RobotStatus, SimTime, TaskCommand, TaskEvent,
 };
-use umr_scheduling::{Calibration, TravelTable};
+use umr_scheduling::{decode_or_log, Calibration, TravelTable};
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -520,15 +520,15 @@ impl Core for ExecutingCore {
             }
             Input::Message { key, payload } => {
                 if key == keys::BOOKING_EVENTS {
-                    if let Ok(ev) = decode::<BookingEvent>(&key, &payload) {
+                    if let Some(ev) = decode_or_log::<BookingEvent>(&key, &payload, out) {
                         self.on_booking_event(ev, out);
                     }
                     return;
                 }
                 if let Some(robot) = key.strip_prefix("umr/schedule/") {
-                    if let (Some(view), Ok(plan)) = (
+                    if let (Some(view), Some(plan)) = (
                         self.robots.get_mut(robot),
-                        decode::<RobotPlan>(&key, &payload),
+                        decode_or_log::<RobotPlan>(&key, &payload, out),
                     ) {
                         view.plan = plan.tasks;
                         view.charges = plan.charges;
@@ -542,11 +542,11 @@ impl Core for ExecutingCore {
                     return;
                 }
                 if key.ends_with("/task/event") {
-                    if let Ok(ev) = decode::<TaskEvent>(&key, &payload) {
+                    if let Some(ev) = decode_or_log::<TaskEvent>(&key, &payload, out) {
                         self.on_task_event(&robot, ev, now, out);
                     }
                 } else if key.ends_with("/state") {
-                    if let Ok(s) = decode::<RobotState>(&key, &payload) {
+                    if let Some(s) = decode_or_log::<RobotState>(&key, &payload, out) {
                         let view = self.robots.get_mut(&robot).expect("known robot");
                         view.state = Some(s);
                         view.last_state_at = Some(now);

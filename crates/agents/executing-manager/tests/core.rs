@@ -495,3 +495,39 @@ fn dispatch_uses_the_robots_fitted_travel_times() {
     w.live_tick_at(start.plus_secs(-229.0));
     assert_eq!(w.starts(), vec![task.booking_id]);
 }
+
+#[test]
+fn bad_messages_are_logged_and_change_nothing() {
+    let mut w = World::new();
+    let task = w.book(SimTime(T0).plus_secs(2000.0));
+    for (key, payload) in [
+        (
+            keys::schedule("cobot1"),
+            br#"{"robot":"cobot1","tasks":7}"#.to_vec(),
+        ),
+        (keys::robot_state("cobot1"), b"{}".to_vec()),
+        (keys::robot_task_event("cobot1"), b"[1,2]".to_vec()),
+        (
+            keys::BOOKING_EVENTS.to_string(),
+            br#"{"status":"cancelled"}"#.to_vec(),
+        ),
+    ] {
+        let outs = umr_kbase::harness::drive(
+            &mut w.em,
+            &mut w.kbase,
+            w.now,
+            Input::Message {
+                key: key.clone(),
+                payload,
+            },
+        );
+        let logged = outs.iter().any(|o| {
+            matches!(o, Output::Log { level, text }
+                if *level == tracing::Level::WARN && text.contains(&key))
+        });
+        assert!(logged, "{key}: {outs:?}");
+    }
+    // The plan it had still stands: the task goes out on time.
+    w.live_tick_at(task.start.plus_secs(-129.0));
+    assert_eq!(w.starts(), vec![task.booking_id]);
+}

@@ -1112,11 +1112,11 @@ impl Core for SchedulingCore {
                     return;
                 }
                 if key.ends_with("/task/event") {
-                    if let Ok(ev) = decode::<TaskEvent>(&key, &payload) {
+                    if let Some(ev) = crate::decode_or_log::<TaskEvent>(&key, &payload, out) {
                         self.on_task_event(&robot, ev, now, out);
                     }
                 } else if key.ends_with("/state") {
-                    if let Ok(s) = decode::<RobotState>(&key, &payload) {
+                    if let Some(s) = crate::decode_or_log::<RobotState>(&key, &payload, out) {
                         let loc = self.cal.nominal().nearest(s.floor, s.pose.x, s.pose.y);
                         if let Some(r) = self.robots.get_mut(&robot) {
                             if let Some(loc) = loc {

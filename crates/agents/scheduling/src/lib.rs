@@ -53,6 +53,22 @@ pub async fn run_from_config(
     .await
 }
 
+/// Decodes a bus message, or logs (warn) what was wrong with it, naming the key, and gives
+/// `None`: a bad message from another agent is that agent's bug to see, never a crash here.
+pub fn decode_or_log<T: serde::de::DeserializeOwned + umr_msgs::Validate>(
+    key: &str,
+    payload: &[u8],
+    out: &mut umr_agent::Outputs,
+) -> Option<T> {
+    match umr_msgs::decode::<T>(key, payload) {
+        Ok(m) => Some(m),
+        Err(e) => {
+            out.log(tracing::Level::WARN, format!("ignored a bad message: {e}"));
+            None
+        }
+    }
+}
+
 /// Parses an agent's settings table (the config's `[agents.NAME]` minus `restart`/`disabled`).
 pub fn toml_settings<T: serde::de::DeserializeOwned>(
     table: &toml::Table,

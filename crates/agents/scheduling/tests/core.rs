@@ -840,3 +840,41 @@ fn more_bad_requests_get_clear_errors() {
     // Nothing was stored for any of them.
     assert!(w.last_plan("cobot1").tasks.is_empty());
 }
+
+#[test]
+fn bad_messages_from_the_robots_are_logged_and_change_nothing() {
+    let mut w = World::new(1);
+    let (id, _, start, _) = fits(&w.book("alice", goto("7101"), TimeRequest::Asap));
+    for (key, payload) in [
+        (
+            keys::robot_state("cobot1"),
+            br#"{"robot":"cobot1","battery":7}"#.to_vec(),
+        ),
+        (keys::robot_task_event("cobot1"), b"not json".to_vec()),
+        (
+            keys::robot_task_event("cobot1"),
+            br#"{"event":"done","booking_id":"one"}"#.to_vec(),
+        ),
+    ] {
+        let outs = umr_kbase::harness::drive(
+            &mut w.sched,
+            &mut w.kbase,
+            w.now,
+            Input::Message {
+                key: key.clone(),
+                payload,
+            },
+        );
+        let logged = outs.iter().any(|o| {
+            matches!(o, Output::Log { level, text }
+                if *level == tracing::Level::WARN && text.contains(&key))
+        });
+        assert!(logged, "{key}: {outs:?}");
+        assert!(
+            !outs.iter().any(|o| matches!(o, Output::Publish { .. })),
+            "{key}"
+        );
+    }
+    assert_eq!(w.stored(id).planned_start, Some(start));
+    assert_eq!(w.stored(id).status, BookingStatus::Scheduled);
+}

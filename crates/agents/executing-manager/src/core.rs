@@ -39,6 +39,24 @@ pub struct ExecSettings {
     pub charge_retry_s: f64,
 }
 
+impl ExecSettings {
+    pub fn validate(&self) -> Result<(), String> {
+        for (name, v, positive) in [
+            ("dispatch_margin_s", self.dispatch_margin_s, false),
+            ("silence_s", self.silence_s, true),
+            ("accept_timeout_s", self.accept_timeout_s, true),
+            ("fit_refresh_s", self.fit_refresh_s, true),
+            ("charge_retry_s", self.charge_retry_s, true),
+        ] {
+            if !v.is_finite() || v < 0.0 || (positive && v == 0.0) {
+                let want = if positive { "> 0" } else { ">= 0" };
+                return Err(format!("{name} must be finite and {want}, got {v}"));
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Default for ExecSettings {
     fn default() -> Self {
         ExecSettings {

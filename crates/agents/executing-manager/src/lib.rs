@@ -23,6 +23,9 @@ pub async fn run_from_config(
         &system.agent("executing-manager").settings,
         "executing-manager",
     )?;
+    settings
+        .validate()
+        .map_err(|e| anyhow::anyhow!("[agents.executing-manager]: {e}"))?;
     let travel = umr_scheduling::TravelTable::from_map(&system.map_path())?;
     let robots: Vec<String> = system.robots.iter().map(|r| r.id.clone()).collect();
     let core = ExecutingCore::new(travel, &robots, settings);

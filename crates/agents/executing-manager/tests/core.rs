@@ -531,3 +531,22 @@ fn bad_messages_are_logged_and_change_nothing() {
     w.live_tick_at(task.start.plus_secs(-129.0));
     assert_eq!(w.starts(), vec![task.booking_id]);
 }
+
+#[test]
+fn bad_settings_are_refused_by_name() {
+    assert!(ExecSettings::default().validate().is_ok());
+    let e = ExecSettings {
+        fit_refresh_s: 0.0,
+        ..ExecSettings::default()
+    }
+    .validate()
+    .unwrap_err();
+    assert!(e.contains("fit_refresh_s"), "{e}");
+    let e = ExecSettings {
+        dispatch_margin_s: f64::NAN,
+        ..ExecSettings::default()
+    }
+    .validate()
+    .unwrap_err();
+    assert!(e.contains("dispatch_margin_s"), "{e}");
+}

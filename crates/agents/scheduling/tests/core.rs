@@ -878,3 +878,22 @@ fn bad_messages_from_the_robots_are_logged_and_change_nothing() {
     assert_eq!(w.stored(id).planned_start, Some(start));
     assert_eq!(w.stored(id).status, BookingStatus::Scheduled);
 }
+
+#[test]
+fn bad_settings_are_refused_by_name() {
+    assert!(Settings::default().validate().is_ok());
+    let mut s = Settings::default();
+    s.battery.reserve = 0.99;
+    let e = s.validate().unwrap_err();
+    assert!(e.contains("reserve") && e.contains("capacity"), "{e}");
+    let mut s = Settings::default();
+    s.battery.charge_per_s = 0.0;
+    assert!(s.validate().unwrap_err().contains("charge_per_s"));
+    let mut s = Settings::default();
+    s.fit_refresh_s = 0;
+    assert!(s.validate().unwrap_err().contains("fit_refresh_s"));
+    // Unknown keys are refused by name, nested tables too.
+    let table: toml::Table = toml::from_str("[battery]\nreserv = 0.2\n").unwrap();
+    let e = umr_scheduling::toml_settings::<Settings>(&table, "scheduling").unwrap_err();
+    assert!(e.to_string().contains("reserv"), "{e}");
+}

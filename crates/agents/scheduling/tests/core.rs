@@ -889,8 +889,10 @@ fn bad_settings_are_refused_by_name() {
     let mut s = Settings::default();
     s.battery.charge_per_s = 0.0;
     assert!(s.validate().unwrap_err().contains("charge_per_s"));
-    let mut s = Settings::default();
-    s.fit_refresh_s = 0;
+    let s = Settings {
+        fit_refresh_s: 0,
+        ..Settings::default()
+    };
     assert!(s.validate().unwrap_err().contains("fit_refresh_s"));
     // Unknown keys are refused by name, nested tables too.
     let table: toml::Table = toml::from_str("[battery]\nreserv = 0.2\n").unwrap();

@@ -428,24 +428,27 @@ impl SchedulingCore {
         self.cal.fit(robot)
     }
 
-    /// Whether some robot with tasks reports a charge that differs from the one its schedule
-    /// was made with by more than `battery.replan_delta` (a schedule made on a full battery may
-    /// need a charge stop now).
-    fn battery_drifted(&self) -> bool {
+    /// A robot with tasks whose reported charge differs from the one its schedule was made
+    /// with by more than `battery.replan_delta` (a schedule made on a full battery may need a
+    /// charge stop now), said as a cause of rescheduling.
+    fn battery_drifted(&self) -> Option<String> {
         let bm = &self.settings.battery;
-        bm.enabled
-            && self.robots.iter().any(|(id, r)| {
-                let has_tasks = self
-                    .active
-                    .values()
-                    .any(|a| a.robot.as_deref() == Some(id.as_str()));
-                let drifted = match (r.battery, r.planned_battery) {
-                    (Some(b), Some(p)) => (b - p).abs() > bm.replan_delta,
-                    (Some(_), None) => true,
-                    _ => false,
-                };
-                has_tasks && drifted
-            })
+        if !bm.enabled {
+            return None;
+        }
+        self.robots.iter().find_map(|(id, r)| {
+            let has_tasks = self
+                .active
+                .values()
+                .any(|a| a.robot.as_deref() == Some(id.as_str()));
+            let drifted = match (r.battery, r.planned_battery) {
+                (Some(b), Some(p)) => (b - p).abs() > bm.replan_delta,
+                (Some(_), None) => true,
+                _ => false,
+            };
+            let charge = r.battery?;
+            (has_tasks && drifted).then(|| format!("{id}'s battery is at {:.0}%", charge * 100.0))
+        })
     }
 
     /// Whether a robot may be given tasks: online, or offline for less than the grace period.
@@ -743,7 +746,7 @@ impl SchedulingCore {
                         tracing::Level::INFO,
                         format!("loaded {} active bookings", self.active.len()),
                     );
-                    self.replan(now, out);
+                    self.replan(now, "the scheduler restarted", out);
                 }
                 Err(e) => {
                     out.log(tracing::Level::WARN, format!("cannot load bookings: {e}"));
@@ -858,7 +861,7 @@ impl SchedulingCore {
                                 stamp: now,
                             },
                         );
-                        self.replan(now, out);
+                        self.replan(now, &format!("booking #{booking_id} was cancelled"), out);
                         out.reply_once(
                             query,
                             keys::SCHEDULING_CANCEL,
@@ -898,7 +901,8 @@ impl SchedulingCore {
                             format!("travel times refitted: {}", summary.join("; ")),
                         );
                         if self.loaded {
-                            self.replan(now, out);
+                            let cause = "the robots' travel times were refitted from their legs";
+                            self.replan(now, cause, out);
                         }
                     }
                 }
@@ -986,7 +990,7 @@ impl SchedulingCore {
                             r.location = a.end_loc;
                         }
                     }
-                    self.replan(now, out);
+                    self.replan(now, &format!("booking #{booking_id} ended"), out);
                 }
             }
             // The executing manager records the leg; the next fit refresh picks it up.
@@ -1160,17 +1164,20 @@ impl Core for SchedulingCore {
                     );
                 }
                 if changed && alive && self.loaded {
-                    self.replan(now, out);
+                    self.replan(now, &format!("{robot} came back online"), out);
                 }
             }
             Input::Timer { id } => match id {
                 TIMER_OVERRUN => {
-                    let overran = self.active.values().any(|a| {
+                    let overran = self.active.values().find(|a| {
                         a.executing_since.is_some()
                             && a.planned_end().is_some_and(|e| e.plus_secs(30.0) < now)
                     });
-                    if (overran || self.battery_drifted()) && self.loaded {
-                        self.replan(now, out);
+                    let cause = overran
+                        .map(|a| format!("booking #{} ran over its planned end", a.id))
+                        .or_else(|| self.battery_drifted());
+                    if let (Some(cause), true) = (cause, self.loaded) {
+                        self.replan(now, &cause, out);
                     }
                     out.timer(
                         TIMER_OVERRUN,
@@ -1195,7 +1202,20 @@ impl Core for SchedulingCore {
                     }
                     out.timer(TIMER_FIT, now.plus_secs(self.settings.fit_refresh_s as f64));
                 }
-                TIMER_GRACE if self.loaded => self.replan(now, out),
+                TIMER_GRACE if self.loaded => {
+                    let gone: Vec<&str> = self
+                        .robots
+                        .iter()
+                        .filter(|(_, r)| !self.schedulable(r, now))
+                        .map(|(id, _)| id.as_str())
+                        .collect();
+                    let cause = match gone.as_slice() {
+                        [] => "a robot came back".to_string(),
+                        [one] => format!("{one} went offline"),
+                        many => format!("{} went offline", many.join(" and ")),
+                    };
+                    self.replan(now, &cause, out);
+                }
                 _ => {}
             },
             Input::Stop => {}

@@ -343,6 +343,9 @@ fn a_robot_going_offline_moves_its_tasks_or_they_are_abandoned() {
     assert!(statuses.contains(&BookingStatus::Scheduled), "{statuses:?}");
     let kept = if sa == BookingStatus::Scheduled { a } else { b };
     assert_eq!(w.stored(kept).robot.as_deref(), Some(rb.as_str()));
+    let lost = if kept == a { b } else { a };
+    let why = w.stored(lost).failure_detail.unwrap();
+    assert!(why.contains(&format!("{ra} went offline")), "{why}");
     // With flexible windows both move to the remaining robot instead.
     let mut w = World::new(2);
     let win = TimeRequest::Window(at, at.plus_secs(3600.0));
@@ -798,7 +801,13 @@ fn abandoned_bookings_are_told_why_and_never_dropped_silently() {
     // Only #a (exact, missed) has to go; #b and #c keep their times.
     assert_eq!(w.stored(a).status, BookingStatus::Aborted);
     let detail = w.stored(a).failure_detail.unwrap();
-    assert!(detail.contains("impossible"), "{detail}");
+    assert_eq!(
+        detail,
+        format!(
+            "abandoned: booking #{first} ran over its planned end, and the bookings no longer \
+             all fit (no schedule fits every booking)"
+        )
+    );
     assert_eq!(w.stored(b).status, BookingStatus::Scheduled);
     assert_eq!(w.stored(c).status, BookingStatus::Scheduled);
     let told = w
@@ -807,7 +816,7 @@ fn abandoned_bookings_are_told_why_and_never_dropped_silently() {
         .find(|e| e.booking_id == a && e.status == BookingStatus::Aborted)
         .expect("alice is told");
     assert_eq!(told.user, "alice");
-    assert!(told.detail.unwrap().contains("impossible"));
+    assert_eq!(told.detail, Some(detail));
 }
 
 #[test]

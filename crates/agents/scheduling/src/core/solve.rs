@@ -399,7 +399,7 @@ impl SchedulingCore {
     ) -> Result<(Candidate, Placement), QuoteReply> {
         let first = match self.evaluate(req, now) {
             Err(Refused::NeedsReplan) => {
-                self.replan(now, out);
+                self.replan(now, "the accepted bookings no longer fit together", out);
                 self.evaluate(req, now)
             }
             other => other,
@@ -489,7 +489,9 @@ impl SchedulingCore {
     /// Reschedules every active booking. Bookings whose window passed unstarted are
     /// abandoned; when no schedule fits the rest, the fewest bookings are abandoned
     /// (`advice::fewest_to_abandon`) and their owners told why.
-    pub(super) fn replan(&mut self, now: SimTime, out: &mut Outputs) {
+    /// `cause` (what changed: "booking #3 ran over its planned end") is what an abandoned
+    /// booking's owner is told.
+    pub(super) fn replan(&mut self, now: SimTime, cause: &str, out: &mut Outputs) {
         if !self.robots.values().any(|r| self.schedulable(r, now)) {
             // No robot at all: keep every booking as it is until one comes back (or its window
             // passes, which the next replan with a robot will tell its owner).
@@ -520,7 +522,7 @@ impl SchedulingCore {
                 Fit::Placed(p) => p,
                 Fit::Impossible(why) => {
                     let (dropped, placed) = self.fewest_to_abandon(now, &b);
-                    let why = format!("the schedule became impossible ({why})");
+                    let why = format!("{cause}, and the bookings no longer all fit ({why})");
                     for id in dropped {
                         self.abandon(id, &why, now, out);
                     }

@@ -348,6 +348,20 @@ impl BehaviorPlanner {
             );
             return;
         }
+        if let Some(b) = self
+            .battery
+            .as_ref()
+            .filter(|b| b.charge >= self.cfg.charged)
+        {
+            out.log(
+                Level::INFO,
+                format!(
+                    "charge stop ({reason}) ignored: already charged to {:.0}%",
+                    b.charge * 100.0
+                ),
+            );
+            return;
+        }
         out.log(Level::INFO, format!("charge stop: {reason}"));
         if let Some(run) = self.take_run() {
             self.stop_wait(now, &run, out);

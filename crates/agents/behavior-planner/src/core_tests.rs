@@ -839,6 +839,14 @@ fn a_charge_stop_of_the_schedule_charges_between_tasks_only() {
     w.start(12, goto("7705"), "bob");
     assert_eq!(w.status().mode, PlanMode::Executing);
     assert_eq!(w.goal_name(), "7705");
+    // A full battery needs no stop: nothing moves, nothing is said.
+    w.drive_and_arrive(10.0, 20.0);
+    w.battery(0.96, false);
+    let (n, said) = (w.nav().len(), w.texts().len());
+    charge(&mut w);
+    assert_eq!(w.nav().len(), n);
+    assert_eq!(w.texts().len(), said);
+    assert_ne!(w.status().mode, PlanMode::Charging);
 }
 
 #[test]

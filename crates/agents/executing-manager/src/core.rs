@@ -86,6 +86,8 @@ struct RobotView {
     charges: Vec<PlannedCharge>,
     /// When a charge stop was last sent.
     charge_sent: Option<SimTime>,
+    /// When the robot was last seen charging (or on its way to charge).
+    charging_seen: Option<SimTime>,
     state: Option<RobotState>,
     last_state_at: Option<SimTime>,
     /// Its robot manager's liveliness token is up.
@@ -341,7 +343,9 @@ impl ExecutingCore {
         let leave_at = stop
             .start
             .plus_secs(-(self.drive_s(id, view, &stop.dock) + self.settings.dispatch_margin_s));
-        if now < leave_at {
+        // Charged already since it was due (faster than planned): the stop is done.
+        let carried_out = view.charging_seen.is_some_and(|t| t >= leave_at);
+        if now < leave_at || carried_out {
             return;
         }
         let reason = match next {
@@ -566,6 +570,9 @@ impl Core for ExecutingCore {
                 } else if key.ends_with("/state") {
                     if let Some(s) = decode_or_log::<RobotState>(&key, &payload, out) {
                         let view = self.robots.get_mut(&robot).expect("known robot");
+                        if s.status == RobotStatus::Charging {
+                            view.charging_seen = Some(now);
+                        }
                         view.state = Some(s);
                         view.last_state_at = Some(now);
                         // A robot that fell silent and speaks again is back.

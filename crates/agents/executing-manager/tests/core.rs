@@ -413,6 +413,15 @@ fn a_planned_charge_stop_sends_the_robot_to_its_dock_before_the_next_task() {
     w.state_with(0.0, RobotStatus::Charging);
     w.input(Input::Timer { id: 1 });
     assert_eq!(w.charges_sent(), 1);
+    // Charged sooner than planned and idle at the dock: the stop was carried out, it is not
+    // sent again.
+    w.now = SimTime(T0).plus_secs(3000.0);
+    w.state_with(0.0, RobotStatus::Idle);
+    w.input(Input::Timer { id: 1 });
+    w.now = SimTime(T0).plus_secs(3100.0);
+    w.state_with(0.0, RobotStatus::Idle);
+    w.input(Input::Timer { id: 1 });
+    assert_eq!(w.charges_sent(), 1);
     // The task is sent at its own time (the drive from the dock to 7705: 100 s), which ends
     // the charge.
     w.now = task.start.plus_secs(-131.0);

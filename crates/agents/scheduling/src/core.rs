@@ -1,40 +1,124 @@
 //! The scheduling agent's logic, with no I/O.
 //!
 //! It keeps every accepted booking that is not over yet ("active"), the robots it can give them
-//! to (online while their robot manager's liveliness token is up), and where each robot is.
-//! Every change — a booking, a cancel, a task that ends or overruns, a robot that comes or goes —
+//! to (online while their robot manager's liveliness token is up), where each robot is and its
+//! battery charge (from the robot states), and each robot's travel-time table (the map's, fitted
+//! to the robot's recorded navigation legs: [`Calibration`]). Every change — a booking, a
+//! cancel, a task that ends or overruns, a robot that comes or goes, a new travel-time fit —
 //! rebuilds one scheduling instance over all robots and all active bookings and solves it with
-//! the exact solver (the heuristic backs it up if the exact one runs out of time). A booking is
-//! answered `fits` only once the KBase has durably stored it; book and cancel requests are
-//! handled one at a time so that two requests never take the same slot.
+//! the exact solver (the heuristic backs it up if the exact one runs out of time). A request is
+//! placed with `umr_schedule::advice::place_request` (it fits with every accepted booking, or
+//! the bookings it collides with and the earliest times it would fit); a schedule that became
+//! impossible loses the fewest bookings `umr_schedule::advice::fewest_to_abandon` finds, and
+//! their owners are told why. A booking is answered `fits` only once the KBase has durably
+//! stored it; book and cancel requests are handled one at a time so that two requests never
+//! take the same slot.
 //!
 //! Times in an instance are whole seconds from "now"; a robot that is executing a task becomes
 //! free where that task ends, when it is expected to end (its plan, or later if it overran).
+//!
+//! One instance has one travel matrix, while each robot has its own: the instance uses the
+//! entry-wise slowest table of all robots (so no robot is planned to arrive sooner than it can),
+//! and once tasks are placed, each robot's sequence is timed again with its own table (its tasks
+//! as early as their windows allow; never later than the solved times, so nothing that fitted
+//! stops fitting). The published plans and the quotes carry those per-robot times.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
+use std::time::{Duration, Instant};
 
 use serde::Deserialize;
 use umr_agent::{Core, Declarations, Input, Outputs, QueryId, RequestId};
 use umr_msgs::kbase::{
     self, Assignment, Booking, BookingChange, BookingFilter, BookingRecord, CreateBooking,
-    GetBooking, KbaseReply, KbaseRequest, ListBookings, UpdateBooking,
+    GetBooking, KbaseReply, KbaseRequest, ListBookings, TravelFit, UpdateBooking,
 };
 use umr_msgs::{
     decode, keys, BookingEvent, BookingRequest, BookingStatus, CancelRefusal, CancelReply,
-    CancelRequest, FailureReason, PlannedTask, QuoteReply, RobotPlan, RobotState, SimTime,
-    TaskEvent, TaskSpec,
+    CancelRequest, FailureReason, PlannedCharge, PlannedTask, QuoteReply, RobotPlan, RobotState,
+    SimTime, TaskEvent, TaskSpec,
 };
-use umr_schedule::{Instance, Limits, Objective, Robot, SolverKind, Status, Task};
+use umr_schedule::advice::{self, AdviceError, RequestAnswer};
+use umr_schedule::{
+    Battery, ChargeStop, Instance, Limits, Objective, Robot, SolverKind, Status, Task,
+};
 
 use crate::tasks::{self, Durations};
-use crate::travel::TravelTable;
+use crate::travel::{Calibration, TravelTable};
+
+mod solve;
 
 /// A robot the scheduler may give tasks to.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobotSetup {
     pub id: String,
-    /// Its home: where it is assumed to be until its state says otherwise.
+    /// Its home: where it is assumed to be until its state says otherwise, and where it charges.
     pub dock: String,
+}
+
+/// How the schedule keeps the robots' batteries above their reserve (`[agents.scheduling.
+/// battery]`). Charges are fractions of a full battery, as the robots report them. The rates
+/// default to the sim's battery (1e-4 per metre driven at 0.6 m/s plus 0.125 per hour of
+/// electronics; 0.5 per hour on the dock, less that drain).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BatteryModel {
+    /// Plan charge stops from the charge the robots report (off: batteries are left to the
+    /// robots, which go to charge by themselves when low).
+    pub enabled: bool,
+    /// The charge a robot keeps at all times (at least the planner's `min_start_battery`).
+    pub reserve: f64,
+    /// What a charge stop charges to (the planner's `charged`).
+    pub capacity: f64,
+    /// Used per second of driving between tasks.
+    pub drive_per_s: f64,
+    /// Used per second of a task.
+    pub task_per_s: f64,
+    /// Gained per second on the dock.
+    pub charge_per_s: f64,
+    /// A robot's charge moving this far from the one its schedule was made with reschedules
+    /// (checked with the overruns).
+    pub replan_delta: f64,
+}
+
+impl Default for BatteryModel {
+    fn default() -> Self {
+        BatteryModel {
+            enabled: true,
+            reserve: 0.3,
+            capacity: 0.95,
+            drive_per_s: 1.0e-4,
+            task_per_s: 5.0e-5,
+            charge_per_s: 1.0e-4,
+            replan_delta: 0.05,
+        }
+    }
+}
+
+impl BatteryModel {
+    pub fn validate(&self) -> Result<(), String> {
+        for (name, v) in [
+            ("reserve", self.reserve),
+            ("capacity", self.capacity),
+            ("drive_per_s", self.drive_per_s),
+            ("task_per_s", self.task_per_s),
+            ("charge_per_s", self.charge_per_s),
+            ("replan_delta", self.replan_delta),
+        ] {
+            if !v.is_finite() || v < 0.0 {
+                return Err(format!("battery.{name} must be finite and >= 0, got {v}"));
+            }
+        }
+        if !(self.reserve <= self.capacity && self.capacity <= 1.0) {
+            return Err(format!(
+                "battery: 0 <= reserve ({}) <= capacity ({}) <= 1 does not hold",
+                self.reserve, self.capacity
+            ));
+        }
+        if self.charge_per_s <= 0.0 {
+            return Err("battery.charge_per_s must be > 0".into());
+        }
+        Ok(())
+    }
 }
 
 /// The agent's settings (`[agents.scheduling]` in the system config).
@@ -57,11 +141,15 @@ pub struct Settings {
     pub overrun_check_s: i64,
     /// How often every plan is published again (for late subscribers), seconds of sim time.
     pub plan_republish_s: i64,
+    /// How often to ask the KBase for new travel-time fits once robots have driven new legs,
+    /// seconds of sim time.
+    pub fit_refresh_s: i64,
     /// How long to wait for the KBase, ms.
     pub kbase_timeout_ms: u64,
     /// How long a robot that went offline keeps its tasks before they are moved, seconds.
     pub offline_grace_s: i64,
     pub durations: Durations,
+    pub battery: BatteryModel,
 }
 
 impl Default for Settings {
@@ -75,10 +163,34 @@ impl Default for Settings {
             proposal_horizon_s: 8 * 3600,
             overrun_check_s: 30,
             plan_republish_s: 10,
+            fit_refresh_s: 30,
             kbase_timeout_ms: 5_000,
             offline_grace_s: 60,
             durations: Durations::default(),
+            battery: BatteryModel::default(),
         }
+    }
+}
+
+impl Settings {
+    pub fn validate(&self) -> Result<(), String> {
+        self.battery.validate()?;
+        if !(self.solve_time_limit_s.is_finite() && self.solve_time_limit_s > 0.0) {
+            return Err(format!(
+                "solve_time_limit_s must be > 0, got {}",
+                self.solve_time_limit_s
+            ));
+        }
+        for (name, v) in [
+            ("overrun_check_s", self.overrun_check_s),
+            ("plan_republish_s", self.plan_republish_s),
+            ("fit_refresh_s", self.fit_refresh_s),
+        ] {
+            if v <= 0 {
+                return Err(format!("{name} must be > 0, got {v}"));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -89,6 +201,7 @@ struct Active {
     user: String,
     spec: TaskSpec,
     window: (SimTime, SimTime),
+    /// On its robot (with that robot's travel times), seconds.
     duration_s: i64,
     start_loc: usize,
     end_loc: usize,
@@ -109,6 +222,11 @@ impl Active {
 #[derive(Debug, Clone)]
 struct RobotInfo {
     location: usize,
+    dock: usize,
+    /// The charge its latest state reported.
+    battery: Option<f64>,
+    /// The charge its current schedule was made with.
+    planned_battery: Option<f64>,
     online: bool,
     /// When it was last seen going offline (or when the agent started, before its first
     /// liveliness news). Within the grace period it keeps its tasks: a robot manager that
@@ -132,6 +250,7 @@ enum Pending {
         query: QueryId,
         active: Active,
         moves: Vec<Move>,
+        charges: BTreeMap<String, Vec<PlannedCharge>>,
     },
     CancelLookup {
         query: QueryId,
@@ -146,6 +265,8 @@ enum Pending {
     Update {
         event: BookingEvent,
     },
+    /// Every robot's travel-time fit.
+    Fits,
 }
 
 /// A new assignment of an active booking.
@@ -154,12 +275,21 @@ struct Move {
     booking_id: u64,
     robot: String,
     start: SimTime,
+    duration_s: i64,
+}
+
+/// Where every task of an instance went, timed on each robot's own travel table.
+#[derive(Debug, Clone, Default)]
+struct Placement {
+    /// Task key → (robot, start, duration on that robot).
+    tasks: BTreeMap<Key, (String, SimTime, i64)>,
+    /// Each robot's charge stops.
+    charges: BTreeMap<String, Vec<PlannedCharge>>,
 }
 
 /// The outcome of one solve.
 enum Fit {
-    /// Every task placed: task key → (robot, start).
-    Placed(BTreeMap<Key, (String, SimTime)>),
+    Placed(Placement),
     /// No schedule exists (or none was found in time).
     Impossible(String),
 }
@@ -170,42 +300,108 @@ enum Key {
     New,
 }
 
+impl Key {
+    fn id(self) -> String {
+        match self {
+            Key::Booking(b) => format!("b{b}"),
+            Key::New => "new".to_string(),
+        }
+    }
+}
+
 /// The candidate request being evaluated.
+#[derive(Debug, Clone)]
 struct Candidate {
+    spec: TaskSpec,
     window: (SimTime, SimTime),
+    /// With the slowest robot's travel times, seconds.
     duration_s: i64,
     start_loc: usize,
     end_loc: usize,
+}
+
+/// A scheduling instance built from the agent's state, and what its tasks stand for.
+struct Built {
+    /// The travel table the instance uses: the slowest of its robots'.
+    table: TravelTable,
+    inst: Instance,
+    keys: Vec<Key>,
+    specs: Vec<TaskSpec>,
+}
+
+impl Built {
+    fn push(
+        &mut self,
+        key: Key,
+        window_s: [i64; 2],
+        duration_s: i64,
+        start: usize,
+        end: usize,
+        spec: &TaskSpec,
+    ) {
+        self.inst.tasks.push(Task {
+            id: key.id(),
+            window_s,
+            duration_s,
+            start,
+            end,
+            fixed: None,
+        });
+        self.keys.push(key);
+        self.specs.push(spec.clone());
+    }
+
+    fn push_request(&mut self, task: Task, spec: &TaskSpec) {
+        self.inst.tasks.push(task);
+        self.keys.push(Key::New);
+        self.specs.push(spec.clone());
+    }
+}
+
+/// Why a request could not be evaluated against the current bookings.
+enum Refused {
+    Reply(QuoteReply),
+    /// The accepted bookings themselves no longer fit: reschedule first.
+    NeedsReplan,
 }
 
 const TIMER_OVERRUN: u64 = 1;
 const TIMER_REPUBLISH: u64 = 2;
 const TIMER_RELOAD: u64 = 3;
 const TIMER_GRACE: u64 = 4;
+const TIMER_FIT: u64 = 5;
 
 pub struct SchedulingCore {
-    travel: TravelTable,
+    cal: Calibration,
     settings: Settings,
     robots: BTreeMap<String, RobotInfo>,
     active: BTreeMap<u64, Active>,
+    /// Each robot's charge stops of the current schedule.
+    charges: BTreeMap<String, Vec<PlannedCharge>>,
     loaded: bool,
     queue: VecDeque<(QueryId, Op)>,
     /// A book or cancel waiting for the KBase: nothing else is booked meanwhile.
     busy: bool,
     pending: HashMap<RequestId, Pending>,
     next_request: u64,
+    /// A robot drove a leg since the fits were last asked for.
+    fits_stale: bool,
 }
 
 impl SchedulingCore {
     pub fn new(travel: TravelTable, robots: &[RobotSetup], settings: Settings) -> Self {
-        let robots = robots
+        let ids: Vec<String> = robots.iter().map(|r| r.id.clone()).collect();
+        let robots_info = robots
             .iter()
             .map(|r| {
-                let location = travel.index(&r.dock).unwrap_or(0);
+                let dock = travel.index(&r.dock).unwrap_or(0);
                 (
                     r.id.clone(),
                     RobotInfo {
-                        location,
+                        location: dock,
+                        dock,
+                        battery: None,
+                        planned_battery: None,
                         online: false,
                         offline_since: None,
                     },
@@ -213,16 +409,46 @@ impl SchedulingCore {
             })
             .collect();
         SchedulingCore {
-            travel,
+            cal: Calibration::new(travel, &ids),
             settings,
-            robots,
+            robots: robots_info,
             active: BTreeMap::new(),
+            charges: BTreeMap::new(),
             loaded: false,
             queue: VecDeque::new(),
             busy: false,
             pending: HashMap::new(),
             next_request: 0,
+            fits_stale: true,
         }
+    }
+
+    /// The travel-time fit the robot's table comes from, once the KBase sent one.
+    pub fn travel_fit(&self, robot: &str) -> Option<&TravelFit> {
+        self.cal.fit(robot)
+    }
+
+    /// A robot with tasks whose reported charge differs from the one its schedule was made
+    /// with by more than `battery.replan_delta` (a schedule made on a full battery may need a
+    /// charge stop now), said as a cause of rescheduling.
+    fn battery_drifted(&self) -> Option<String> {
+        let bm = &self.settings.battery;
+        if !bm.enabled {
+            return None;
+        }
+        self.robots.iter().find_map(|(id, r)| {
+            let has_tasks = self
+                .active
+                .values()
+                .any(|a| a.robot.as_deref() == Some(id.as_str()));
+            let drifted = match (r.battery, r.planned_battery) {
+                (Some(b), Some(p)) => (b - p).abs() > bm.replan_delta,
+                (Some(_), None) => true,
+                _ => false,
+            };
+            let charge = r.battery?;
+            (has_tasks && drifted).then(|| format!("{id}'s battery is at {:.0}%", charge * 100.0))
+        })
     }
 
     /// Whether a robot may be given tasks: online, or offline for less than the grace period.
@@ -244,323 +470,19 @@ impl SchedulingCore {
         self.pending.insert(id, why);
     }
 
-    // ----- solving -----
-
-    fn rel(now: SimTime, t: SimTime) -> i64 {
-        (t.0 - now.0).div_euclid(1000)
-    }
-
-    fn abs(now: SimTime, s: i64) -> SimTime {
-        // Instance times are whole seconds from `now` rounded down; map back exactly.
-        SimTime(now.0.div_euclid(1000) * 1000 + s * 1000)
-    }
-
-    /// Solves for every active booking not in `skip`, plus `extra`.
-    fn solve(
-        &self,
-        now: SimTime,
-        extra: Option<&Candidate>,
-        skip: &BTreeSet<u64>,
-        time_limit_s: f64,
-    ) -> Fit {
-        let mut robots = Vec::new();
-        let mut robot_ids = Vec::new();
-        for (id, info) in &self.robots {
-            if !self.schedulable(info, now) {
-                continue;
-            }
-            let (location, available) = match self
-                .active
-                .values()
-                .find(|a| a.executing_since.is_some() && a.robot.as_deref() == Some(id))
-            {
-                Some(a) => {
-                    // Expected end: the plan, or a minute from now if it overran.
-                    let end = a.planned_end().unwrap_or(now).max(now.plus_secs(60.0));
-                    (a.end_loc, Self::rel(now, end).max(0))
-                }
-                None => (info.location, 0),
-            };
-            robots.push(Robot {
-                id: id.clone(),
-                location,
-                available_s: available,
-                battery: None,
-            });
-            robot_ids.push(id.clone());
-        }
-        if robots.is_empty() {
-            return Fit::Impossible("no robot is online".into());
-        }
-        let mut tasks = Vec::new();
-        let mut keys_of = Vec::new();
-        let mut push = |key: Key, window: (SimTime, SimTime), d: i64, s: usize, e: usize| {
-            let lo = ((window.0 .0 - now.0).max(0) + 999) / 1000;
-            let hi = Self::rel(now, window.1);
-            tasks.push(Task {
-                id: format!("{key:?}"),
-                window_s: [lo, hi.max(lo - 1)],
-                duration_s: d,
-                start: s,
-                end: e,
-                fixed: None,
-            });
-            keys_of.push(key);
-            hi >= lo
-        };
-        let mut all_open = true;
-        for a in self.active.values() {
-            if a.executing_since.is_some() || skip.contains(&a.id) {
-                continue;
-            }
-            all_open &= push(
-                Key::Booking(a.id),
-                a.window,
-                a.duration_s,
-                a.start_loc,
-                a.end_loc,
-            );
-        }
-        if let Some(c) = extra {
-            all_open &= push(Key::New, c.window, c.duration_s, c.start_loc, c.end_loc);
-        }
-        if !all_open {
-            return Fit::Impossible("a booking's window has passed".into());
-        }
-        if tasks.is_empty() {
-            return Fit::Placed(BTreeMap::new());
-        }
-        let inst = Instance {
-            name: None,
-            locations: self.travel.names().to_vec(),
-            travel_s: self.travel.matrix().to_vec(),
-            robots: Some(robots),
-            tasks,
-            objective: Objective::SumStart,
-        };
-        let mut sol = umr_schedule::solve(&inst, SolverKind::Exact, Limits::seconds(time_limit_s));
-        if matches!(&sol, Ok(s) if s.status == Status::Unknown) {
-            sol = umr_schedule::solve(&inst, SolverKind::Heuristic, Limits::seconds(time_limit_s));
-        }
-        match sol {
-            Ok(s) if matches!(s.status, Status::Optimal | Status::Feasible) => {
-                let mut placed = BTreeMap::new();
-                for asg in s.schedule {
-                    let Some(i) = inst.tasks.iter().position(|t| t.id == asg.task) else {
-                        continue;
-                    };
-                    let robot = asg.robot.unwrap_or_else(|| robot_ids[0].clone());
-                    placed.insert(keys_of[i], (robot, Self::abs(now, asg.start_s)));
-                }
-                Fit::Placed(placed)
-            }
-            Ok(s) if s.status == Status::Infeasible => {
-                Fit::Impossible("no schedule fits every booking".into())
-            }
-            Ok(_) => Fit::Impossible("no schedule was found in time".into()),
-            Err(e) => Fit::Impossible(format!("the scheduling problem was refused: {e}")),
-        }
-    }
-
-    /// The moves of active bookings that a placement implies.
-    fn moves(&self, placed: &BTreeMap<Key, (String, SimTime)>) -> Vec<Move> {
-        placed
-            .iter()
-            .filter_map(|(k, (robot, start))| match k {
-                Key::Booking(id) => {
-                    let a = self.active.get(id)?;
-                    let same = a.robot.as_deref() == Some(robot.as_str())
-                        && a.planned_start == Some(*start);
-                    (!same).then(|| Move {
-                        booking_id: *id,
-                        robot: robot.clone(),
-                        start: *start,
-                    })
-                }
-                Key::New => None,
-            })
-            .collect()
-    }
-
-    fn candidate(&self, req: &BookingRequest, now: SimTime) -> Result<Candidate, String> {
-        let (start_loc, end_loc, duration_s) =
-            tasks::shape(&req.spec, &self.travel, &self.settings.durations).map_err(|r| r.0)?;
-        let window = tasks::window(
-            &req.when,
-            now,
-            self.settings.lead_s,
-            self.settings.asap_horizon_s,
-        )
-        .map_err(|r| r.0)?;
-        Ok(Candidate {
-            window,
-            duration_s,
-            start_loc,
-            end_loc,
-        })
-    }
-
-    /// Quotes a request: it fits (robot, start, end, and the moves it implies), or why not.
-    fn evaluate(
-        &self,
-        req: &BookingRequest,
-        now: SimTime,
-    ) -> Result<(String, SimTime, SimTime, Vec<Move>, i64), QuoteReply> {
-        let c = self
-            .candidate(req, now)
-            .map_err(|error| QuoteReply::Invalid { error })?;
-        match self.solve(
-            now,
-            Some(&c),
-            &BTreeSet::new(),
-            self.settings.solve_time_limit_s,
-        ) {
-            Fit::Placed(placed) => {
-                let (robot, start) = placed
-                    .get(&Key::New)
-                    .cloned()
-                    .expect("the new task is placed");
-                let end = start.plus_secs(c.duration_s as f64);
-                Ok((robot, start, end, self.moves(&placed), c.duration_s))
-            }
-            Fit::Impossible(why) => Err(self.does_not_fit(&c, now, why)),
-        }
-    }
-
-    fn does_not_fit(&self, c: &Candidate, now: SimTime, why: String) -> QuoteReply {
-        let reach_end = c.window.1.plus_secs(c.duration_s as f64);
-        let conflicts: Vec<u64> = self
-            .active
-            .values()
-            .filter(|a| match (a.planned_start, a.planned_end()) {
-                (Some(s), Some(e)) => s < reach_end && c.window.0 < e,
-                _ => false,
-            })
-            .map(|a| a.id)
-            .collect();
-        let online = self.robots.values().any(|r| self.schedulable(r, now));
-        let reason = if !online {
-            "no robot is online to take it".to_string()
-        } else if conflicts.is_empty() {
-            format!("it cannot fit in the requested time ({why})")
-        } else {
-            let list: Vec<String> = conflicts.iter().map(|id| format!("#{id}")).collect();
-            format!(
-                "every robot is busy then: it collides with booking{} {}",
-                if list.len() == 1 { "" } else { "s" },
-                list.join(", ")
-            )
-        };
-        let proposals = if online {
-            self.proposals(c, now)
-        } else {
-            Vec::new()
-        };
-        QuoteReply::DoesNotFit {
-            reason,
-            conflicts,
-            proposals,
-        }
-    }
-
-    /// The earliest start times on the proposal grid at which the request would fit.
-    fn proposals(&self, c: &Candidate, now: SimTime) -> Vec<SimTime> {
-        let step_ms = self.settings.proposal_step_s.max(60) * 1000;
-        let earliest = now.plus_secs(self.settings.lead_s as f64).max(c.window.0);
-        let mut t = SimTime((earliest.0 + step_ms - 1).div_euclid(step_ms) * step_ms);
-        let last = now.plus_secs(self.settings.proposal_horizon_s as f64);
-        let mut found = Vec::new();
-        while t <= last && found.len() < self.settings.proposals {
-            let probe = Candidate {
-                window: (t, t),
-                duration_s: c.duration_s,
-                start_loc: c.start_loc,
-                end_loc: c.end_loc,
-            };
-            let limit = (self.settings.solve_time_limit_s / 5.0).max(0.05);
-            if let Fit::Placed(_) = self.solve(now, Some(&probe), &BTreeSet::new(), limit) {
-                found.push(t);
-            }
-            t = SimTime(t.0 + step_ms);
-        }
-        found
+    fn ask_fits(&mut self, out: &mut Outputs) {
+        self.fits_stale = false;
+        let req = KbaseRequest::FitLegs(self.cal.request());
+        self.kbase(out, req, Pending::Fits);
     }
 
     // ----- applying schedules -----
-
-    /// Reschedules every active booking. When no schedule fits, abandons as few bookings as
-    /// it can (the newest first among equals) and tells their owners why.
-    fn replan(&mut self, now: SimTime, out: &mut Outputs) {
-        if !self.robots.values().any(|r| self.schedulable(r, now)) {
-            // No robot at all: keep every booking as it is until one comes back (or its window
-            // passes, which the next replan with a robot will tell its owner).
-            self.publish_plans(now, out);
-            return;
-        }
-        let none = BTreeSet::new();
-        let placed = match self.solve(now, None, &none, self.settings.solve_time_limit_s) {
-            Fit::Placed(p) => p,
-            Fit::Impossible(why) => {
-                let (dropped, placed) = self.fewest_to_abandon(now);
-                for id in dropped {
-                    self.abandon(id, &why, now, out);
-                }
-                placed
-            }
-        };
-        let moves = self.moves(&placed);
-        self.apply(moves, now, out);
-        self.publish_plans(now, out);
-    }
-
-    fn fewest_to_abandon(&self, now: SimTime) -> (Vec<u64>, BTreeMap<Key, (String, SimTime)>) {
-        let limit = (self.settings.solve_time_limit_s / 4.0).max(0.05);
-        let mut ids: Vec<u64> = self
-            .active
-            .values()
-            .filter(|a| a.executing_since.is_none())
-            .map(|a| a.id)
-            .collect();
-        ids.reverse(); // newest first
-        let try_skip = |skip: &BTreeSet<u64>| match self.solve(now, None, skip, limit) {
-            Fit::Placed(p) => Some(p),
-            Fit::Impossible(_) => None,
-        };
-        // Exhaustive over one and two bookings (bounded), then greedy, newest first.
-        for &a in &ids {
-            let skip = BTreeSet::from([a]);
-            if let Some(p) = try_skip(&skip) {
-                return (vec![a], p);
-            }
-        }
-        let mut tried = 0;
-        for (i, &a) in ids.iter().enumerate() {
-            for &b in &ids[i + 1..] {
-                tried += 1;
-                if tried > 200 {
-                    break;
-                }
-                let skip = BTreeSet::from([a, b]);
-                if let Some(p) = try_skip(&skip) {
-                    return (vec![a, b], p);
-                }
-            }
-        }
-        let mut skip = BTreeSet::new();
-        for &a in &ids {
-            skip.insert(a);
-            if let Some(p) = try_skip(&skip) {
-                return (skip.into_iter().collect(), p);
-            }
-        }
-        (ids, BTreeMap::new())
-    }
 
     fn abandon(&mut self, id: u64, why: &str, now: SimTime, out: &mut Outputs) {
         let Some(a) = self.active.remove(&id) else {
             return;
         };
-        let detail = format!("abandoned when the schedule became impossible: {why}");
+        let detail = format!("abandoned: {why}");
         let change = BookingChange::Aborted {
             reason: FailureReason::Aborted,
             detail: detail.clone(),
@@ -595,6 +517,7 @@ impl SchedulingCore {
             };
             a.robot = Some(m.robot.clone());
             a.planned_start = Some(m.start);
+            a.duration_s = m.duration_s;
             let end = m.start.plus_secs(a.duration_s as f64);
             let event = BookingEvent {
                 booking_id: a.id,
@@ -640,22 +563,32 @@ impl SchedulingCore {
                             spec: a.spec.clone(),
                             start: a.planned_start?,
                             end: a.planned_end()?,
-                            start_location: self.travel.names()[a.start_loc].clone(),
-                            end_location: self.travel.names()[a.end_loc].clone(),
+                            start_location: self.cal.nominal().names()[a.start_loc].clone(),
+                            end_location: self.cal.nominal().names()[a.end_loc].clone(),
                         })
                     })
                     .collect();
                 tasks.sort_by_key(|t| (t.start, t.booking_id));
+                let charges = self
+                    .charges
+                    .get(robot)
+                    .map(|cs| cs.iter().filter(|c| c.end > now).cloned().collect())
+                    .unwrap_or_default();
                 RobotPlan {
                     robot: robot.clone(),
                     stamp: now,
                     tasks,
+                    charges,
                 }
             })
             .collect()
     }
 
+    /// Publishes (and stores) every robot's plan, just made with the robots' latest charges.
     fn publish_plans(&mut self, now: SimTime, out: &mut Outputs) {
+        for r in self.robots.values_mut() {
+            r.planned_battery = r.battery;
+        }
         for plan in self.plans(now) {
             out.publish(keys::schedule(&plan.robot), &plan);
             self.next_request += 1;
@@ -678,20 +611,29 @@ impl SchedulingCore {
             };
             match op {
                 Op::Quote(req) => {
-                    let reply = match self.evaluate(&req, now) {
-                        Ok((robot, start, end, _, _)) => QuoteReply::Fits {
-                            booking_id: None,
-                            robot,
-                            start,
-                            end,
+                    let reply = match self.evaluate_now(&req, now, out) {
+                        Ok((_, placed)) => match placed.tasks.get(&Key::New) {
+                            Some((robot, start, d)) => QuoteReply::Fits {
+                                booking_id: None,
+                                robot: robot.clone(),
+                                start: *start,
+                                end: start.plus_secs(*d as f64),
+                            },
+                            None => Self::unplaced(),
                         },
                         Err(r) => r,
                     };
                     out.reply_once(query, keys::SCHEDULING_QUOTE, &reply);
                 }
-                Op::Book(req) => match self.evaluate(&req, now) {
-                    Ok((robot, start, end, moves, duration_s)) => {
-                        let c = self.candidate(&req, now).expect("evaluated already");
+                Op::Book(req) => match self.evaluate_now(&req, now, out) {
+                    Ok((c, placed)) => {
+                        let Some((robot, start, duration_s)) = placed.tasks.get(&Key::New).cloned()
+                        else {
+                            out.reply_once(query, keys::SCHEDULING_BOOK, &Self::unplaced());
+                            continue;
+                        };
+                        let end = start.plus_secs(duration_s as f64);
+                        let moves = self.moves(&placed);
                         let active = Active {
                             id: 0,
                             user: req.user.clone(),
@@ -725,6 +667,7 @@ impl SchedulingCore {
                                 query,
                                 active,
                                 moves,
+                                charges: placed.charges,
                             },
                         );
                     }
@@ -732,6 +675,14 @@ impl SchedulingCore {
                 },
                 Op::Cancel(req) => self.cancel(query, req, now, out),
             }
+        }
+    }
+
+    fn unplaced() -> QuoteReply {
+        QuoteReply::DoesNotFit {
+            reason: "the scheduler placed every booking but this one; ask again".into(),
+            conflicts: Vec::new(),
+            proposals: Vec::new(),
         }
     }
 
@@ -795,7 +746,7 @@ impl SchedulingCore {
                         tracing::Level::INFO,
                         format!("loaded {} active bookings", self.active.len()),
                     );
-                    self.replan(now, out);
+                    self.replan(now, "the scheduler restarted", out);
                 }
                 Err(e) => {
                     out.log(tracing::Level::WARN, format!("cannot load bookings: {e}"));
@@ -806,6 +757,7 @@ impl SchedulingCore {
                 query,
                 mut active,
                 moves,
+                charges,
             } => {
                 self.busy = false;
                 match decode::<KbaseReply<Booking>>("kbase", payload)
@@ -834,6 +786,7 @@ impl SchedulingCore {
                             },
                         );
                         self.active.insert(stored.id, active);
+                        self.charges = charges;
                         self.apply(moves, now, out);
                         self.publish_plans(now, out);
                         out.reply_once(query, keys::SCHEDULING_BOOK, &reply);
@@ -908,7 +861,7 @@ impl SchedulingCore {
                                 stamp: now,
                             },
                         );
-                        self.replan(now, out);
+                        self.replan(now, &format!("booking #{booking_id} was cancelled"), out);
                         out.reply_once(
                             query,
                             keys::SCHEDULING_CANCEL,
@@ -928,6 +881,39 @@ impl SchedulingCore {
                     ),
                 }
             }
+            Pending::Fits => match decode::<KbaseReply<Vec<TravelFit>>>("kbase", payload)
+                .map_err(|e| e.to_string())
+                .and_then(|r| r.into_result().map_err(|e| e.to_string()))
+            {
+                Ok(fits) => {
+                    let summary: Vec<String> = fits
+                        .iter()
+                        .map(|f| {
+                            format!(
+                                "{} {:?} {:.2} m/s + {:.1} s",
+                                f.robot, f.method, f.speed_mps, f.intercept_s
+                            )
+                        })
+                        .collect();
+                    if self.cal.update(fits) {
+                        out.log(
+                            tracing::Level::INFO,
+                            format!("travel times refitted: {}", summary.join("; ")),
+                        );
+                        if self.loaded {
+                            let cause = "the robots' travel times were refitted from their legs";
+                            self.replan(now, cause, out);
+                        }
+                    }
+                }
+                Err(e) => {
+                    out.log(
+                        tracing::Level::WARN,
+                        format!("cannot get the travel-time fits: {e}"),
+                    );
+                    self.fits_stale = true;
+                }
+            },
             Pending::Update { event } => {
                 if matches!(
                     decode::<KbaseReply<Booking>>("kbase", payload),
@@ -952,8 +938,12 @@ impl SchedulingCore {
             if b.status.is_final() {
                 continue;
             }
+            let table = match &b.robot {
+                Some(r) => self.cal.robot(r),
+                None => self.cal.slowest(),
+            };
             let Ok((start_loc, end_loc, duration_s)) =
-                tasks::shape(&b.spec, &self.travel, &self.settings.durations)
+                tasks::shape(&b.spec, table, &self.settings.durations)
             else {
                 continue;
             };
@@ -992,6 +982,7 @@ impl SchedulingCore {
                 }
             }
             TaskEvent::Done { booking_id, .. } | TaskEvent::Failed { booking_id, .. } => {
+                self.fits_stale = true;
                 let done = matches!(ev, TaskEvent::Done { .. });
                 if let Some(a) = self.active.remove(&booking_id) {
                     if done {
@@ -999,10 +990,12 @@ impl SchedulingCore {
                             r.location = a.end_loc;
                         }
                     }
-                    self.replan(now, out);
+                    self.replan(now, &format!("booking #{booking_id} ended"), out);
                 }
             }
-            TaskEvent::Step { .. } | TaskEvent::Leg { .. } => {}
+            // The executing manager records the leg; the next fit refresh picks it up.
+            TaskEvent::Leg { .. } => self.fits_stale = true,
+            TaskEvent::Step { .. } => {}
         }
     }
 }
@@ -1057,6 +1050,8 @@ impl Core for SchedulingCore {
                     TIMER_REPUBLISH,
                     now.plus_secs(self.settings.plan_republish_s as f64),
                 );
+                self.ask_fits(out);
+                out.timer(TIMER_FIT, now.plus_secs(self.settings.fit_refresh_s as f64));
             }
             Input::Query { id, key, payload } => {
                 let op = match key.as_str() {
@@ -1121,15 +1116,17 @@ impl Core for SchedulingCore {
                     return;
                 }
                 if key.ends_with("/task/event") {
-                    if let Ok(ev) = decode::<TaskEvent>(&key, &payload) {
+                    if let Some(ev) = crate::decode_or_log::<TaskEvent>(&key, &payload, out) {
                         self.on_task_event(&robot, ev, now, out);
                     }
                 } else if key.ends_with("/state") {
-                    if let Ok(s) = decode::<RobotState>(&key, &payload) {
-                        if let Some(loc) = self.travel.nearest(s.floor, s.pose.x, s.pose.y) {
-                            if let Some(r) = self.robots.get_mut(&robot) {
+                    if let Some(s) = crate::decode_or_log::<RobotState>(&key, &payload, out) {
+                        let loc = self.cal.nominal().nearest(s.floor, s.pose.x, s.pose.y);
+                        if let Some(r) = self.robots.get_mut(&robot) {
+                            if let Some(loc) = loc {
                                 r.location = loc;
                             }
+                            r.battery = Some(s.battery);
                         }
                     }
                 }
@@ -1167,17 +1164,20 @@ impl Core for SchedulingCore {
                     );
                 }
                 if changed && alive && self.loaded {
-                    self.replan(now, out);
+                    self.replan(now, &format!("{robot} came back online"), out);
                 }
             }
             Input::Timer { id } => match id {
                 TIMER_OVERRUN => {
-                    let overran = self.active.values().any(|a| {
+                    let overran = self.active.values().find(|a| {
                         a.executing_since.is_some()
                             && a.planned_end().is_some_and(|e| e.plus_secs(30.0) < now)
                     });
-                    if overran && self.loaded {
-                        self.replan(now, out);
+                    let cause = overran
+                        .map(|a| format!("booking #{} ran over its planned end", a.id))
+                        .or_else(|| self.battery_drifted());
+                    if let (Some(cause), true) = (cause, self.loaded) {
+                        self.replan(now, &cause, out);
                     }
                     out.timer(
                         TIMER_OVERRUN,
@@ -1196,7 +1196,26 @@ impl Core for SchedulingCore {
                     );
                 }
                 TIMER_RELOAD => self.handle(now, Input::Start, out),
-                TIMER_GRACE if self.loaded => self.replan(now, out),
+                TIMER_FIT => {
+                    if self.fits_stale {
+                        self.ask_fits(out);
+                    }
+                    out.timer(TIMER_FIT, now.plus_secs(self.settings.fit_refresh_s as f64));
+                }
+                TIMER_GRACE if self.loaded => {
+                    let gone: Vec<&str> = self
+                        .robots
+                        .iter()
+                        .filter(|(_, r)| !self.schedulable(r, now))
+                        .map(|(id, _)| id.as_str())
+                        .collect();
+                    let cause = match gone.as_slice() {
+                        [] => "a robot came back".to_string(),
+                        [one] => format!("{one} went offline"),
+                        many => format!("{} went offline", many.join(" and ")),
+                    };
+                    self.replan(now, &cause, out);
+                }
                 _ => {}
             },
             Input::Stop => {}

@@ -2,7 +2,8 @@
 //! interface, keeps every accepted booking scheduled on the robots, and publishes each robot's
 //! plan on `umr/schedule/{robot}`.
 //!
-//! - [`travel`]: the travel-time table between named locations that the schedules are built on;
+//! - [`travel`]: the travel-time tables between named locations that the schedules are built
+//!   on — the map's, and each robot's fitted to its recorded navigation legs;
 //! - [`tasks`]: how a booking becomes a scheduling task (its window and its duration);
 //! - [`core`]: the agent's logic, with no I/O.
 
@@ -10,14 +11,17 @@ pub mod core;
 pub mod tasks;
 pub mod travel;
 
-pub use crate::core::{RobotSetup, SchedulingCore, Settings};
+pub use crate::core::{BatteryModel, RobotSetup, SchedulingCore, Settings};
 pub use tasks::Durations;
-pub use travel::TravelTable;
+pub use travel::{Calibration, TravelTable};
 
 /// The scheduling core a system config describes: its `[agents.scheduling]` settings, the
 /// map's travel times and the config's robots at their docks.
 pub fn core_from_config(system: &umr_config::SystemConfig) -> anyhow::Result<SchedulingCore> {
     let settings: Settings = toml_settings(&system.agent("scheduling").settings, "scheduling")?;
+    settings
+        .validate()
+        .map_err(|e| anyhow::anyhow!("[agents.scheduling]: {e}"))?;
     let travel = TravelTable::from_map(&system.map_path())?;
     let robots: Vec<RobotSetup> = system
         .robots
@@ -53,6 +57,22 @@ pub async fn run_from_config(
         stop,
     )
     .await
+}
+
+/// Decodes a bus message, or logs (warn) what was wrong with it, naming the key, and gives
+/// `None`: a bad message from another agent is that agent's bug to see, never a crash here.
+pub fn decode_or_log<T: serde::de::DeserializeOwned + umr_msgs::Validate>(
+    key: &str,
+    payload: &[u8],
+    out: &mut umr_agent::Outputs,
+) -> Option<T> {
+    match umr_msgs::decode::<T>(key, payload) {
+        Ok(m) => Some(m),
+        Err(e) => {
+            out.log(tracing::Level::WARN, format!("ignored a bad message: {e}"));
+            None
+        }
+    }
 }
 
 /// Parses an agent's settings table (the config's `[agents.NAME]` minus `restart`/`disabled`).

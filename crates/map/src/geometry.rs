@@ -16,7 +16,10 @@ impl Point {
     }
 
     pub fn dist(self, other: Point) -> f64 {
-        (self.x - other.x).hypot(self.y - other.y)
+        // Not `hypot`: map coordinates never overflow a square, and the planner calls this in
+        // its inner loops, where libm's careful `hypot` costs several times a square root.
+        let (dx, dy) = (self.x - other.x, self.y - other.y);
+        (dx * dx + dy * dy).sqrt()
     }
 
     pub fn is_finite(self) -> bool {

@@ -244,10 +244,13 @@ impl FloorGrid {
         // In cell units: the cell centre is (i + 0.5, j + 0.5).
         let far_from_centre = |i: i64, j: i64, t0: f64, t1: f64| {
             let (cx, cy) = (i as f64 + 0.5, j as f64 + 0.5);
-            let d0 = (fx + dx * t0 - cx).hypot(fy + dy * t0 - cy);
-            let d1 = (fx + dx * t1 - cx).hypot(fy + dy * t1 - cy);
-            d0.max(d1) * self.cell_m
+            let (ax, ay) = (fx + dx * t0 - cx, fy + dy * t0 - cy);
+            let (bx, by) = (fx + dx * t1 - cx, fy + dy * t1 - cy);
+            (ax * ax + ay * ay).max(bx * bx + by * by).sqrt() * self.cell_m
         };
+        // A point of the cell is at most half its diagonal (0.707 cells) from the centre: a
+        // cell this clear passes whatever part of it the segment crosses.
+        let surely_clear = (floor + 0.75 * self.cell_m) as f32;
         // At most one step per cell boundary crossed, plus slack for rounding.
         let max_steps = (ei - i).unsigned_abs() + (ej - j).unsigned_abs() + 2;
         for _ in 0..=max_steps {
@@ -256,7 +259,9 @@ impl FloorGrid {
                 return false;
             }
             let k = self.index(i as usize, j as usize);
-            if (self.dist[k] as f64) - far_from_centre(i, j, t_in, t_out) < floor {
+            if self.dist[k] < surely_clear
+                && (self.dist[k] as f64) - far_from_centre(i, j, t_in, t_out) < floor
+            {
                 return false;
             }
             if t_out >= 1.0 || (i == ei && j == ej) {

@@ -20,6 +20,7 @@ pub mod load;
 pub mod model;
 pub mod office;
 pub mod plan;
+pub mod search;
 pub mod svg;
 pub mod travel;
 
@@ -30,4 +31,5 @@ pub use model::{
     HeightBand, Location, LocationKind, Wall,
 };
 pub use plan::{Blocker, Leg, NavMap, Path, Place, PlanError, PlannerConfig};
+pub use search::Search;
 pub use travel::{TravelTimes, UnknownLocation};

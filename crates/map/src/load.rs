@@ -700,7 +700,7 @@ impl Checker {
     }
 
     fn geometry(&mut self, b: &Building, config: &PlannerConfig) {
-        let nav = NavMap::build(b, config);
+        let nav = NavMap::build_unindexed(b, config);
         let need = config.required_clearance_m();
         for l in b.locations() {
             let item = format!("location {:?}", l.name);

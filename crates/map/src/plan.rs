@@ -25,6 +25,14 @@ use serde::Serialize;
 use crate::geometry::{bounds_of, Point, Rect, Shape};
 use crate::grid::{tangent_at_corner, FloorGrid, NO_COMPONENT};
 use crate::model::{Building, Floor};
+use crate::search::{
+    find_pockets, link_parents, pocket_at, Heuristic, Landmarks, LobbyLink, Pocket, Search,
+    NO_POCKET, SCRATCH,
+};
+
+/// How many ALT landmarks the search keeps (each one costs a Dijkstra over the building when
+/// the map is built and 8 bytes per node).
+const LANDMARKS: usize = 12;
 
 /// The robot and the planner's resolution. The defaults describe a CoBot-like robot: 0.25 m
 /// radius, 1 m tall, driving 0.6 m/s on average.
@@ -188,6 +196,14 @@ pub struct NavMap {
     pub(crate) location_names: Vec<String>,
     /// The roadmap nodes of each floor (contiguous, in floor order).
     pub(crate) floor_nodes: Vec<std::ops::Range<usize>>,
+    /// Dead-end rooms (see [`crate::search`]), each floor's smallest first.
+    pockets: Vec<Pocket>,
+    /// The innermost pocket of each node, or [`NO_POCKET`].
+    node_pocket: Vec<u32>,
+    /// The elevator lobbies, for the search's lower bound across floors.
+    lobbies: Vec<LobbyLink>,
+    /// ALT lower bounds (see [`crate::search`]).
+    landmarks: Landmarks,
 }
 
 /// The places reachable from some start (see [`NavMap::reachable_from`]).
@@ -209,7 +225,7 @@ impl Reach<'_> {
 }
 
 #[derive(PartialEq)]
-struct QueueItem {
+pub(crate) struct QueueItem {
     f: f64,
     g: f64,
     node: u32,
@@ -286,8 +302,17 @@ impl UnionFind {
 }
 
 impl NavMap {
-    /// Builds grids and roadmap for every floor of `b`.
+    /// Builds grids and roadmap for every floor of `b`, and the search's index (dead-end
+    /// rooms, lower bounds).
     pub fn build(b: &Building, config: &PlannerConfig) -> NavMap {
+        let mut nav = Self::build_unindexed(b, config);
+        nav.index_for_search(b);
+        nav
+    }
+
+    /// Grids and roadmap only: enough for the loader's checks (clearance, reachability);
+    /// its searches are correct but slower.
+    pub(crate) fn build_unindexed(b: &Building, config: &PlannerConfig) -> NavMap {
         let need = config.required_clearance_m();
         let mut floors = Vec::new();
         for f in &b.floors {
@@ -320,6 +345,10 @@ impl NavMap {
             locations: HashMap::new(),
             location_names: Vec::new(),
             floor_nodes: Vec::new(),
+            pockets: Vec::new(),
+            node_pocket: Vec::new(),
+            lobbies: Vec::new(),
+            landmarks: Landmarks::default(),
         };
         for (fi, f) in b.floors.iter().enumerate() {
             nav.build_roadmap(fi, f);
@@ -345,6 +374,96 @@ impl NavMap {
             }
         }
         nav
+    }
+
+    /// The search's structures: elevator lobbies with their rides, and the pockets (dead-end
+    /// rooms) of every floor with each node's pocket.
+    fn index_for_search(&mut self, b: &Building) {
+        let ride_nodes: Vec<u32> = (0..self.nodes.len() as u32)
+            .filter(|&k| self.adj[k as usize].iter().any(|e| e.ride.is_some()))
+            .collect();
+        self.lobbies = ride_nodes
+            .iter()
+            .map(|&k| LobbyLink {
+                floor: self.nodes[k as usize].floor,
+                at: self.nodes[k as usize].p,
+                rides: self.adj[k as usize]
+                    .iter()
+                    .filter(|e| e.ride.is_some())
+                    .filter_map(|e| {
+                        let to = ride_nodes.iter().position(|&r| r == e.to)?;
+                        Some((to, e.time_s))
+                    })
+                    .collect(),
+            })
+            .collect();
+        let mut pockets = Vec::new();
+        for (fi, f) in b.floors.iter().enumerate() {
+            let keep_open: Vec<Point> = self
+                .lobbies
+                .iter()
+                .filter(|l| l.floor == fi)
+                .map(|l| l.at)
+                .collect();
+            pockets.extend(find_pockets(
+                &self.floors[fi].grid,
+                fi,
+                &f.doors,
+                &keep_open,
+            ));
+        }
+        let grids: Vec<&FloorGrid> = self.floors.iter().map(|f| &f.grid).collect();
+        link_parents(&mut pockets, &grids);
+        self.node_pocket = self
+            .nodes
+            .iter()
+            .map(|n| pocket_at(&pockets, &self.floors[n.floor].grid, n.floor, n.p))
+            .collect();
+        self.pockets = pockets;
+        self.landmarks = Landmarks::build(&self.adj, LANDMARKS);
+        tracing::debug!(pockets = self.pockets.len(), "roadmap indexed for search");
+    }
+
+    /// The pocket holding `p` on floor index `fi` and every pocket around it.
+    fn pocket_chain(&self, fi: usize, p: Point, out: &mut Vec<u32>) {
+        let mut k = pocket_at(&self.pockets, &self.floors[fi].grid, fi, p);
+        while k != NO_POCKET && !out.contains(&k) {
+            out.push(k);
+            k = self.pockets[k as usize].parent;
+        }
+    }
+
+    /// Number of dead-end rooms the search skips when they hold neither end, for reports.
+    pub fn pocket_count(&self) -> usize {
+        self.pockets.len()
+    }
+
+    #[cfg(test)]
+    pub(crate) fn pocket_at_point(&self, level: i32, p: Point) -> u32 {
+        let fi = self.floor_index(level).expect("a floor of the map");
+        pocket_at(&self.pockets, &self.floors[fi].grid, fi, p)
+    }
+
+    /// The fast search's lower bound of the time between two named locations (lobby bound
+    /// and landmarks), for tests.
+    #[cfg(test)]
+    pub(crate) fn lower_bound_s(&self, from: &str, to: &str) -> Result<f64, PlanError> {
+        let (a, _) = self.locations[&self.place(from).map(|_| from.to_string())?];
+        let (g, _) = self.locations[to];
+        let goal = self.nodes[g as usize];
+        let h = Heuristic::new(
+            goal.floor,
+            goal.p,
+            self.config.speed_m_s,
+            self.floors.len(),
+            &self.lobbies,
+            true,
+        );
+        let n = self.nodes[a as usize];
+        let alt = self
+            .landmarks
+            .bound(a as usize, self.landmarks.row(g as usize));
+        Ok(h.at(n.floor, n.p).max(alt))
     }
 
     fn build_roadmap(&mut self, fi: usize, f: &Floor) {
@@ -641,6 +760,18 @@ impl NavMap {
         to: Place,
         blockers: &[Blocker],
     ) -> Result<Path, PlanError> {
+        self.plan_with(from, to, blockers, Search::Fast)
+    }
+
+    /// Like [`NavMap::plan_avoiding`] with a choice of search: [`Search::Reference`] is the
+    /// slow whole-building search the fast one is compared with.
+    pub fn plan_with(
+        &self,
+        from: Place,
+        to: Place,
+        blockers: &[Blocker],
+        search: Search,
+    ) -> Result<Path, PlanError> {
         let ff = self
             .floor_index(from.floor)
             .ok_or(PlanError::UnknownFloor(from.floor))?;
@@ -719,7 +850,19 @@ impl NavMap {
             Some(k) => k,
             None => self.attach(tf, to.at, &mut ov),
         };
-        match self.astar(s, g, &ov) {
+        let found = match search {
+            Search::Fast => {
+                let mut open = Vec::new();
+                self.pocket_chain(ff, start_pt, &mut open);
+                self.pocket_chain(tf, to.at, &mut open);
+                // Skipping pockets only ever loses a way in the rare map where a dead end's
+                // door is the only gap the roadmap found: then the full search decides.
+                self.astar(s, g, &ov, true, Some(&open))
+                    .or_else(|| self.astar(s, g, &ov, true, None))
+            }
+            Search::Reference => self.astar(s, g, &ov, false, None),
+        };
+        match found {
             Some(ids) => {
                 let legs = self.legs_from_nodes(&ids, &ov);
                 Ok(finish(legs))
@@ -867,27 +1010,57 @@ impl NavMap {
         id
     }
 
-    fn astar(&self, s: u32, g: u32, ov: &Overlay) -> Option<Vec<u32>> {
+    /// A* from `s` to `g` on the roadmap plus `ov`, on time. `across_floors`: the lower bound
+    /// through elevator lobbies (else the reference search's); `open_pockets`: skip every
+    /// pocket not listed (`None`: skip none).
+    fn astar(
+        &self,
+        s: u32,
+        g: u32,
+        ov: &Overlay,
+        across_floors: bool,
+        open_pockets: Option<&[u32]>,
+    ) -> Option<Vec<u32>> {
         let goal = self.node(g, ov);
-        let speed = self.config.speed_m_s;
-        let h = |n: Node| {
-            if n.floor == goal.floor {
-                n.p.dist(goal.p) / speed
-            } else {
-                0.0
+        let h = Heuristic::new(
+            goal.floor,
+            goal.p,
+            self.config.speed_m_s,
+            self.floors.len(),
+            &self.lobbies,
+            across_floors,
+        );
+        // ALT bounds hold on the roadmap with the goal added; a blocker's ring nodes could make
+        // a way the bounds do not know of, so they are left out then.
+        let goal_row: Option<Vec<f64>> =
+            (across_floors && ov.blockers.is_empty() && !self.landmarks.is_empty()).then(|| {
+                if g < ov.base {
+                    self.landmarks.row(g as usize).to_vec()
+                } else {
+                    let links = ov.adj.get(&g).map(Vec::as_slice).unwrap_or(&[]);
+                    self.landmarks.row_via(
+                        links
+                            .iter()
+                            .filter(|e| e.to < ov.base)
+                            .map(|e| (e.to, e.time_s)),
+                    )
+                }
+            });
+        let bound = |k: u32, n: Node| {
+            let lobby = h.at(n.floor, n.p);
+            match &goal_row {
+                Some(row) if k < ov.base => lobby.max(self.landmarks.bound(k as usize, row)),
+                _ => lobby,
             }
         };
-        let total = ov.base as usize + ov.nodes.len();
-        let mut best = vec![f64::INFINITY; total];
-        let mut prev = vec![u32::MAX; total];
-        let mut closed = vec![false; total];
-        let mut heap = BinaryHeap::new();
-        best[s as usize] = 0.0;
-        heap.push(QueueItem {
-            f: h(self.node(s, ov)),
-            g: 0.0,
-            node: s,
-        });
+        let skipped = |v: u32| {
+            open_pockets.is_some_and(|open| {
+                v < ov.base && {
+                    let p = self.node_pocket[v as usize];
+                    p != NO_POCKET && !open.contains(&p)
+                }
+            })
+        };
         let blocked_nodes: HashSet<u32> = if ov.blockers.is_empty() {
             HashSet::new()
         } else {
@@ -898,56 +1071,70 @@ impl NavMap {
                 })
                 .collect()
         };
-        while let Some(QueueItem { g: gu, node: u, .. }) = heap.pop() {
-            if closed[u as usize] {
-                continue;
+        let total = ov.base as usize + ov.nodes.len();
+        SCRATCH.with_borrow_mut(|sc| {
+            sc.reset(total);
+            let ns = self.node(s, ov);
+            let hs = bound(s, ns);
+            if !hs.is_finite() {
+                return None;
             }
-            if u == g {
-                let mut path = vec![g];
-                let mut k = g;
-                while k != s {
-                    k = prev[k as usize];
-                    path.push(k);
-                }
-                path.reverse();
-                return Some(path);
-            }
-            closed[u as usize] = true;
-            let nu = self.node(u, ov);
-            let base_edges: &[Edge] = if u < ov.base {
-                &self.adj[u as usize]
-            } else {
-                &[]
-            };
-            let extra = ov.adj.get(&u).map(Vec::as_slice).unwrap_or(&[]);
-            for e in base_edges.iter().chain(extra) {
-                let v = e.to;
-                if closed[v as usize] || blocked_nodes.contains(&v) {
+            sc.set(s, 0.0, u32::MAX);
+            sc.heap.push(QueueItem {
+                f: hs,
+                g: 0.0,
+                node: s,
+            });
+            while let Some(QueueItem { g: gu, node: u, .. }) = sc.heap.pop() {
+                if gu > sc.best(u) {
                     continue;
                 }
-                let ng = gu + e.time_s;
-                if ng >= best[v as usize] {
-                    continue;
+                if u == g {
+                    let mut path = vec![g];
+                    let mut k = g;
+                    while k != s {
+                        k = sc.prev(k);
+                        path.push(k);
+                    }
+                    path.reverse();
+                    return Some(path);
                 }
-                let nv = self.node(v, ov);
-                if e.ride.is_none()
-                    && !ov.blockers.is_empty()
-                    && u < ov.base
-                    && v < ov.base
-                    && !self.blockers_clear(nu.floor, nu.p, nv.p, ov)
-                {
-                    continue;
+                let nu = self.node(u, ov);
+                let base_edges: &[Edge] = if u < ov.base {
+                    &self.adj[u as usize]
+                } else {
+                    &[]
+                };
+                let extra = ov.adj.get(&u).map(Vec::as_slice).unwrap_or(&[]);
+                for e in base_edges.iter().chain(extra) {
+                    let v = e.to;
+                    let ng = gu + e.time_s;
+                    if ng >= sc.best(v) || skipped(v) || blocked_nodes.contains(&v) {
+                        continue;
+                    }
+                    let nv = self.node(v, ov);
+                    if e.ride.is_none()
+                        && !ov.blockers.is_empty()
+                        && u < ov.base
+                        && v < ov.base
+                        && !self.blockers_clear(nu.floor, nu.p, nv.p, ov)
+                    {
+                        continue;
+                    }
+                    let hv = bound(v, nv);
+                    if !hv.is_finite() {
+                        continue;
+                    }
+                    sc.set(v, ng, u);
+                    sc.heap.push(QueueItem {
+                        f: ng + hv,
+                        g: ng,
+                        node: v,
+                    });
                 }
-                best[v as usize] = ng;
-                prev[v as usize] = u;
-                heap.push(QueueItem {
-                    f: ng + h(nv),
-                    g: ng,
-                    node: v,
-                });
             }
-        }
-        None
+            None
+        })
     }
 
     /// The shortest path on the grid itself (8 neighbours, no corner cutting), smoothed like

@@ -5,7 +5,10 @@ use std::sync::OnceLock;
 
 use umr_map::office::generate_toml;
 use umr_map::plan::polyline_length;
-use umr_map::{Building, Leg, LocationKind, NavMap, PlannerConfig, TravelTimes};
+use umr_map::{
+    Blocker, Building, Leg, LocationKind, NavMap, Path, Place, PlannerConfig, Point, Search, Shape,
+    TravelTimes,
+};
 
 fn map_path() -> String {
     format!("{}/../../maps/office.toml", env!("CARGO_MANIFEST_DIR"))
@@ -171,4 +174,146 @@ fn paths_keep_the_robots_clearance() {
             }
         }
     }
+}
+
+/// The fast search (lower bounds across floors, dead-end rooms skipped) against the full
+/// whole-building search it replaced: never more than 1 % + 0.1 s slower, on random pairs of
+/// named locations and of free poses, on one floor and across floors, with and without
+/// blockers; every path keeps the robot's clearance.
+fn assert_close_to_reference(what: &str, fast: &Path, reference: &Path) {
+    assert!(
+        fast.travel_time_s <= reference.travel_time_s * 1.01 + 0.1,
+        "{what}: fast {} s, reference {} s",
+        fast.travel_time_s,
+        reference.travel_time_s
+    );
+    // Both are optimal on the same roadmap (up to smoothing): neither is much better.
+    assert!(
+        reference.travel_time_s <= fast.travel_time_s * 1.01 + 0.1,
+        "{what}: reference {} s, fast {} s",
+        reference.travel_time_s,
+        fast.travel_time_s
+    );
+}
+
+fn assert_keeps_clearance(nav: &NavMap, what: &str, p: &Path, blockers: &[Blocker]) {
+    let radius = nav.config().robot_radius_m;
+    for leg in &p.legs {
+        let Leg::Drive {
+            floor, waypoints, ..
+        } = leg
+        else {
+            continue;
+        };
+        for w in waypoints.windows(2) {
+            let n = (w[0].dist(w[1]) / 0.1).ceil().max(1.0) as usize;
+            for k in 0..=n {
+                let q = w[0].lerp(w[1], k as f64 / n as f64);
+                let c = nav.clearance_m(*floor, q, blockers);
+                assert!(c >= radius, "{what}: floor {floor} {q:?} clearance {c:.3}");
+            }
+        }
+    }
+}
+
+#[test]
+fn fast_search_matches_the_full_search_between_named_locations() {
+    let (_, nav, tt) = world();
+    let names = tt.names().to_vec();
+    for (a, c) in pairs(&names, 150, 0xfa57) {
+        let (pa, pc) = (nav.place(&a).unwrap(), nav.place(&c).unwrap());
+        let fast = nav.plan(pa, pc).unwrap();
+        let reference = nav.plan_with(pa, pc, &[], Search::Reference).unwrap();
+        let what = format!("{a} -> {c}");
+        assert_close_to_reference(&what, &fast, &reference);
+        assert_keeps_clearance(nav, &what, &fast, &[]);
+    }
+}
+
+#[test]
+fn fast_search_matches_the_full_search_between_free_poses() {
+    let (b, nav, _) = world();
+    let dock = b.docks().next().unwrap();
+    let reach = nav.reachable_from(dock.floor, dock.pose.point());
+    let mut s: u64 = 0x9e37_79b9;
+    let mut unit = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let levels: Vec<i32> = b.floors.iter().map(|f| f.level).collect();
+    let mut poses: Vec<Place> = Vec::new();
+    while poses.len() < 80 {
+        let level = levels[(unit() * levels.len() as f64) as usize % levels.len()];
+        let p = Point::new(unit() * 100.0, unit() * 50.0);
+        if nav.is_traversable(level, p) && reach.contains(level, p) {
+            poses.push(Place {
+                floor: level,
+                at: p,
+            });
+        }
+    }
+    let mut across = 0;
+    for w in poses.chunks(2) {
+        let (a, c) = (w[0], w[1]);
+        let fast = nav.plan(a, c).unwrap();
+        let reference = nav.plan_with(a, c, &[], Search::Reference).unwrap();
+        let what = format!("{a:?} -> {c:?}");
+        assert_close_to_reference(&what, &fast, &reference);
+        assert_keeps_clearance(nav, &what, &fast, &[]);
+        across += usize::from(a.floor != c.floor);
+    }
+    assert!(across >= 10, "{across} pairs across floors");
+}
+
+#[test]
+fn fast_search_matches_the_full_search_round_blockers() {
+    let (_, nav, tt) = world();
+    let names = tt.names().to_vec();
+    let mut compared = 0;
+    for (a, c) in pairs(&names, 40, 0xb10c) {
+        let (pa, pc) = (nav.place(&a).unwrap(), nav.place(&c).unwrap());
+        let free = nav.plan(pa, pc).unwrap();
+        // A trolley in the middle of the longest drive.
+        let Some((floor, pts)) = free
+            .legs
+            .iter()
+            .filter_map(|l| match l {
+                Leg::Drive {
+                    floor, waypoints, ..
+                } if waypoints.len() >= 2 => Some((*floor, waypoints)),
+                _ => None,
+            })
+            .max_by(|x, y| polyline_length(x.1).total_cmp(&polyline_length(y.1)))
+        else {
+            continue;
+        };
+        let (i, _) = pts
+            .windows(2)
+            .enumerate()
+            .max_by(|x, y| x.1[0].dist(x.1[1]).total_cmp(&y.1[0].dist(y.1[1])))
+            .unwrap();
+        let m = pts[i].lerp(pts[i + 1], 0.5);
+        if m.dist(pa.at) < 2.0 || m.dist(pc.at) < 2.0 {
+            continue;
+        }
+        let blockers = [Blocker {
+            floor,
+            shape: Shape::disc(m.x, m.y, 0.4),
+        }];
+        let fast = nav.plan_avoiding(pa, pc, &blockers);
+        let reference = nav.plan_with(pa, pc, &blockers, Search::Reference);
+        let what = format!("{a} -> {c} round {m:?}");
+        match (fast, reference) {
+            (Ok(f), Ok(r)) => {
+                assert_close_to_reference(&what, &f, &r);
+                assert_keeps_clearance(nav, &what, &f, &blockers);
+                compared += 1;
+            }
+            (Err(_), Err(_)) => {}
+            (f, r) => panic!("{what}: fast {f:?}, reference {r:?}"),
+        }
+    }
+    assert!(compared >= 20, "{compared}");
 }

@@ -6,6 +6,7 @@
 use std::fmt::Write as _;
 
 use serde::{Deserialize, Serialize};
+use toml::Spanned;
 
 use crate::model::{FurnitureKind, LocationKind};
 
@@ -23,6 +24,32 @@ pub struct BuildingFile {
     pub floors: Vec<FloorFile>,
     #[serde(default)]
     pub elevators: Vec<ElevatorFile>,
+    /// `[navigation]`: an optional hand-made navigation graph; absent, the planner derives
+    /// its roadmap from the walls.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub navigation: Option<NavigationFile>,
+}
+
+/// `[navigation]`: nodes placed by hand and the edges between them. Locations are nodes too,
+/// by name. Items keep their place in the text (`Spanned`) so problems can name the line.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct NavigationFile {
+    #[serde(default)]
+    pub nodes: Vec<Spanned<NavNodeFile>>,
+    /// `["a", "b"]`: a node id or location name at each end, both on the same floor.
+    #[serde(default)]
+    pub edges: Vec<Spanned<[String; 2]>>,
+}
+
+/// `{ id, floor, x, y }`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NavNodeFile {
+    pub id: String,
+    pub floor: i32,
+    pub x: f64,
+    pub y: f64,
 }
 
 /// `[[floors]]`.
@@ -259,6 +286,26 @@ pub fn to_toml(file: &BuildingFile, header: &str) -> String {
         }
         o.push_str("]\n");
     }
+    if let Some(nav) = &file.navigation {
+        o.push_str("\n[navigation]\nnodes = [\n");
+        for n in &nav.nodes {
+            let n = n.get_ref();
+            let _ = writeln!(
+                o,
+                "  {{ id = {}, floor = {}, x = {}, y = {} }},",
+                quote(&n.id),
+                n.floor,
+                num(n.x),
+                num(n.y)
+            );
+        }
+        o.push_str("]\nedges = [\n");
+        for e in &nav.edges {
+            let [a, b] = e.get_ref();
+            let _ = writeln!(o, "  [{}, {}],", quote(a), quote(b));
+        }
+        o.push_str("]\n");
+    }
     o
 }
 
@@ -377,6 +424,18 @@ mod tests {
                     lobby: "101".into(),
                 }],
             }],
+            navigation: Some(NavigationFile {
+                nodes: vec![Spanned::new(
+                    0..0,
+                    NavNodeFile {
+                        id: "n1".into(),
+                        floor: 1,
+                        x: 3.0,
+                        y: 2.5,
+                    },
+                )],
+                edges: vec![Spanned::new(0..0, ["n1".into(), "101".into()])],
+            }),
         };
         let text = to_toml(&file, "a header\n\nsecond line");
         let back: BuildingFile = toml::from_str(&text).unwrap();

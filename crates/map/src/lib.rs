@@ -13,6 +13,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod bench;
 pub mod file;
 pub mod geometry;
 pub mod grid;
@@ -28,7 +29,7 @@ pub use geometry::{Point, Pose, Rect, Shape};
 pub use load::{load, load_with, MapError, Problem, Severity};
 pub use model::{
     Building, Door, Elevator, ElevatorStop, Floor, Furniture, FurnitureKind, FurniturePart,
-    HeightBand, Location, LocationKind, Wall,
+    HeightBand, Location, LocationKind, NavEdge, NavGraph, NavNode, Wall,
 };
 pub use plan::{Blocker, Leg, NavMap, Path, Place, PlanError, PlannerConfig};
 pub use search::Search;

@@ -11,11 +11,11 @@ use std::collections::{HashMap, HashSet};
 use std::fmt;
 use std::path::Path;
 
-use crate::file::{BuildingFile, FurnitureFile, PartFile, Side, FORMAT_VERSION};
+use crate::file::{BuildingFile, FurnitureFile, NavigationFile, PartFile, Side, FORMAT_VERSION};
 use crate::geometry::{Point, Pose, Rect, Shape};
 use crate::model::{
     Building, Door, Elevator, ElevatorStop, Floor, Furniture, FurnitureKind, FurniturePart,
-    HeightBand, Location, LocationKind, Wall,
+    HeightBand, Location, LocationKind, NavEdge, NavGraph, NavNode, Wall,
 };
 use crate::plan::{NavMap, PlannerConfig};
 
@@ -119,7 +119,7 @@ pub fn parse(text: &str, source: &str, config: &PlannerConfig) -> Result<Loaded,
         file: source.to_string(),
         message: e.to_string().trim_end().to_string(),
     })?;
-    from_file(&raw, source, config)
+    check(&raw, source, config, Some(text))
 }
 
 /// Checks a parsed file and builds the [`Building`].
@@ -128,9 +128,27 @@ pub fn from_file(
     source: &str,
     config: &PlannerConfig,
 ) -> Result<Loaded, MapError> {
+    check(raw, source, config, None)
+}
+
+/// [`from_file`], with the file's text when there is one, so problems can name lines.
+fn check(
+    raw: &BuildingFile,
+    source: &str,
+    config: &PlannerConfig,
+    text: Option<&str>,
+) -> Result<Loaded, MapError> {
+    let line_starts = text.map_or_else(Vec::new, |t| {
+        std::iter::once(0)
+            .chain(t.match_indices('\n').map(|(i, _)| i + 1))
+            .collect()
+    });
     let mut c = Checker {
         file: source.to_string(),
         problems: Vec::new(),
+        line_starts,
+        node_items: HashMap::new(),
+        edge_items: Vec::new(),
     };
     let building = c.structure(raw);
     if count_errors(&c.problems) == 0 {
@@ -151,6 +169,11 @@ pub fn from_file(
 struct Checker {
     file: String,
     problems: Vec<Problem>,
+    /// Byte offset of each line of the file's text (empty without a text).
+    line_starts: Vec<usize>,
+    /// How problems name the navigation graph's nodes (by id) and edges (in model order).
+    node_items: HashMap<String, String>,
+    edge_items: Vec<String>,
 }
 
 fn rect_of(v: &[f64; 4]) -> Rect {
@@ -388,10 +411,225 @@ impl Checker {
                 "the building has no location of kind \"dock\" (the robots' home)",
             );
         }
+        let navigation = raw
+            .navigation
+            .as_ref()
+            .map(|n| self.navigation(n, &levels, &names));
         Building {
             name: raw.name.clone(),
             floors,
             elevators,
+            navigation,
+        }
+    }
+
+    /// ` (line N)` for a span of the file's text, or nothing without a text.
+    fn line(&self, span: std::ops::Range<usize>) -> String {
+        if self.line_starts.is_empty() || span.is_empty() {
+            return String::new();
+        }
+        let line = self.line_starts.partition_point(|&s| s <= span.start);
+        format!(" (line {line})")
+    }
+
+    /// The `[navigation]` section: ids, floors, numbers and the edges' ends.
+    fn navigation(
+        &mut self,
+        raw: &NavigationFile,
+        levels: &HashSet<i32>,
+        names: &HashMap<String, i32>,
+    ) -> NavGraph {
+        let mut nodes = Vec::new();
+        let mut floor_of: HashMap<String, i32> = HashMap::new();
+        for (i, sn) in raw.nodes.iter().enumerate() {
+            let n = sn.get_ref();
+            let item = format!(
+                "navigation node #{} {:?}{}",
+                i + 1,
+                n.id,
+                self.line(sn.span())
+            );
+            let lv = levels.contains(&n.floor).then_some(n.floor);
+            if n.id.trim().is_empty() {
+                self.err(lv, item, "the node has no id");
+            } else if lv.is_none() {
+                self.err(None, item, format!("floor {} does not exist", n.floor));
+            } else if let Some(lf) = names.get(&n.id) {
+                self.err(
+                    lv,
+                    item,
+                    format!("the id is also the name of a location (on floor {lf}); edges name both, so they must differ"),
+                );
+            } else if floor_of.contains_key(&n.id) {
+                self.err(lv, item, "another navigation node has the same id");
+            } else if !(n.x.is_finite() && n.y.is_finite()) {
+                self.err(lv, item, "non-finite coordinate");
+            } else {
+                floor_of.insert(n.id.clone(), n.floor);
+                self.node_items.insert(n.id.clone(), item);
+                nodes.push(NavNode {
+                    id: n.id.clone(),
+                    floor: n.floor,
+                    at: Point::new(n.x, n.y),
+                });
+            }
+        }
+        let mut edges = Vec::new();
+        let mut seen: HashSet<(String, String)> = HashSet::new();
+        for (i, se) in raw.edges.iter().enumerate() {
+            let [a, b] = se.get_ref();
+            let item = format!(
+                "navigation edge #{} [{a:?}, {b:?}]{}",
+                i + 1,
+                self.line(se.span())
+            );
+            let end = |x: &str| floor_of.get(x).or_else(|| names.get(x)).copied();
+            let (fa, fb) = (end(a), end(b));
+            for (name, f) in [(a, fa), (b, fb)] {
+                if f.is_none() {
+                    self.err(
+                        None,
+                        &item,
+                        format!("unknown node {name:?}: neither a navigation node nor a location"),
+                    );
+                }
+            }
+            let (Some(fa), Some(fb)) = (fa, fb) else {
+                continue;
+            };
+            if a == b {
+                self.err(Some(fa), item, "the edge joins a node to itself");
+            } else if fa != fb {
+                self.err(
+                    None,
+                    item,
+                    format!("{a:?} is on floor {fa} and {b:?} on floor {fb}: floors are joined by elevators, not edges"),
+                );
+            } else {
+                let key = if a < b {
+                    (a.clone(), b.clone())
+                } else {
+                    (b.clone(), a.clone())
+                };
+                if !seen.insert(key) {
+                    self.warn(Some(fa), item, "the same two nodes are joined again");
+                    continue;
+                }
+                self.edge_items.push(item);
+                edges.push(NavEdge {
+                    floor: fa,
+                    a: a.clone(),
+                    b: b.clone(),
+                });
+            }
+        }
+        NavGraph { nodes, edges }
+    }
+
+    /// The navigation graph on the floors: nodes clear of obstacles, edges driveable with the
+    /// planner's clearance, every location connected to the first dock.
+    fn navigation_geometry(
+        &mut self,
+        b: &Building,
+        g: &NavGraph,
+        nav: &NavMap,
+        config: &PlannerConfig,
+    ) {
+        let need = config.required_clearance_m();
+        for n in &g.nodes {
+            let item = self
+                .node_items
+                .get(&n.id)
+                .cloned()
+                .unwrap_or_else(|| format!("navigation node {:?}", n.id));
+            let exact = nav.exact_clearance_m(n.floor, n.at);
+            if exact < config.robot_radius_m {
+                let what = nav
+                    .nearest_obstacle_name(n.floor, n.at)
+                    .unwrap_or_else(|| "an obstacle".into());
+                self.err(
+                    Some(n.floor),
+                    item,
+                    format!(
+                        "the node ({:.2}, {:.2}) is inside or too close to {what}: {exact:.2} m from it, the robot's radius is {:.2} m",
+                        n.at.x, n.at.y, config.robot_radius_m
+                    ),
+                );
+            } else if !nav.is_traversable(n.floor, n.at) {
+                self.err(
+                    Some(n.floor),
+                    item,
+                    format!(
+                        "the node ({:.2}, {:.2}) has {exact:.2} m clearance; the planner needs {need:.2} m (robot radius + margin)",
+                        n.at.x, n.at.y
+                    ),
+                );
+            }
+        }
+        let at = |name: &str| {
+            g.nodes
+                .iter()
+                .find(|n| n.id == name)
+                .map(|n| n.at)
+                .or_else(|| b.location(name).map(|l| l.pose.point()))
+        };
+        for (e, item) in g.edges.iter().zip(self.edge_items.clone()) {
+            let (Some(pa), Some(pb)) = (at(&e.a), at(&e.b)) else {
+                continue;
+            };
+            let Some(grid) = nav.grid(e.floor) else {
+                continue;
+            };
+            if grid.segment_free(pa, pb) {
+                continue;
+            }
+            let (c, what) = nav
+                .nearest_obstacle_to_segment(e.floor, pa, pb)
+                .unwrap_or((0.0, "an obstacle".into()));
+            let how = if c < 1e-9 {
+                "goes through"
+            } else {
+                "passes too close to"
+            };
+            self.err(
+                Some(e.floor),
+                item,
+                format!(
+                    "the straight drive from {:?} to {:?} {how} {what} ({c:.2} m from it); edges must keep {:.2} m",
+                    e.a,
+                    e.b,
+                    grid.guaranteed_clearance_m()
+                ),
+            );
+        }
+        if count_errors(&self.problems) > 0 {
+            return;
+        }
+        let Some(dock) = b.docks().next() else {
+            return;
+        };
+        let reached = nav.roadmap_reach(&dock.name);
+        for l in b.locations() {
+            if !nav.roadmap_node(&l.name).is_some_and(|k| reached[k]) {
+                self.err(
+                    Some(l.floor),
+                    format!("location {:?}", l.name),
+                    format!(
+                        "not connected to the navigation graph: no chain of edges (and elevators) joins it to the dock {:?}",
+                        dock.name
+                    ),
+                );
+            }
+        }
+        for n in &g.nodes {
+            if !nav.roadmap_node(&n.id).is_some_and(|k| reached[k]) {
+                let item = self.node_items.get(&n.id).cloned().unwrap_or_default();
+                self.warn(
+                    Some(n.floor),
+                    item,
+                    format!("no chain of edges joins it to the dock {:?}", dock.name),
+                );
+            }
         }
     }
 
@@ -728,6 +966,9 @@ impl Checker {
                     ),
                 );
             }
+        }
+        if let Some(g) = &b.navigation {
+            self.navigation_geometry(b, g, &nav, config);
         }
         if count_errors(&self.problems) > 0 {
             return;
@@ -1073,6 +1314,219 @@ mod tests {
     fn wrong_format_version_is_refused() {
         let p = problems(&edited("format = 1", "format = 2"));
         assert!(has(&p, None, "format", "not supported"), "{p:?}");
+    }
+
+    const GRAPH: &str = include_str!("../tests/fixtures/hand_graph.toml");
+
+    /// `GRAPH` with `from` replaced by `to` (which must occur).
+    fn graph_edited(from: &str, to: &str) -> String {
+        assert!(GRAPH.contains(from), "fixture lacks {from:?}");
+        GRAPH.replacen(from, to, 1)
+    }
+
+    /// The 1-based line of the first occurrence of `needle` in `text`.
+    fn line_of(text: &str, needle: &str) -> usize {
+        text[..text.find(needle).expect("needle in text")]
+            .matches('\n')
+            .count()
+            + 1
+    }
+
+    #[test]
+    fn a_hand_made_navigation_graph_loads() {
+        let l = check(GRAPH).unwrap();
+        assert!(l.warnings.is_empty(), "{:?}", l.warnings);
+        let g = l.building.navigation.expect("the graph is kept");
+        assert_eq!(g.nodes.len(), 5);
+        assert_eq!(g.edges.len(), 8);
+        assert_eq!(g.nodes[1].id, "door1");
+        assert_eq!(g.nodes[1].at, Point::new(6.0, 4.0));
+        assert_eq!((g.edges[4].floor, g.edges[4].a.as_str()), (1, "e1"));
+    }
+
+    #[test]
+    fn graph_edges_to_unknown_nodes_name_the_edge_and_its_line() {
+        let text = graph_edited("[\"e1\", \"101\"]", "[\"e1\", \"nowhere\"]");
+        let p = problems(&text);
+        let line = line_of(&text, "[\"e1\", \"nowhere\"]");
+        let item = format!("navigation edge #5 [\"e1\", \"nowhere\"] (line {line})");
+        assert!(
+            has(
+                &p,
+                None,
+                &item,
+                "unknown node \"nowhere\": neither a navigation node nor a location"
+            ),
+            "{p:?}"
+        );
+        let shown = check(&text).unwrap_err().to_string();
+        assert!(
+            shown.contains(&format!("t.toml: {item}: unknown node")),
+            "{shown}"
+        );
+    }
+
+    #[test]
+    fn graph_edges_through_walls_are_reported() {
+        let text = graph_edited(
+            "[\"e1\", \"101\"],",
+            "[\"e1\", \"101\"],\n  [\"dock-1\", \"101\"],",
+        );
+        let p = problems(&text);
+        let line = line_of(&text, "[\"dock-1\", \"101\"]");
+        assert!(
+            has(
+                &p,
+                Some(1),
+                &format!("navigation edge #6 [\"dock-1\", \"101\"] (line {line})"),
+                "goes through wall #5"
+            ),
+            "{p:?}"
+        );
+        // Through the doorway but 0.2 m from its jamb: too close.
+        let text = graph_edited(
+            "  { id = \"w2\"",
+            "  { id = \"a\", floor = 1, x = 5.5, y = 3.7 },\n  { id = \"b\", floor = 1, x = 6.5, y = 3.7 },\n  { id = \"w2\"",
+        )
+        .replacen("  [\"lobby-2\"", "  [\"a\", \"b\"],\n  [\"lobby-2\"", 1);
+        let p = problems(&text);
+        assert!(
+            has(
+                &p,
+                Some(1),
+                "navigation edge #6 [\"a\", \"b\"]",
+                "passes too close to wall #5 (0.20 m from it)"
+            ),
+            "{p:?}"
+        );
+        assert_eq!(p.len(), 1, "{p:?}");
+    }
+
+    #[test]
+    fn graph_nodes_inside_obstacles_are_reported() {
+        let text = graph_edited("x = 7.5, y = 4.0", "x = 9.0, y = 1.0");
+        let p = problems(&text);
+        let line = line_of(&text, "{ id = \"e1\"");
+        assert!(
+            has(
+                &p,
+                Some(1),
+                &format!("navigation node #3 \"e1\" (line {line})"),
+                "inside or too close to furniture \"101-desk\""
+            ),
+            "{p:?}"
+        );
+        let p = problems(&graph_edited("x = 3.0, y = 4.0 }", "x = 3.0, y = 0.3 }"));
+        assert!(
+            has(
+                &p,
+                Some(1),
+                "navigation node #1 \"w1\"",
+                "the planner needs 0.35 m"
+            ),
+            "{p:?}"
+        );
+    }
+
+    #[test]
+    fn locations_the_graph_does_not_reach_are_reported() {
+        let p = problems(&graph_edited("  [\"e1\", \"101\"],\n", ""));
+        assert!(
+            has(
+                &p,
+                Some(1),
+                "location \"101\"",
+                "not connected to the navigation graph"
+            ),
+            "{p:?}"
+        );
+        assert!(!has(&p, Some(2), "location \"201\"", ""), "{p:?}");
+        // Floor 2 hangs on the elevator: without it, its places are cut off.
+        let cut = GRAPH.find("[[elevators]]").unwrap();
+        let nav_at = GRAPH.find("[navigation]").unwrap();
+        let text = format!("{}{}", &GRAPH[..cut], &GRAPH[nav_at..]);
+        let p = problems(&text);
+        assert!(
+            has(
+                &p,
+                Some(2),
+                "location \"201\"",
+                "not connected to the navigation graph"
+            ),
+            "{p:?}"
+        );
+    }
+
+    #[test]
+    fn bad_graph_ids_floors_and_edges_are_reported() {
+        let text = graph_edited("{ id = \"w2\", floor = 2", "{ id = \"w2\", floor = 5")
+            .replacen("{ id = \"door1\"", "{ id = \"w1\"", 1)
+            .replacen("{ id = \"door2\"", "{ id = \"201\"", 1)
+            .replacen("[\"dock-1\", \"w1\"]", "[\"dock-1\", \"dock-1\"]", 1)
+            .replacen("[\"lobby-1\", \"w1\"]", "[\"lobby-1\", \"lobby-2\"]", 1);
+        let p = problems(&text);
+        assert!(
+            has(
+                &p,
+                None,
+                "navigation node #4 \"w2\"",
+                "floor 5 does not exist"
+            ),
+            "{p:?}"
+        );
+        assert!(
+            has(&p, Some(1), "navigation node #2 \"w1\"", "same id"),
+            "{p:?}"
+        );
+        assert!(
+            has(
+                &p,
+                Some(2),
+                "navigation node #5 \"201\"",
+                "also the name of a location"
+            ),
+            "{p:?}"
+        );
+        assert!(
+            has(&p, Some(1), "navigation edge #1", "joins a node to itself"),
+            "{p:?}"
+        );
+        assert!(
+            has(
+                &p,
+                None,
+                "navigation edge #2",
+                "floors are joined by elevators, not edges"
+            ),
+            "{p:?}"
+        );
+        let p = problems(&graph_edited("x = 3.0, y = 4.0 }", "x = nan, y = 4.0 }"));
+        assert!(
+            has(&p, Some(1), "navigation node #1 \"w1\"", "non-finite"),
+            "{p:?}"
+        );
+        let err = check(&graph_edited(
+            "{ id = \"w1\", floor = 1,",
+            "{ id = \"w1\", level = 1,",
+        ))
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("t.toml") && err.contains("level"), "{err}");
+    }
+
+    #[test]
+    fn a_repeated_graph_edge_is_a_warning() {
+        let l = check(&graph_edited(
+            "[\"e1\", \"101\"],",
+            "[\"e1\", \"101\"],\n  [\"101\", \"e1\"],",
+        ))
+        .unwrap();
+        assert_eq!(l.warnings.len(), 1, "{:?}", l.warnings);
+        assert!(
+            l.warnings[0].message.contains("joined again"),
+            "{:?}",
+            l.warnings
+        );
     }
 
     #[test]

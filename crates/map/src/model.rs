@@ -27,6 +27,36 @@ pub struct Building {
     pub floors: Vec<Floor>,
     /// Elevators joining floors.
     pub elevators: Vec<Elevator>,
+    /// A hand-made navigation graph, if the file has one: the planner then uses it instead of
+    /// the roadmap it derives from the walls.
+    pub navigation: Option<NavGraph>,
+}
+
+/// A hand-made navigation graph (the file's `[navigation]`). Named locations are nodes of it
+/// too, by name; elevators join their lobbies as always.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NavGraph {
+    pub nodes: Vec<NavNode>,
+    /// Each edge joins two nodes of one floor, by node id or location name.
+    pub edges: Vec<NavEdge>,
+}
+
+/// A node of a [`NavGraph`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NavNode {
+    /// Unique among nodes and location names.
+    pub id: String,
+    pub floor: i32,
+    pub at: Point,
+}
+
+/// An edge of a [`NavGraph`]: a straight drive between `a` and `b` (node ids or location
+/// names) on `floor`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NavEdge {
+    pub floor: i32,
+    pub a: String,
+    pub b: String,
 }
 
 /// One floor.

@@ -675,6 +675,7 @@ pub fn generate() -> BuildingFile {
         name: "Office building (after CMU Gates-Hillman Center)".into(),
         floors,
         elevators,
+        navigation: None,
     }
 }
 

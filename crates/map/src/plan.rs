@@ -24,7 +24,7 @@ use serde::Serialize;
 
 use crate::geometry::{bounds_of, Point, Rect, Shape};
 use crate::grid::{tangent_at_corner, FloorGrid, NO_COMPONENT};
-use crate::model::{Building, Floor};
+use crate::model::{Building, Floor, NavGraph};
 use crate::search::{
     find_pockets, link_parents, pocket_at, Heuristic, Landmarks, LobbyLink, Pocket, Search,
     NO_POCKET, SCRATCH,
@@ -204,6 +204,8 @@ pub struct NavMap {
     lobbies: Vec<LobbyLink>,
     /// ALT lower bounds (see [`crate::search`]).
     landmarks: Landmarks,
+    /// The roadmap is the file's hand-made navigation graph: node ids → nodes.
+    hand_made: Option<HashMap<String, u32>>,
 }
 
 /// The places reachable from some start (see [`NavMap::reachable_from`]).
@@ -349,9 +351,13 @@ impl NavMap {
             node_pocket: Vec::new(),
             lobbies: Vec::new(),
             landmarks: Landmarks::default(),
+            hand_made: b.navigation.as_ref().map(|_| HashMap::new()),
         };
         for (fi, f) in b.floors.iter().enumerate() {
-            nav.build_roadmap(fi, f);
+            match &b.navigation {
+                Some(g) => nav.graph_roadmap(fi, f, g),
+                None => nav.build_roadmap(fi, f),
+            }
         }
         // Elevators: an edge between every two lobbies of the same elevator.
         for (ei, e) in b.elevators.iter().enumerate() {
@@ -398,7 +404,13 @@ impl NavMap {
             })
             .collect();
         let mut pockets = Vec::new();
-        for (fi, f) in b.floors.iter().enumerate() {
+        // A hand-made graph may lead through a room and out again: no pockets then.
+        let floors_with_pockets = if self.hand_made.is_some() {
+            0
+        } else {
+            b.floors.len()
+        };
+        for (fi, f) in b.floors.iter().enumerate().take(floors_with_pockets) {
             let keep_open: Vec<Point> = self
                 .lobbies
                 .iter()
@@ -464,6 +476,80 @@ impl NavMap {
             .landmarks
             .bound(a as usize, self.landmarks.row(g as usize));
         Ok(h.at(n.floor, n.p).max(alt))
+    }
+
+    /// The roadmap of floor `fi` from a hand-made graph: its locations, then its nodes; its
+    /// edges as straight drives. (The loader has checked ids, floors and clearance.)
+    fn graph_roadmap(&mut self, fi: usize, f: &Floor, g: &NavGraph) {
+        let base = self.nodes.len();
+        let mut index: HashMap<&str, usize> = HashMap::new();
+        for l in &f.locations {
+            let k = self.nodes.len();
+            self.locations.insert(l.name.clone(), (k as u32, f.level));
+            self.location_names.push(l.name.clone());
+            index.insert(&l.name, k);
+            self.nodes.push(Node {
+                floor: fi,
+                p: l.pose.point(),
+            });
+        }
+        for n in g.nodes.iter().filter(|n| n.floor == f.level) {
+            let k = self.nodes.len();
+            index.insert(&n.id, k);
+            if let Some(ids) = &mut self.hand_made {
+                ids.insert(n.id.clone(), k as u32);
+            }
+            self.nodes.push(Node { floor: fi, p: n.at });
+        }
+        self.adj.resize(self.nodes.len(), Vec::new());
+        let speed = self.config.speed_m_s;
+        for e in g.edges.iter().filter(|e| e.floor == f.level) {
+            let (Some(&a), Some(&b)) = (index.get(e.a.as_str()), index.get(e.b.as_str())) else {
+                continue;
+            };
+            let d = self.nodes[a].p.dist(self.nodes[b].p);
+            for (u, v) in [(a, b), (b, a)] {
+                self.adj[u].push(Edge {
+                    to: v as u32,
+                    length_m: d,
+                    time_s: d / speed,
+                    ride: None,
+                });
+            }
+        }
+        self.floor_nodes.push(base..self.nodes.len());
+    }
+
+    /// Whether the roadmap is the file's hand-made navigation graph.
+    pub fn is_hand_made(&self) -> bool {
+        self.hand_made.is_some()
+    }
+
+    /// The roadmap node of a location or hand-made graph node, by name.
+    pub(crate) fn roadmap_node(&self, name: &str) -> Option<usize> {
+        self.locations
+            .get(name)
+            .map(|&(k, _)| k as usize)
+            .or_else(|| self.hand_made.as_ref()?.get(name).map(|&k| k as usize))
+    }
+
+    /// Which roadmap nodes a chain of edges and elevator rides joins to location `from`.
+    pub(crate) fn roadmap_reach(&self, from: &str) -> Vec<bool> {
+        let mut seen = vec![false; self.nodes.len()];
+        let Some(s) = self.roadmap_node(from) else {
+            return seen;
+        };
+        let mut stack = vec![s];
+        seen[s] = true;
+        while let Some(u) = stack.pop() {
+            for e in &self.adj[u] {
+                if !seen[e.to as usize] {
+                    seen[e.to as usize] = true;
+                    stack.push(e.to as usize);
+                }
+            }
+        }
+        seen
     }
 
     fn build_roadmap(&mut self, fi: usize, f: &Floor) {
@@ -644,6 +730,23 @@ impl NavMap {
         self.floor_index(level).map(|i| &self.floors[i].grid)
     }
 
+    /// The area the floors' grids cover (the same frame on every floor).
+    pub fn bounds(&self) -> Option<Rect> {
+        self.floors
+            .iter()
+            .map(|f| {
+                let g = &f.grid;
+                Rect::from_corners(
+                    g.origin,
+                    Point::new(
+                        g.origin.x + g.nx as f64 * g.cell_m,
+                        g.origin.y + g.ny as f64 * g.cell_m,
+                    ),
+                )
+            })
+            .reduce(|a, b| a.union(&b))
+    }
+
     /// Number of roadmap nodes and (directed) edges, for reports.
     pub fn roadmap_size(&self) -> (usize, usize) {
         (self.nodes.len(), self.adj.iter().map(Vec::len).sum())
@@ -705,6 +808,22 @@ impl NavMap {
             .map(|o| (o.shape.distance(p), &o.name))
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .map(|(_, n)| n.clone())
+    }
+
+    /// The obstacle nearest to the segment `a`–`b` on floor `level` and its exact distance.
+    pub fn nearest_obstacle_to_segment(
+        &self,
+        level: i32,
+        a: Point,
+        b: Point,
+    ) -> Option<(f64, String)> {
+        let fi = self.floor_index(level)?;
+        self.floors[fi]
+            .obstacles
+            .iter()
+            .map(|o| (o.shape.segment_distance(a, b), &o.name))
+            .min_by(|x, y| x.0.total_cmp(&y.0))
+            .map(|(d, n)| (d, n.clone()))
     }
 
     /// Every place reachable by driving (and riding elevators) from `p` on floor `level`.
@@ -968,12 +1087,11 @@ impl NavMap {
         let range = self.config.edge_range_m;
         let mut links = Vec::new();
         let try_within = |within: f64, links: &mut Vec<(u32, f64)>| {
-            let mut cand: Vec<(f64, u32)> = self
-                .nodes
+            let range = self.floor_nodes[fi].clone();
+            let mut cand: Vec<(f64, u32)> = self.nodes[range.clone()]
                 .iter()
-                .enumerate()
-                .filter(|(_, n)| n.floor == fi)
-                .map(|(k, n)| (n.p.dist(p), k as u32))
+                .zip(range)
+                .map(|(n, k)| (n.p.dist(p), k as u32))
                 .chain(
                     ov.nodes
                         .iter()
@@ -994,6 +1112,10 @@ impl NavMap {
         try_within(range, &mut links);
         if links.is_empty() {
             try_within(range * 4.0, &mut links);
+        }
+        if links.is_empty() && self.hand_made.is_some() {
+            // A hand-made graph's nodes may be far apart: any node in sight will do.
+            try_within(f64::INFINITY, &mut links);
         }
         ov.nodes.push(Node { floor: fi, p });
         let speed = self.config.speed_m_s;

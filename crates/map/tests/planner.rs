@@ -252,3 +252,54 @@ fn bad_endpoints_are_refused() {
         Err(PlanError::UnknownLocation(_))
     ));
 }
+
+/// A map with a hand-made navigation graph: the planner drives along it (smoothed), the
+/// oracle's times are its edges' lengths, and poses off the graph join it.
+#[test]
+fn a_hand_made_graph_replaces_the_derived_roadmap() {
+    let b = fixture("hand_graph.toml");
+    let nav = nav(&b);
+    assert!(nav.is_hand_made());
+    // 5 locations and 5 nodes; 8 edges both ways and the elevator's 2 rides.
+    assert_eq!(nav.roadmap_size(), (10, 18));
+    let derived = {
+        let mut plain = b.clone();
+        plain.navigation = None;
+        NavMap::build(&plain, &PlannerConfig::default())
+    };
+    assert!(!derived.is_hand_made());
+    assert!(derived.roadmap_size().0 > 10);
+
+    // dock-1 → w1 → door1 → e1 → 101 along the graph.
+    let graph_m = Point::new(1.5, 1.5).dist(Point::new(3.0, 4.0)) + 3.0 + 1.5 + 1.5;
+    let tt = TravelTimes::compute(&nav);
+    let t = tt.time_s("dock-1", "101").unwrap();
+    assert!((t - graph_m / 0.6).abs() < 1e-9, "{t} vs {}", graph_m / 0.6);
+    let p = nav.plan_between("dock-1", "101").unwrap();
+    assert!(p.length_m <= graph_m + 1e-9, "{} > {graph_m}", p.length_m);
+    assert_clearance(&nav, &p, &[], 0.25);
+    // Through the doorway: the path crosses x = 6 between the jambs.
+    let pts = &drive_points(&p)[0].1;
+    let crossing = pts
+        .windows(2)
+        .find(|w| (w[0].x - 6.0) * (w[1].x - 6.0) <= 0.0)
+        .unwrap();
+    let t6 = (6.0 - crossing[0].x) / (crossing[1].x - crossing[0].x);
+    let y6 = crossing[0].y + t6 * (crossing[1].y - crossing[0].y);
+    assert!((3.5..=4.5).contains(&y6), "{y6}");
+
+    // Across floors through the elevator, as with a derived roadmap.
+    let p = nav.plan_between("101", "201").unwrap();
+    assert_eq!(p.legs.len(), 3, "{:?}", p.legs);
+    assert!(matches!(&p.legs[1], Leg::Ride { elevator, .. } if elevator == "A"));
+    assert_clearance(&nav, &p, &[], 0.25);
+    let t = tt.time_s("101", "201").unwrap();
+    assert!(p.travel_time_s <= t + 1e-6, "{} > {t}", p.travel_time_s);
+
+    // A pose off the graph joins the graph nodes it sees.
+    let p = nav
+        .plan(Place::new(1, 2.0, 6.0), Place::new(1, 10.0, 5.5))
+        .unwrap();
+    assert_clearance(&nav, &p, &[], 0.25);
+    assert!(p.length_m > Point::new(2.0, 6.0).dist(Point::new(10.0, 5.5)));
+}

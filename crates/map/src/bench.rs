@@ -1,0 +1,322 @@
+//! The map benchmark behind `umr map bench` (and `cargo run --release -p umr-map --example
+//! bench`, which builds only this crate): map loading, roadmap building, the all-pairs
+//! travel-time table, single path queries (named-to-named and pose-to-pose, across floors)
+//! against the full whole-building search, and oracle lookups. Wall-clock medians and p99s,
+//! with the machine's load average, since figures on a shared machine grow with its load.
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use crate::plan::{NavMap, Place, PlanError, PlannerConfig};
+use crate::search::Search;
+use crate::travel::{TravelTimes, UnknownLocation};
+use crate::MapError;
+
+/// What to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BenchOptions {
+    /// Single path queries of each kind (named pairs, free poses).
+    pub queries: usize,
+    /// Repetitions of the all-pairs computation.
+    pub repeats: usize,
+    /// Of the named queries, how many are also run with the full search for comparison.
+    pub reference_queries: usize,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        Self {
+            queries: 2000,
+            repeats: 10,
+            reference_queries: 300,
+        }
+    }
+}
+
+/// Why the benchmark stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    #[error(transparent)]
+    Map(#[from] MapError),
+    #[error("planning failed: {0}")]
+    Plan(#[from] PlanError),
+    #[error(transparent)]
+    Location(#[from] UnknownLocation),
+    #[error("the map has no named locations to query")]
+    NoLocations,
+}
+
+/// A small deterministic generator so the queries are the same every run.
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// CPU time of this process (all threads) so far, seconds — Linux only (`/proc/self/stat`).
+fn cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    // The kernel's USER_HZ is 100 on every Linux configuration Rust supports.
+    Some(ticks / 100.0)
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+fn percentile(sorted: &[Duration], q: f64) -> Duration {
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+/// "median …, p99 …, max …" of unsorted wall-clock samples.
+fn summary(samples: &mut [Duration]) -> String {
+    samples.sort();
+    format!(
+        "wall median {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+        ms(percentile(samples, 0.5)),
+        ms(percentile(samples, 0.99)),
+        ms(*samples.last().expect("non-empty"))
+    )
+}
+
+fn cpu_per(cpu0: Option<f64>, n: usize) -> String {
+    cpu0.zip(cpu_s()).map_or("n/a".to_string(), |(a, b)| {
+        format!("{:.3}", (b - a) / n.max(1) as f64 * 1e3)
+    })
+}
+
+/// Runs the benchmark on the map file `file` and returns its report, one figure per line.
+pub fn run(file: &Path, opts: &BenchOptions) -> Result<String, BenchError> {
+    let mut o = String::new();
+    let config = PlannerConfig::default();
+    let t = Instant::now();
+    let loaded = crate::load_with(file, &config)?;
+    let load_t = t.elapsed();
+    let b = loaded.building;
+    let t = Instant::now();
+    let nav = NavMap::build(&b, &config);
+    let build_t = t.elapsed();
+    let (nodes, edges) = nav.roadmap_size();
+    let _ = writeln!(o, "map {}", file.display());
+    if cfg!(debug_assertions) {
+        let _ = writeln!(
+            o,
+            "  warning: debug build; benchmark figures need `--release`"
+        );
+    }
+    if let Ok(load) = std::fs::read_to_string("/proc/loadavg") {
+        let one_min = load.split_whitespace().next().unwrap_or("?");
+        let _ = writeln!(
+            o,
+            "  machine: {} CPU(s), load average {one_min} (wall-clock figures grow with load)",
+            std::thread::available_parallelism().map_or(0, |n| n.get())
+        );
+    }
+    let _ = writeln!(
+        o,
+        "  load + validate (incl. grids and reachability): {:.1} ms",
+        ms(load_t)
+    );
+    let _ = writeln!(
+        o,
+        "  build grids + roadmap + search index: {:.1} ms ({nodes} nodes, {edges} directed edges, {} dead-end rooms)",
+        ms(build_t),
+        nav.pocket_count()
+    );
+
+    let mut all_pairs = Vec::new();
+    let mut times = None;
+    let cpu0 = cpu_s();
+    for _ in 0..opts.repeats.max(1) {
+        let t = Instant::now();
+        let tt = TravelTimes::compute(&nav);
+        all_pairs.push(t.elapsed());
+        times = Some(tt);
+    }
+    let times = times.expect("at least one repeat");
+    let runs = all_pairs.len();
+    let cpu = cpu_per(cpu0, runs);
+    all_pairs.sort();
+    let n = times.names().len();
+    if n == 0 {
+        return Err(BenchError::NoLocations);
+    }
+    let _ = writeln!(
+        o,
+        "  all-pairs travel times, {n} locations ({} pairs): wall median {:.1} ms, max {:.1} ms over {runs} runs; CPU {cpu} ms per run",
+        n * n,
+        ms(percentile(&all_pairs, 0.5)),
+        ms(*all_pairs.last().expect("non-empty")),
+    );
+
+    let names: Vec<String> = times.names().to_vec();
+    let mut rng = SplitMix(7);
+    let named: Vec<(String, String)> = (0..opts.queries)
+        .map(|_| (names[rng.below(n)].clone(), names[rng.below(n)].clone()))
+        .collect();
+    if !named.is_empty() {
+        // One untimed query first: the search's per-thread buffers are allocated once.
+        let _ = nav.plan_between(&named[0].0, &named[0].1);
+        let mut samples = Vec::with_capacity(named.len());
+        let (mut ratio_sum, mut ratio_max, mut counted) = (0.0, 0.0f64, 0usize);
+        let cpu0 = cpu_s();
+        let mut paths = Vec::with_capacity(named.len());
+        for (a, c) in &named {
+            let t = Instant::now();
+            let path = nav.plan_between(a, c)?;
+            samples.push(t.elapsed());
+            paths.push(path);
+        }
+        let cpu = cpu_per(cpu0, named.len());
+        for ((a, c), path) in named.iter().zip(&paths) {
+            let oracle = times.time_s(a, c)?;
+            if path.travel_time_s > 1.0 {
+                let r = oracle / path.travel_time_s;
+                ratio_sum += r;
+                ratio_max = ratio_max.max(r);
+                counted += 1;
+            }
+        }
+        let cross = named
+            .iter()
+            .filter(|(a, c)| {
+                nav.place(a).ok().map(|p| p.floor) != nav.place(c).ok().map(|p| p.floor)
+            })
+            .count();
+        let _ = writeln!(
+            o,
+            "  single path query, named to named (plan_between, {} random pairs, {cross} across floors): {}; CPU {cpu} ms per query",
+            samples.len(),
+            summary(&mut samples)
+        );
+        if counted > 0 {
+            let _ = writeln!(
+                o,
+                "  oracle time / smoothed path time: mean {:.4}, max {:.4}",
+                ratio_sum / counted as f64,
+                ratio_max
+            );
+        }
+        // The same queries with the full whole-building search.
+        let k = opts.reference_queries.min(named.len());
+        if k > 0 {
+            let mut ref_samples = Vec::with_capacity(k);
+            let (mut worst, mut sum, mut counted) = (0.0f64, 0.0, 0usize);
+            for ((a, c), fast) in named.iter().zip(&paths).take(k) {
+                let (pa, pc) = (nav.place(a)?, nav.place(c)?);
+                let t = Instant::now();
+                let reference = nav.plan_with(pa, pc, &[], Search::Reference)?;
+                ref_samples.push(t.elapsed());
+                if reference.travel_time_s > 1.0 {
+                    let r = fast.travel_time_s / reference.travel_time_s;
+                    worst = worst.max(r);
+                    sum += r;
+                    counted += 1;
+                }
+            }
+            let _ = writeln!(
+                o,
+                "  the same queries with the full search (Search::Reference, first {k}): {}",
+                summary(&mut ref_samples)
+            );
+            let _ = writeln!(
+                o,
+                "  fast / full search travel time ({counted} pairs of distinct places): mean {:.5}, max {:.5}",
+                sum / counted.max(1) as f64,
+                worst
+            );
+        }
+    }
+
+    // Pose to pose: random free points reachable from the first dock, on any floor.
+    let levels: Vec<i32> = b.floors.iter().map(|f| f.level).collect();
+    let bounds = nav.bounds();
+    let dock = b.docks().next().map(|d| (d.floor, d.pose.point()));
+    if let (Some((dock_floor, dock_at)), Some(r)) = (dock, bounds) {
+        let reach = nav.reachable_from(dock_floor, dock_at);
+        let mut poses: Vec<Place> = Vec::new();
+        let mut tries = 0usize;
+        while poses.len() < 2 * opts.queries && tries < 200 * opts.queries.max(1) {
+            tries += 1;
+            let level = levels[rng.below(levels.len())];
+            let p = crate::Point::new(
+                r.min.x + rng.unit() * r.width(),
+                r.min.y + rng.unit() * r.height(),
+            );
+            if nav.is_traversable(level, p) && reach.contains(level, p) {
+                poses.push(Place {
+                    floor: level,
+                    at: p,
+                });
+            }
+        }
+        let mut samples = Vec::with_capacity(poses.len() / 2);
+        let (mut failed, mut cross) = (0usize, 0usize);
+        let cpu0 = cpu_s();
+        for w in poses.chunks_exact(2) {
+            let t = Instant::now();
+            let found = nav.plan(w[0], w[1]);
+            samples.push(t.elapsed());
+            failed += usize::from(found.is_err());
+            cross += usize::from(w[0].floor != w[1].floor);
+        }
+        let cpu = cpu_per(cpu0, samples.len());
+        if !samples.is_empty() {
+            let _ = writeln!(
+                o,
+                "  single path query, pose to pose (plan, {} random pairs of free poses, {cross} across floors, {failed} without a path): {}; CPU {cpu} ms per query",
+                samples.len(),
+                summary(&mut samples)
+            );
+        }
+    }
+
+    let t = Instant::now();
+    let mut sink = 0.0;
+    let lookups = 1_000_000;
+    for k in 0..lookups {
+        sink += times.time_s(&names[k % n], &names[(k * 7 + 3) % n])?;
+    }
+    let look_t = t.elapsed();
+    let _ = writeln!(
+        o,
+        "  oracle lookup time_s(a, b): {:.3} µs each (checksum {sink:.0})",
+        look_t.as_secs_f64() * 1e6 / lookups as f64
+    );
+    if let Some(level) = b
+        .floors
+        .iter()
+        .map(|f| f.level)
+        .max_by_key(|&l| b.offices(l).len())
+    {
+        let offices: Vec<&str> = b.offices(level).iter().map(|l| l.name.as_str()).collect();
+        if !offices.is_empty() {
+            let t = Instant::now();
+            let m = times.travel_matrix(&offices)?;
+            let _ = writeln!(
+                o,
+                "  travel_matrix of the {} offices of floor {level}: {:.3} ms",
+                m.len(),
+                ms(t.elapsed())
+            );
+        }
+    }
+    Ok(o)
+}

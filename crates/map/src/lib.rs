@@ -1,8 +1,10 @@
 //! Building maps for UMR, usable on their own: the map file ([`file`], docs/map-format.md),
 //! the checked building model ([`model`]), loading with a report of every problem ([`load`]),
-//! path planning with clearance across floors ([`plan`]), the travel-time oracle the
-//! scheduler uses ([`travel`]), an SVG rendering ([`svg`]) and the generator of the default
-//! office building ([`office`]).
+//! path planning with clearance across floors ([`plan`]; on a roadmap derived from the walls
+//! or on the file's hand-made navigation graph) and its fast single-pair search ([`search`]),
+//! the travel-time oracle the scheduler uses ([`travel`]), an SVG rendering ([`svg`]), the
+//! generator of the default office building ([`office`]) and the `umr map bench` benchmark
+//! ([`bench`]).
 //!
 //! ```no_run
 //! let building = umr_map::load("maps/office.toml")?;

@@ -460,8 +460,13 @@ impl NavMap {
     /// and landmarks), for tests.
     #[cfg(test)]
     pub(crate) fn lower_bound_s(&self, from: &str, to: &str) -> Result<f64, PlanError> {
-        let (a, _) = self.locations[&self.place(from).map(|_| from.to_string())?];
-        let (g, _) = self.locations[to];
+        let node = |name: &str| {
+            self.locations
+                .get(name)
+                .map(|&(k, _)| k)
+                .ok_or_else(|| PlanError::UnknownLocation(name.to_string()))
+        };
+        let (a, g) = (node(from)?, node(to)?);
         let goal = self.nodes[g as usize];
         let h = Heuristic::new(
             goal.floor,

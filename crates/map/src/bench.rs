@@ -77,6 +77,49 @@ fn cpu_s() -> Option<f64> {
     Some(ticks / 100.0)
 }
 
+/// CPU time this thread has used: unlike wall-clock time it does not grow while the thread
+/// waits for a core, so per-query figures on a busy machine stay meaningful.
+#[cfg(unix)]
+fn thread_cpu() -> Option<Duration> {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime only writes the timespec we pass; the clock id is a constant.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    (rc == 0).then(|| Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32))
+}
+
+#[cfg(not(unix))]
+fn thread_cpu() -> Option<Duration> {
+    None
+}
+
+/// Times `f`: (wall clock, this thread's CPU time if known).
+fn timed<T>(f: impl FnOnce() -> T) -> (T, Duration, Option<Duration>) {
+    let c0 = thread_cpu();
+    let t = Instant::now();
+    let out = f();
+    let wall = t.elapsed();
+    let cpu = c0.zip(thread_cpu()).map(|(a, b)| b.saturating_sub(a));
+    (out, wall, cpu)
+}
+
+/// "; on-CPU median …, p99 …" of per-query thread CPU times, when the clock is known.
+fn cpu_summary(samples: &mut [Option<Duration>]) -> String {
+    let mut known: Vec<Duration> = samples.iter().flatten().copied().collect();
+    if known.len() != samples.len() || known.is_empty() {
+        return String::new();
+    }
+    known.sort();
+    format!(
+        "; on-CPU median {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+        ms(percentile(&known, 0.5)),
+        ms(percentile(&known, 0.99)),
+        ms(*known.last().expect("non-empty"))
+    )
+}
+
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
@@ -175,16 +218,15 @@ pub fn run(file: &Path, opts: &BenchOptions) -> Result<String, BenchError> {
         // One untimed query first: the search's per-thread buffers are allocated once.
         let _ = nav.plan_between(&named[0].0, &named[0].1);
         let mut samples = Vec::with_capacity(named.len());
+        let mut cpu_samples = Vec::with_capacity(named.len());
         let (mut ratio_sum, mut ratio_max, mut counted) = (0.0, 0.0f64, 0usize);
-        let cpu0 = cpu_s();
         let mut paths = Vec::with_capacity(named.len());
         for (a, c) in &named {
-            let t = Instant::now();
-            let path = nav.plan_between(a, c)?;
-            samples.push(t.elapsed());
-            paths.push(path);
+            let (path, wall, cpu) = timed(|| nav.plan_between(a, c));
+            samples.push(wall);
+            cpu_samples.push(cpu);
+            paths.push(path?);
         }
-        let cpu = cpu_per(cpu0, named.len());
         for ((a, c), path) in named.iter().zip(&paths) {
             let oracle = times.time_s(a, c)?;
             if path.travel_time_s > 1.0 {
@@ -202,9 +244,10 @@ pub fn run(file: &Path, opts: &BenchOptions) -> Result<String, BenchError> {
             .count();
         let _ = writeln!(
             o,
-            "  single path query, named to named (plan_between, {} random pairs, {cross} across floors): {}; CPU {cpu} ms per query",
+            "  single path query, named to named (plan_between, {} random pairs, {cross} across floors): {}{}",
             samples.len(),
-            summary(&mut samples)
+            summary(&mut samples),
+            cpu_summary(&mut cpu_samples)
         );
         if counted > 0 {
             let _ = writeln!(
@@ -218,12 +261,15 @@ pub fn run(file: &Path, opts: &BenchOptions) -> Result<String, BenchError> {
         let k = opts.reference_queries.min(named.len());
         if k > 0 {
             let mut ref_samples = Vec::with_capacity(k);
+            let mut ref_cpu = Vec::with_capacity(k);
             let (mut worst, mut sum, mut counted) = (0.0f64, 0.0, 0usize);
             for ((a, c), fast) in named.iter().zip(&paths).take(k) {
                 let (pa, pc) = (nav.place(a)?, nav.place(c)?);
-                let t = Instant::now();
-                let reference = nav.plan_with(pa, pc, &[], Search::Reference)?;
-                ref_samples.push(t.elapsed());
+                let (reference, wall, cpu) =
+                    timed(|| nav.plan_with(pa, pc, &[], Search::Reference));
+                let reference = reference?;
+                ref_samples.push(wall);
+                ref_cpu.push(cpu);
                 if reference.travel_time_s > 1.0 {
                     let r = fast.travel_time_s / reference.travel_time_s;
                     worst = worst.max(r);
@@ -233,8 +279,9 @@ pub fn run(file: &Path, opts: &BenchOptions) -> Result<String, BenchError> {
             }
             let _ = writeln!(
                 o,
-                "  the same queries with the full search (Search::Reference, first {k}): {}",
-                summary(&mut ref_samples)
+                "  the same queries with the full search (Search::Reference, first {k}): {}{}",
+                summary(&mut ref_samples),
+                cpu_summary(&mut ref_cpu)
             );
             let _ = writeln!(
                 o,
@@ -268,22 +315,22 @@ pub fn run(file: &Path, opts: &BenchOptions) -> Result<String, BenchError> {
             }
         }
         let mut samples = Vec::with_capacity(poses.len() / 2);
+        let mut cpu_samples = Vec::with_capacity(poses.len() / 2);
         let (mut failed, mut cross) = (0usize, 0usize);
-        let cpu0 = cpu_s();
         for w in poses.chunks_exact(2) {
-            let t = Instant::now();
-            let found = nav.plan(w[0], w[1]);
-            samples.push(t.elapsed());
+            let (found, wall, cpu) = timed(|| nav.plan(w[0], w[1]));
+            samples.push(wall);
+            cpu_samples.push(cpu);
             failed += usize::from(found.is_err());
             cross += usize::from(w[0].floor != w[1].floor);
         }
-        let cpu = cpu_per(cpu0, samples.len());
         if !samples.is_empty() {
             let _ = writeln!(
                 o,
-                "  single path query, pose to pose (plan, {} random pairs of free poses, {cross} across floors, {failed} without a path): {}; CPU {cpu} ms per query",
+                "  single path query, pose to pose (plan, {} random pairs of free poses, {cross} across floors, {failed} without a path): {}{}",
                 samples.len(),
-                summary(&mut samples)
+                summary(&mut samples),
+                cpu_summary(&mut cpu_samples)
             );
         }
     }

@@ -436,6 +436,18 @@ impl NavMap {
         tracing::debug!(pockets = self.pockets.len(), "roadmap indexed for search");
     }
 
+    /// The lower bound through elevator lobbies towards `goal` (see [`Heuristic`]).
+    fn heuristic(&self, goal: Node, across_floors: bool) -> Heuristic {
+        Heuristic::new(
+            goal.floor,
+            goal.p,
+            self.config.speed_m_s,
+            self.floors.len(),
+            &self.lobbies,
+            across_floors,
+        )
+    }
+
     /// The pocket holding `p` on floor index `fi` and every pocket around it.
     fn pocket_chain(&self, fi: usize, p: Point, out: &mut Vec<u32>) {
         let mut k = pocket_at(&self.pockets, &self.floors[fi].grid, fi, p);
@@ -467,15 +479,7 @@ impl NavMap {
                 .ok_or_else(|| PlanError::UnknownLocation(name.to_string()))
         };
         let (a, g) = (node(from)?, node(to)?);
-        let goal = self.nodes[g as usize];
-        let h = Heuristic::new(
-            goal.floor,
-            goal.p,
-            self.config.speed_m_s,
-            self.floors.len(),
-            &self.lobbies,
-            true,
-        );
+        let h = self.heuristic(self.nodes[g as usize], true);
         let n = self.nodes[a as usize];
         let alt = self
             .landmarks
@@ -1148,15 +1152,7 @@ impl NavMap {
         across_floors: bool,
         open_pockets: Option<&[u32]>,
     ) -> Option<Vec<u32>> {
-        let goal = self.node(g, ov);
-        let h = Heuristic::new(
-            goal.floor,
-            goal.p,
-            self.config.speed_m_s,
-            self.floors.len(),
-            &self.lobbies,
-            across_floors,
-        );
+        let h = self.heuristic(self.node(g, ov), across_floors);
         // ALT bounds hold on the roadmap with the goal added; a blocker's ring nodes could make
         // a way the bounds do not know of, so they are left out then.
         let goal_row: Option<Vec<f64>> =

@@ -148,31 +148,10 @@ fn roadmap_paths_are_as_short_as_grid_paths() {
 #[test]
 fn paths_keep_the_robots_clearance() {
     let (_, nav, tt) = world();
-    let radius = nav.config().robot_radius_m;
     let names = tt.names().to_vec();
     for (a, c) in pairs(&names, 8, 7) {
         let p = nav.plan_between(&a, &c).unwrap();
-        for leg in &p.legs {
-            let Leg::Drive {
-                floor, waypoints, ..
-            } = leg
-            else {
-                continue;
-            };
-            for w in waypoints.windows(2) {
-                let n = (w[0].dist(w[1]) / 0.1).ceil().max(1.0) as usize;
-                for k in 0..=n {
-                    let q = w[0].lerp(w[1], k as f64 / n as f64);
-                    let c = nav.clearance_m(*floor, q, &[]);
-                    assert!(
-                        c >= radius,
-                        "{a}->{c:?}: floor {floor} ({:.2}, {:.2}) clearance {c:.3}",
-                        q.x,
-                        q.y
-                    );
-                }
-            }
-        }
+        assert_keeps_clearance(nav, &format!("{a} -> {c}"), &p, &[]);
     }
 }
 

@@ -24,7 +24,15 @@ use serde::Serialize;
 
 use crate::geometry::{bounds_of, Point, Rect, Shape};
 use crate::grid::{tangent_at_corner, FloorGrid, NO_COMPONENT};
-use crate::model::{Building, Floor};
+use crate::model::{Building, Floor, NavGraph};
+use crate::search::{
+    find_pockets, link_parents, pocket_at, Heuristic, Landmarks, LobbyLink, Pocket, Search,
+    NO_POCKET, SCRATCH,
+};
+
+/// How many ALT landmarks the search keeps (each one costs a Dijkstra over the building when
+/// the map is built and 8 bytes per node).
+const LANDMARKS: usize = 12;
 
 /// The robot and the planner's resolution. The defaults describe a CoBot-like robot: 0.25 m
 /// radius, 1 m tall, driving 0.6 m/s on average.
@@ -188,6 +196,16 @@ pub struct NavMap {
     pub(crate) location_names: Vec<String>,
     /// The roadmap nodes of each floor (contiguous, in floor order).
     pub(crate) floor_nodes: Vec<std::ops::Range<usize>>,
+    /// Dead-end rooms (see [`crate::search`]), each floor's smallest first.
+    pockets: Vec<Pocket>,
+    /// The innermost pocket of each node, or [`NO_POCKET`].
+    node_pocket: Vec<u32>,
+    /// The elevator lobbies, for the search's lower bound across floors.
+    lobbies: Vec<LobbyLink>,
+    /// ALT lower bounds (see [`crate::search`]).
+    landmarks: Landmarks,
+    /// The roadmap is the file's hand-made navigation graph: node ids → nodes.
+    hand_made: Option<HashMap<String, u32>>,
 }
 
 /// The places reachable from some start (see [`NavMap::reachable_from`]).
@@ -209,7 +227,7 @@ impl Reach<'_> {
 }
 
 #[derive(PartialEq)]
-struct QueueItem {
+pub(crate) struct QueueItem {
     f: f64,
     g: f64,
     node: u32,
@@ -286,8 +304,17 @@ impl UnionFind {
 }
 
 impl NavMap {
-    /// Builds grids and roadmap for every floor of `b`.
+    /// Builds grids and roadmap for every floor of `b`, and the search's index (dead-end
+    /// rooms, lower bounds).
     pub fn build(b: &Building, config: &PlannerConfig) -> NavMap {
+        let mut nav = Self::build_unindexed(b, config);
+        nav.index_for_search(b);
+        nav
+    }
+
+    /// Grids and roadmap only: enough for the loader's checks (clearance, reachability);
+    /// its searches are correct but slower.
+    pub(crate) fn build_unindexed(b: &Building, config: &PlannerConfig) -> NavMap {
         let need = config.required_clearance_m();
         let mut floors = Vec::new();
         for f in &b.floors {
@@ -320,9 +347,17 @@ impl NavMap {
             locations: HashMap::new(),
             location_names: Vec::new(),
             floor_nodes: Vec::new(),
+            pockets: Vec::new(),
+            node_pocket: Vec::new(),
+            lobbies: Vec::new(),
+            landmarks: Landmarks::default(),
+            hand_made: b.navigation.as_ref().map(|_| HashMap::new()),
         };
         for (fi, f) in b.floors.iter().enumerate() {
-            nav.build_roadmap(fi, f);
+            match &b.navigation {
+                Some(g) => nav.graph_roadmap(fi, f, g),
+                None => nav.build_roadmap(fi, f),
+            }
         }
         // Elevators: an edge between every two lobbies of the same elevator.
         for (ei, e) in b.elevators.iter().enumerate() {
@@ -345,6 +380,185 @@ impl NavMap {
             }
         }
         nav
+    }
+
+    /// The search's structures: elevator lobbies with their rides, and the pockets (dead-end
+    /// rooms) of every floor with each node's pocket.
+    fn index_for_search(&mut self, b: &Building) {
+        let ride_nodes: Vec<u32> = (0..self.nodes.len() as u32)
+            .filter(|&k| self.adj[k as usize].iter().any(|e| e.ride.is_some()))
+            .collect();
+        self.lobbies = ride_nodes
+            .iter()
+            .map(|&k| LobbyLink {
+                floor: self.nodes[k as usize].floor,
+                at: self.nodes[k as usize].p,
+                rides: self.adj[k as usize]
+                    .iter()
+                    .filter(|e| e.ride.is_some())
+                    .filter_map(|e| {
+                        let to = ride_nodes.iter().position(|&r| r == e.to)?;
+                        Some((to, e.time_s))
+                    })
+                    .collect(),
+            })
+            .collect();
+        let mut pockets = Vec::new();
+        // A hand-made graph may lead through a room and out again: no pockets then.
+        let floors_with_pockets = if self.hand_made.is_some() {
+            0
+        } else {
+            b.floors.len()
+        };
+        for (fi, f) in b.floors.iter().enumerate().take(floors_with_pockets) {
+            let keep_open: Vec<Point> = self
+                .lobbies
+                .iter()
+                .filter(|l| l.floor == fi)
+                .map(|l| l.at)
+                .collect();
+            pockets.extend(find_pockets(
+                &self.floors[fi].grid,
+                fi,
+                &f.doors,
+                &keep_open,
+            ));
+        }
+        let grids: Vec<&FloorGrid> = self.floors.iter().map(|f| &f.grid).collect();
+        link_parents(&mut pockets, &grids);
+        self.node_pocket = self
+            .nodes
+            .iter()
+            .map(|n| pocket_at(&pockets, &self.floors[n.floor].grid, n.floor, n.p))
+            .collect();
+        self.pockets = pockets;
+        self.landmarks = Landmarks::build(&self.adj, LANDMARKS);
+        tracing::debug!(pockets = self.pockets.len(), "roadmap indexed for search");
+    }
+
+    /// The lower bound through elevator lobbies towards `goal` (see [`Heuristic`]).
+    fn heuristic(&self, goal: Node, across_floors: bool) -> Heuristic {
+        Heuristic::new(
+            goal.floor,
+            goal.p,
+            self.config.speed_m_s,
+            self.floors.len(),
+            &self.lobbies,
+            across_floors,
+        )
+    }
+
+    /// The pocket holding `p` on floor index `fi` and every pocket around it.
+    fn pocket_chain(&self, fi: usize, p: Point, out: &mut Vec<u32>) {
+        let mut k = pocket_at(&self.pockets, &self.floors[fi].grid, fi, p);
+        while k != NO_POCKET && !out.contains(&k) {
+            out.push(k);
+            k = self.pockets[k as usize].parent;
+        }
+    }
+
+    /// Number of dead-end rooms the search skips when they hold neither end, for reports.
+    pub fn pocket_count(&self) -> usize {
+        self.pockets.len()
+    }
+
+    #[cfg(test)]
+    pub(crate) fn pocket_at_point(&self, level: i32, p: Point) -> u32 {
+        let fi = self.floor_index(level).expect("a floor of the map");
+        pocket_at(&self.pockets, &self.floors[fi].grid, fi, p)
+    }
+
+    /// The fast search's lower bound of the time between two named locations (lobby bound
+    /// and landmarks), for tests.
+    #[cfg(test)]
+    pub(crate) fn lower_bound_s(&self, from: &str, to: &str) -> Result<f64, PlanError> {
+        let node = |name: &str| {
+            self.locations
+                .get(name)
+                .map(|&(k, _)| k)
+                .ok_or_else(|| PlanError::UnknownLocation(name.to_string()))
+        };
+        let (a, g) = (node(from)?, node(to)?);
+        let h = self.heuristic(self.nodes[g as usize], true);
+        let n = self.nodes[a as usize];
+        let alt = self
+            .landmarks
+            .bound(a as usize, self.landmarks.row(g as usize));
+        Ok(h.at(n.floor, n.p).max(alt))
+    }
+
+    /// The roadmap of floor `fi` from a hand-made graph: its locations, then its nodes; its
+    /// edges as straight drives. (The loader has checked ids, floors and clearance.)
+    fn graph_roadmap(&mut self, fi: usize, f: &Floor, g: &NavGraph) {
+        let base = self.nodes.len();
+        let mut index: HashMap<&str, usize> = HashMap::new();
+        for l in &f.locations {
+            let k = self.nodes.len();
+            self.locations.insert(l.name.clone(), (k as u32, f.level));
+            self.location_names.push(l.name.clone());
+            index.insert(&l.name, k);
+            self.nodes.push(Node {
+                floor: fi,
+                p: l.pose.point(),
+            });
+        }
+        for n in g.nodes.iter().filter(|n| n.floor == f.level) {
+            let k = self.nodes.len();
+            index.insert(&n.id, k);
+            if let Some(ids) = &mut self.hand_made {
+                ids.insert(n.id.clone(), k as u32);
+            }
+            self.nodes.push(Node { floor: fi, p: n.at });
+        }
+        self.adj.resize(self.nodes.len(), Vec::new());
+        let speed = self.config.speed_m_s;
+        for e in g.edges.iter().filter(|e| e.floor == f.level) {
+            let (Some(&a), Some(&b)) = (index.get(e.a.as_str()), index.get(e.b.as_str())) else {
+                continue;
+            };
+            let d = self.nodes[a].p.dist(self.nodes[b].p);
+            for (u, v) in [(a, b), (b, a)] {
+                self.adj[u].push(Edge {
+                    to: v as u32,
+                    length_m: d,
+                    time_s: d / speed,
+                    ride: None,
+                });
+            }
+        }
+        self.floor_nodes.push(base..self.nodes.len());
+    }
+
+    /// Whether the roadmap is the file's hand-made navigation graph.
+    pub fn is_hand_made(&self) -> bool {
+        self.hand_made.is_some()
+    }
+
+    /// The roadmap node of a location or hand-made graph node, by name.
+    pub(crate) fn roadmap_node(&self, name: &str) -> Option<usize> {
+        self.locations
+            .get(name)
+            .map(|&(k, _)| k as usize)
+            .or_else(|| self.hand_made.as_ref()?.get(name).map(|&k| k as usize))
+    }
+
+    /// Which roadmap nodes a chain of edges and elevator rides joins to location `from`.
+    pub(crate) fn roadmap_reach(&self, from: &str) -> Vec<bool> {
+        let mut seen = vec![false; self.nodes.len()];
+        let Some(s) = self.roadmap_node(from) else {
+            return seen;
+        };
+        let mut stack = vec![s];
+        seen[s] = true;
+        while let Some(u) = stack.pop() {
+            for e in &self.adj[u] {
+                if !seen[e.to as usize] {
+                    seen[e.to as usize] = true;
+                    stack.push(e.to as usize);
+                }
+            }
+        }
+        seen
     }
 
     fn build_roadmap(&mut self, fi: usize, f: &Floor) {
@@ -525,6 +739,23 @@ impl NavMap {
         self.floor_index(level).map(|i| &self.floors[i].grid)
     }
 
+    /// The area the floors' grids cover (the same frame on every floor).
+    pub fn bounds(&self) -> Option<Rect> {
+        self.floors
+            .iter()
+            .map(|f| {
+                let g = &f.grid;
+                Rect::from_corners(
+                    g.origin,
+                    Point::new(
+                        g.origin.x + g.nx as f64 * g.cell_m,
+                        g.origin.y + g.ny as f64 * g.cell_m,
+                    ),
+                )
+            })
+            .reduce(|a, b| a.union(&b))
+    }
+
     /// Number of roadmap nodes and (directed) edges, for reports.
     pub fn roadmap_size(&self) -> (usize, usize) {
         (self.nodes.len(), self.adj.iter().map(Vec::len).sum())
@@ -588,6 +819,22 @@ impl NavMap {
             .map(|(_, n)| n.clone())
     }
 
+    /// The obstacle nearest to the segment `a`–`b` on floor `level` and its exact distance.
+    pub fn nearest_obstacle_to_segment(
+        &self,
+        level: i32,
+        a: Point,
+        b: Point,
+    ) -> Option<(f64, String)> {
+        let fi = self.floor_index(level)?;
+        self.floors[fi]
+            .obstacles
+            .iter()
+            .map(|o| (o.shape.segment_distance(a, b), &o.name))
+            .min_by(|x, y| x.0.total_cmp(&y.0))
+            .map(|(d, n)| (d, n.clone()))
+    }
+
     /// Every place reachable by driving (and riding elevators) from `p` on floor `level`.
     pub fn reachable_from(&self, level: i32, p: Point) -> Reach<'_> {
         let mut components = HashSet::new();
@@ -640,6 +887,18 @@ impl NavMap {
         from: Place,
         to: Place,
         blockers: &[Blocker],
+    ) -> Result<Path, PlanError> {
+        self.plan_with(from, to, blockers, Search::Fast)
+    }
+
+    /// Like [`NavMap::plan_avoiding`] with a choice of search: [`Search::Reference`] is the
+    /// slow whole-building search the fast one is compared with.
+    pub fn plan_with(
+        &self,
+        from: Place,
+        to: Place,
+        blockers: &[Blocker],
+        search: Search,
     ) -> Result<Path, PlanError> {
         let ff = self
             .floor_index(from.floor)
@@ -719,7 +978,19 @@ impl NavMap {
             Some(k) => k,
             None => self.attach(tf, to.at, &mut ov),
         };
-        match self.astar(s, g, &ov) {
+        let found = match search {
+            Search::Fast => {
+                let mut open = Vec::new();
+                self.pocket_chain(ff, start_pt, &mut open);
+                self.pocket_chain(tf, to.at, &mut open);
+                // Skipping pockets only ever loses a way in the rare map where a dead end's
+                // door is the only gap the roadmap found: then the full search decides.
+                self.astar(s, g, &ov, true, Some(&open))
+                    .or_else(|| self.astar(s, g, &ov, true, None))
+            }
+            Search::Reference => self.astar(s, g, &ov, false, None),
+        };
+        match found {
             Some(ids) => {
                 let legs = self.legs_from_nodes(&ids, &ov);
                 Ok(finish(legs))
@@ -825,12 +1096,11 @@ impl NavMap {
         let range = self.config.edge_range_m;
         let mut links = Vec::new();
         let try_within = |within: f64, links: &mut Vec<(u32, f64)>| {
-            let mut cand: Vec<(f64, u32)> = self
-                .nodes
+            let range = self.floor_nodes[fi].clone();
+            let mut cand: Vec<(f64, u32)> = self.nodes[range.clone()]
                 .iter()
-                .enumerate()
-                .filter(|(_, n)| n.floor == fi)
-                .map(|(k, n)| (n.p.dist(p), k as u32))
+                .zip(range)
+                .map(|(n, k)| (n.p.dist(p), k as u32))
                 .chain(
                     ov.nodes
                         .iter()
@@ -852,6 +1122,10 @@ impl NavMap {
         if links.is_empty() {
             try_within(range * 4.0, &mut links);
         }
+        if links.is_empty() && self.hand_made.is_some() {
+            // A hand-made graph's nodes may be far apart: any node in sight will do.
+            try_within(f64::INFINITY, &mut links);
+        }
         ov.nodes.push(Node { floor: fi, p });
         let speed = self.config.speed_m_s;
         for (k, d) in links {
@@ -867,27 +1141,49 @@ impl NavMap {
         id
     }
 
-    fn astar(&self, s: u32, g: u32, ov: &Overlay) -> Option<Vec<u32>> {
-        let goal = self.node(g, ov);
-        let speed = self.config.speed_m_s;
-        let h = |n: Node| {
-            if n.floor == goal.floor {
-                n.p.dist(goal.p) / speed
-            } else {
-                0.0
+    /// A* from `s` to `g` on the roadmap plus `ov`, on time. `across_floors`: the lower bound
+    /// through elevator lobbies (else the reference search's); `open_pockets`: skip every
+    /// pocket not listed (`None`: skip none).
+    fn astar(
+        &self,
+        s: u32,
+        g: u32,
+        ov: &Overlay,
+        across_floors: bool,
+        open_pockets: Option<&[u32]>,
+    ) -> Option<Vec<u32>> {
+        let h = self.heuristic(self.node(g, ov), across_floors);
+        // ALT bounds hold on the roadmap with the goal added; a blocker's ring nodes could make
+        // a way the bounds do not know of, so they are left out then.
+        let goal_row: Option<Vec<f64>> =
+            (across_floors && ov.blockers.is_empty() && !self.landmarks.is_empty()).then(|| {
+                if g < ov.base {
+                    self.landmarks.row(g as usize).to_vec()
+                } else {
+                    let links = ov.adj.get(&g).map(Vec::as_slice).unwrap_or(&[]);
+                    self.landmarks.row_via(
+                        links
+                            .iter()
+                            .filter(|e| e.to < ov.base)
+                            .map(|e| (e.to, e.time_s)),
+                    )
+                }
+            });
+        let bound = |k: u32, n: Node| {
+            let lobby = h.at(n.floor, n.p);
+            match &goal_row {
+                Some(row) if k < ov.base => lobby.max(self.landmarks.bound(k as usize, row)),
+                _ => lobby,
             }
         };
-        let total = ov.base as usize + ov.nodes.len();
-        let mut best = vec![f64::INFINITY; total];
-        let mut prev = vec![u32::MAX; total];
-        let mut closed = vec![false; total];
-        let mut heap = BinaryHeap::new();
-        best[s as usize] = 0.0;
-        heap.push(QueueItem {
-            f: h(self.node(s, ov)),
-            g: 0.0,
-            node: s,
-        });
+        let skipped = |v: u32| {
+            open_pockets.is_some_and(|open| {
+                v < ov.base && {
+                    let p = self.node_pocket[v as usize];
+                    p != NO_POCKET && !open.contains(&p)
+                }
+            })
+        };
         let blocked_nodes: HashSet<u32> = if ov.blockers.is_empty() {
             HashSet::new()
         } else {
@@ -898,56 +1194,70 @@ impl NavMap {
                 })
                 .collect()
         };
-        while let Some(QueueItem { g: gu, node: u, .. }) = heap.pop() {
-            if closed[u as usize] {
-                continue;
+        let total = ov.base as usize + ov.nodes.len();
+        SCRATCH.with_borrow_mut(|sc| {
+            sc.reset(total);
+            let ns = self.node(s, ov);
+            let hs = bound(s, ns);
+            if !hs.is_finite() {
+                return None;
             }
-            if u == g {
-                let mut path = vec![g];
-                let mut k = g;
-                while k != s {
-                    k = prev[k as usize];
-                    path.push(k);
-                }
-                path.reverse();
-                return Some(path);
-            }
-            closed[u as usize] = true;
-            let nu = self.node(u, ov);
-            let base_edges: &[Edge] = if u < ov.base {
-                &self.adj[u as usize]
-            } else {
-                &[]
-            };
-            let extra = ov.adj.get(&u).map(Vec::as_slice).unwrap_or(&[]);
-            for e in base_edges.iter().chain(extra) {
-                let v = e.to;
-                if closed[v as usize] || blocked_nodes.contains(&v) {
+            sc.set(s, 0.0, u32::MAX);
+            sc.heap.push(QueueItem {
+                f: hs,
+                g: 0.0,
+                node: s,
+            });
+            while let Some(QueueItem { g: gu, node: u, .. }) = sc.heap.pop() {
+                if gu > sc.best(u) {
                     continue;
                 }
-                let ng = gu + e.time_s;
-                if ng >= best[v as usize] {
-                    continue;
+                if u == g {
+                    let mut path = vec![g];
+                    let mut k = g;
+                    while k != s {
+                        k = sc.prev(k);
+                        path.push(k);
+                    }
+                    path.reverse();
+                    return Some(path);
                 }
-                let nv = self.node(v, ov);
-                if e.ride.is_none()
-                    && !ov.blockers.is_empty()
-                    && u < ov.base
-                    && v < ov.base
-                    && !self.blockers_clear(nu.floor, nu.p, nv.p, ov)
-                {
-                    continue;
+                let nu = self.node(u, ov);
+                let base_edges: &[Edge] = if u < ov.base {
+                    &self.adj[u as usize]
+                } else {
+                    &[]
+                };
+                let extra = ov.adj.get(&u).map(Vec::as_slice).unwrap_or(&[]);
+                for e in base_edges.iter().chain(extra) {
+                    let v = e.to;
+                    let ng = gu + e.time_s;
+                    if ng >= sc.best(v) || skipped(v) || blocked_nodes.contains(&v) {
+                        continue;
+                    }
+                    let nv = self.node(v, ov);
+                    if e.ride.is_none()
+                        && !ov.blockers.is_empty()
+                        && u < ov.base
+                        && v < ov.base
+                        && !self.blockers_clear(nu.floor, nu.p, nv.p, ov)
+                    {
+                        continue;
+                    }
+                    let hv = bound(v, nv);
+                    if !hv.is_finite() {
+                        continue;
+                    }
+                    sc.set(v, ng, u);
+                    sc.heap.push(QueueItem {
+                        f: ng + hv,
+                        g: ng,
+                        node: v,
+                    });
                 }
-                best[v as usize] = ng;
-                prev[v as usize] = u;
-                heap.push(QueueItem {
-                    f: ng + h(nv),
-                    g: ng,
-                    node: v,
-                });
             }
-        }
-        None
+            None
+        })
     }
 
     /// The shortest path on the grid itself (8 neighbours, no corner cutting), smoothed like

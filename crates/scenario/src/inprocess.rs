@@ -118,7 +118,7 @@ fn build_core(
                 umr_navigation::runtime::config_from_settings(&cfg.agent("navigation").settings)?;
             let site = Arc::new(umr_navigation::Site::build(
                 building.clone(),
-                &umr_map::PlannerConfig::default(),
+                &umr_navigation::site::driving_planner(),
                 &nc,
             ));
             Box::new(umr_navigation::NavCore::new(instance, site, nc))

@@ -252,7 +252,7 @@ impl Default for PeopleConfig {
             speed_m_s: 1.2,
             pause_min_s: 2.0,
             pause_max_s: 20.0,
-            yield_gap_m: 0.3,
+            yield_gap_m: 0.6,
         }
     }
 }

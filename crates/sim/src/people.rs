@@ -41,7 +41,17 @@ pub struct Walker {
     pub queue: VecDeque<WalkPoint>,
     /// Standing still until this simulated second.
     pub pause_until_s: f64,
+    /// How long the person has been waiting for a robot in the way.
+    pub waited_s: f64,
+    /// After waiting too long, the person squeezes past until this simulated second.
+    pub squeeze_until_s: f64,
 }
+
+/// A person waits this long for a robot in the way, then squeezes past it (a robot that keeps
+/// standing in a doorway would otherwise hold them, and itself, for ever).
+pub const MAX_WAIT_S: f64 = 6.0;
+/// How long squeezing past lasts.
+pub const SQUEEZE_S: f64 = 3.0;
 
 impl Walker {
     pub fn new(x: f64, y: f64, speed_m_s: f64) -> Self {
@@ -51,6 +61,8 @@ impl Walker {
             speed_m_s,
             queue: VecDeque::new(),
             pause_until_s: 0.0,
+            waited_s: 0.0,
+            squeeze_until_s: 0.0,
         }
     }
 
@@ -67,8 +79,18 @@ impl Walker {
 
     /// Walks for `dt_s` unless paused or `blocked`. Reaching a point starts its pause.
     pub fn advance(&mut self, now_s: f64, dt_s: f64, blocked: bool) {
-        if blocked || now_s < self.pause_until_s {
+        if now_s < self.pause_until_s {
             return;
+        }
+        if blocked && now_s >= self.squeeze_until_s {
+            self.waited_s += dt_s;
+            if self.waited_s < MAX_WAIT_S {
+                return;
+            }
+            self.waited_s = 0.0;
+            self.squeeze_until_s = now_s + SQUEEZE_S;
+        } else if !blocked {
+            self.waited_s = 0.0;
         }
         let mut budget = self.speed_m_s * dt_s;
         while let Some(p) = self.queue.front().copied() {
@@ -102,6 +124,23 @@ mod tests {
 
     fn wp(x: f64, y: f64, pause_s: f64) -> WalkPoint {
         WalkPoint { x, y, pause_s }
+    }
+
+    #[test]
+    fn a_person_held_up_too_long_squeezes_past() {
+        let mut w = Walker::new(0.0, 0.0, 1.0);
+        w.queue.push_back(wp(10.0, 0.0, 0.0));
+        let mut t = 0.0;
+        while t < MAX_WAIT_S - 0.5 {
+            w.advance(t, 0.1, true);
+            t += 0.1;
+        }
+        assert_eq!(w.x, 0.0, "waits at first");
+        for _ in 0..20 {
+            w.advance(t, 0.1, true);
+            t += 0.1;
+        }
+        assert!(w.x > 0.5, "then walks on: {}", w.x);
     }
 
     #[test]

@@ -479,7 +479,7 @@ impl World {
             body.set_linvel(v(vx, vy), true);
             body.set_angvel(w as f32, true);
         }
-        // 2. People walk on, unless a robot stands close ahead.
+        // 2. People walk on, unless a robot (standing or coming) is close in front of them.
         let reach =
             self.cfg.people.radius_m + self.cfg.robot.radius_m + self.cfg.people.yield_gap_m;
         for person in &mut self.people {
@@ -490,7 +490,7 @@ impl World {
                         r.body.is_some() && r.floor == person.floor && {
                             let (dx, dy) = (r.pose.x - w.x, r.pose.y - w.y);
                             let d = dx.hypot(dy);
-                            d < reach && (dx * hx + dy * hy) > 0.3 * d
+                            d < reach && (dx * hx + dy * hy) > 0.0
                         }
                     })
                 });

@@ -458,8 +458,9 @@ fn people_walk_their_route_and_wait_for_a_robot_in_their_way() {
     w.step(6.0);
     let (_, _, y) = w.person_position("walker").unwrap();
     let gap = y - 2.7;
+    // Centre to centre: the two radii (0.25 each) and the yield gap (0.6).
     assert!(
-        gap > 0.4 && gap < 0.8,
+        gap > 0.95 && gap < 1.2,
         "person waits in front of the robot, gap {gap}"
     );
     assert!(collisions(&w.drain_outputs()).is_empty());

@@ -8,7 +8,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use serde::Serialize;
-use umr_map::{Building, PlannerConfig};
+use umr_map::Building;
 use umr_msgs::{NavState, NavTarget};
 use umr_sim::SimConfig;
 
@@ -127,7 +127,11 @@ pub fn run(building: &Building, opts: &BenchOptions) -> Result<BenchReport, Benc
         }
     }
     let cfg = NavConfig::default();
-    let site = Arc::new(Site::build(b.clone(), &PlannerConfig::default(), &cfg));
+    let site = Arc::new(Site::build(
+        b.clone(),
+        &crate::site::driving_planner(),
+        &cfg,
+    ));
     let sim_cfg = SimConfig {
         seed: opts.seed,
         ..SimConfig::default()

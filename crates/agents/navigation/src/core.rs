@@ -320,7 +320,7 @@ impl NavCore {
                 "the goal is on floor {goal_floor} and the robot on floor {floor}: ride an elevator first"
             ));
         }
-        let pts = self.plan_points(floor, point(est.pose), point(goal))?;
+        let pts = self.plan_points(floor, point(est.pose), point(goal), true)?;
         let max_speed = max_speed
             .unwrap_or(self.cfg.base.max_speed_m_s)
             .min(self.cfg.base.max_speed_m_s);
@@ -342,7 +342,15 @@ impl NavCore {
 
     /// The path from `from` to `to` on `floor`, avoiding the live temporary obstacles, with
     /// the straight drives into and out of elevator cars.
-    fn plan_points(&self, floor: i32, from: Point, to: Point) -> Result<Vec<Point>, String> {
+    /// A path from `from` to `to` around the temporary obstacles. For a new goal
+    /// (`fresh_goal`), a failure is retried without the obstacles right around the robot.
+    fn plan_points(
+        &self,
+        floor: i32,
+        from: Point,
+        to: Point,
+        fresh_goal: bool,
+    ) -> Result<Vec<Point>, String> {
         let site = &self.site;
         let mut pts = Vec::new();
         let mut start = from;
@@ -364,11 +372,12 @@ impl NavCore {
         };
         let path = match plan(&blockers) {
             Ok(p) => p,
-            // What the robot saw right around itself can shut every way out: its own
-            // localization error makes a wall beside it look like an obstacle, and a robot
-            // standing in a doorway then never leaves. Try once more without those; if they
-            // are real, the safety layer stops the robot short of them and they are seen again.
-            Err(first) => {
+            // What the robot saw right around itself before this goal can shut every way out:
+            // its own localization error makes a wall beside it look like an obstacle, and a
+            // robot standing in a doorway then never leaves. For a new goal, try once more
+            // without those; if they are real, the safety layer stops the robot short of them,
+            // they are seen again, and the blocked handling (which never drops them) decides.
+            Err(first) if fresh_goal => {
                 let far: Vec<Blocker> = blockers
                     .iter()
                     .filter(|b| b.floor != floor || b.shape.distance(start) > NEAR_SELF_M)
@@ -379,6 +388,7 @@ impl NavCore {
                 }
                 plan(&far).map_err(|_| first.to_string())?
             }
+            Err(e) => return Err(e.to_string()),
         };
         for leg in path.legs {
             if let Leg::Drive { waypoints, .. } = leg {
@@ -686,7 +696,7 @@ impl NavCore {
             Some(why) if new_seen == 0 && !clusters.is_empty() => Err(why.clone()),
             _ => {
                 self.info.replans += 1;
-                self.plan_points(floor, here, point(goal))
+                self.plan_points(floor, here, point(goal), false)
             }
         };
         let Mode::Goal(run) = &mut self.mode else {

@@ -5,7 +5,6 @@
 use std::sync::Arc;
 
 use anyhow::Context as _;
-use umr_map::PlannerConfig;
 
 use crate::{NavConfig, NavCore, Site};
 
@@ -58,7 +57,7 @@ pub async fn run_from_config(
     let map = system.map_path();
     let building =
         umr_map::load(&map).with_context(|| format!("loading the map {}", map.display()))?;
-    let site = Arc::new(Site::build(building, &PlannerConfig::default(), &cfg));
+    let site = Arc::new(Site::build(building, &crate::site::driving_planner(), &cfg));
     run_agent(robot, site, cfg, session, stop).await
 }
 

@@ -1,30 +1,48 @@
 //! The exact combinatorial solver: label-setting dynamic programming over task subsets.
 //!
-//! A state is (tasks done, current robot, last task); robots are filled one after another, so a
-//! path through the states is a complete multi-robot schedule (a "switch" moves from robot r,
-//! finished, to robot r+1 at its location and time). Each state keeps the Pareto set of labels
-//! (time the robot is free, cost so far, battery charge): a label that is no earlier, no cheaper
-//! and no fuller than another is dropped, which is exact because every task starts as early as
-//! its window and the drive allow (with windows on starts, a left-shifted schedule is never
-//! worse for Σ starts, travel or feasibility). Layers are processed by subset size.
+//! A state is (tasks done, current robot); each of its labels records the last task, the time
+//! the robot is free, the cost so far and the battery charge. Robots are filled one after
+//! another, so a path through the states is a complete multi-robot schedule (a "switch" closes
+//! robot r and starts robot r+1 at its location and time). Every task starts as early as its
+//! window and the drive allow (with windows on starts, a left-shifted schedule is never worse
+//! for Σ starts, travel or feasibility), so dropping dominated labels is exact. A label is
+//! dominated by another of the same state that ends at the same task no later, no dearer and no
+//! emptier, or — without a battery — by one that ends at another task a and could drive from
+//! there to this label's end location b and still be no later (free time + travel(a, b)) and
+//! no dearer (cost + travel weight × travel(a, b)): by the triangle inequality it can copy
+//! every continuation. Layers are processed by subset size.
 //!
-//! Pruning, all exact: a label dies when some task not yet done can no longer start in its
-//! window — neither by this robot from here nor by any later robot; and when its cost plus a
-//! lower bound on the rest reaches the incumbent (from a quick heuristic run). The bound is, per
-//! remaining task, its earliest possible start times its weight plus its cheapest incoming
-//! drive; on the last robot with Σ starts it is the stronger preemptive SRPT bound (each task
-//! with its cheapest incoming drive as one job with release dates on one machine).
+//! Pruning, all exact. When a label is made: it dies when some task not yet done can no longer
+//! start in its window — neither by this robot from here nor by any later robot — or when its
+//! cost plus Σ over the remaining tasks of (weight × earliest possible start + travel weight ×
+//! cheapest incoming drive) reaches the incumbent. When it survives its layer and is expanded,
+//! on the last robot: the remaining tasks as one-machine jobs (each its cheapest incoming drive
+//! from the remaining tasks or here, plus its duration; released at its earliest start minus
+//! that drive; due by e + d) must pass Horn's preemptive earliest-deadline-first test, and for
+//! Σ starts the cost plus the larger of two one-machine bounds must stay below the incumbent:
+//! the preemptive SRPT bound (release dates, no deadlines) and Smith's backward rule (deadlines,
+//! every job released at the earliest release — 1|d̄|ΣC is solved exactly by it). The
+//! incumbent comes from the heuristic's construction and descent and from a beam search over the
+//! same states (a few best labels per layer), both run first.
 
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 use std::time::Instant;
 
-use crate::problem::Problem;
+use crate::problem::{Problem, NO_LOCATION};
 use crate::solution::{Plan, Status, Step, ENERGY_EPS};
 use crate::solve::{Outcome, Weights};
 
 /// Largest task count the subset masks hold.
 pub const MAX_TASKS: usize = 56;
+
+/// Labels kept at most (about 32 bytes each) before the search stops undecided: memory control.
+pub const MAX_LABELS: usize = 24_000_000;
+
+/// Labels kept per layer by the beam search that seeds the incumbent, and by the second, wider
+/// one run when the first finds nothing.
+pub const BEAM_WIDTH: usize = 64;
+pub const BEAM_WIDTH_WIDE: usize = 512;
 
 const NONE: usize = 255;
 
@@ -35,6 +53,7 @@ struct Label {
     cost: i64,
     energy: f64,
     parent: u32,
+    /// The last task, or NONE at a robot's start.
     task: u8,
     robot: u8,
     /// Charged at the dock just before `task`.
@@ -57,11 +76,8 @@ impl Hasher for KeyHasher {
     }
 }
 
+/// Per robot: tasks-done mask → the labels of that state.
 type StateMap = HashMap<u64, Vec<u32>, BuildHasherDefault<KeyHasher>>;
-
-fn key(mask: u64, last: usize) -> u64 {
-    (mask << 8) | last as u64
-}
 
 /// Options of one DP run.
 pub struct Config<'a> {
@@ -83,6 +99,14 @@ pub struct DpResult {
     pub labels: u64,
 }
 
+/// A remaining task as a one-machine job.
+#[derive(Clone, Copy, Debug)]
+struct Job {
+    release: i64,
+    proc: i64,
+    due: i64,
+}
+
 struct Dp<'a> {
     p: &'a Problem,
     w: &'a Weights,
@@ -93,17 +117,45 @@ struct Dp<'a> {
     later_first: Vec<Vec<i64>>,
     /// Cheapest drive into task k's start from anywhere it could come from.
     min_in: Vec<i64>,
+    /// pred[k]: (drive, j) from the end of task j ≠ k to the start of k, cheapest first.
+    pred: Vec<Vec<(i64, u8)>>,
     all_unit: bool,
+    battery: Vec<bool>,
     arena: Vec<Label>,
     ub: i64,
     best: Option<u32>,
     best_served: (u32, i64),
+    jobs: Vec<Job>,
+    rem: Vec<i64>,
+}
+
+/// Why a run stopped before finishing.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Stop {
+    Finished,
+    Deadline,
+    Memory,
 }
 
 /// Solves with the instance's own objective.
 pub fn solve(p: &Problem, deadline: Instant) -> Outcome {
     let w = Weights::of(p);
-    let incumbent = crate::heuristic::quick(p, &w, deadline);
+    let mut incumbent = crate::heuristic::quick(p, &w, deadline);
+    // A narrow beam first; a wide one if it found nothing (tight instances, where an incumbent
+    // matters most).
+    for width in [BEAM_WIDTH, BEAM_WIDTH_WIDE] {
+        if w.is_zero() && incumbent.is_some() {
+            break;
+        }
+        if let Some((plan, c)) = beam(p, &w, width, deadline) {
+            if incumbent.as_ref().is_none_or(|(_, b)| c < *b) {
+                incumbent = Some((plan, c));
+            }
+        }
+        if incumbent.is_some() {
+            break;
+        }
+    }
     let r = run(
         p,
         &Config {
@@ -123,8 +175,25 @@ pub fn solve(p: &Problem, deadline: Instant) -> Outcome {
     }
 }
 
+/// A schedule from a beam search over the DP's states: per layer only the `width` labels with
+/// the smallest cost plus lower bound survive. A heuristic (no proof); None if it found nothing.
+pub fn beam(p: &Problem, w: &Weights, width: usize, deadline: Instant) -> Option<(Plan, i64)> {
+    let cfg = Config {
+        weights: w,
+        incumbent: None,
+        partial: false,
+        required: u64::MAX,
+    };
+    let r = search(p, &cfg, deadline, Some(width.max(1)));
+    r.plan.zip(r.cost)
+}
+
 /// Runs the DP. Returns Unknown (or Feasible with the incumbent) past the deadline.
 pub fn run(p: &Problem, cfg: &Config, deadline: Instant) -> DpResult {
+    search(p, cfg, deadline, None)
+}
+
+fn search(p: &Problem, cfg: &Config, deadline: Instant, beam: Option<usize>) -> DpResult {
     if p.n > MAX_TASKS || p.robots.len() > 250 {
         let (plan, cost) = cfg
             .incumbent
@@ -171,6 +240,16 @@ pub fn run(p: &Problem, cfg: &Config, deadline: Instant) -> DpResult {
             from_tasks.chain(from_robots).min().unwrap_or(0)
         })
         .collect();
+    let pred = (0..n)
+        .map(|k| {
+            let mut v: Vec<(i64, u8)> = (0..n)
+                .filter(|&j| j != k)
+                .map(|j| (p.travel(p.le[j], p.ls[k]), j as u8))
+                .collect();
+            v.sort_unstable();
+            v
+        })
+        .collect();
     let mut dp = Dp {
         p,
         w: cfg.weights,
@@ -179,11 +258,15 @@ pub fn run(p: &Problem, cfg: &Config, deadline: Instant) -> DpResult {
         partial: cfg.partial,
         later_first,
         min_in,
+        pred,
         all_unit: cfg.weights.travel == 0 && cfg.weights.start.iter().all(|&x| x == 1),
+        battery: p.robots.iter().map(|r| r.battery.is_some()).collect(),
         arena: Vec::new(),
         ub: cfg.incumbent.as_ref().map(|(_, c)| *c).unwrap_or(i64::MAX),
         best: None,
         best_served: (0, i64::MAX),
+        jobs: Vec::with_capacity(n),
+        rem: Vec::with_capacity(n),
     };
     if cfg.partial {
         dp.ub = i64::MAX;
@@ -203,38 +286,47 @@ pub fn run(p: &Problem, cfg: &Config, deadline: Instant) -> DpResult {
     }
     let mut cur: Vec<StateMap> = (0..nr).map(|_| StateMap::default()).collect();
     let root = dp.start_label(0, 0, u32::MAX);
-    if dp.lb_ok(0, 0, NONE, &root) {
+    if dp.cheap_ok(0, 0, NONE, &root) {
         dp.arena.push(root);
-        cur[0].insert(key(0, NONE), vec![0]);
+        cur[0].insert(0, vec![0]);
         dp.note(0, 0);
     }
-    let mut timed_out = false;
+    let mut stop = Stop::Finished;
     let mut steps: u64 = 0;
     'layers: for _layer in 0..=n {
         let mut next: Vec<StateMap> = (0..nr).map(|_| StateMap::default()).collect();
         let mut any = false;
+        if let Some(width) = beam {
+            dp.keep_best(&mut cur, width);
+        }
         for r in 0..nr {
             let states: Vec<(u64, Vec<u32>)> = cur[r].drain().collect();
-            for (k, labels) in states {
-                let mask = k >> 8;
-                let last = (k & 0xff) as usize;
+            for (mask, labels) in states {
                 for li in labels {
                     any = true;
                     steps += 1;
                     if steps.is_multiple_of(1024) && Instant::now() > deadline {
-                        timed_out = true;
+                        stop = Stop::Deadline;
+                        break 'layers;
+                    }
+                    if dp.arena.len() > MAX_LABELS {
+                        stop = Stop::Memory;
                         break 'layers;
                     }
                     let l = dp.arena[li as usize];
-                    if l.cost >= dp.ub && !dp.partial {
+                    if mask == full || (!dp.partial && l.cost >= dp.ub) {
+                        continue;
+                    }
+                    let last = l.task as usize;
+                    if !dp.deep_ok(mask, r, last, &l) {
                         continue;
                     }
                     dp.expand(mask, r, last, li, &l, &mut next[r]);
                     if r + 1 < nr {
                         let s = dp.start_label(r + 1, l.cost, li);
-                        if dp.lb_ok(mask, r + 1, NONE, &s) {
-                            let slot = cur[r + 1].entry(key(mask, NONE)).or_default();
-                            dp.insert_min_cost(slot, s);
+                        if dp.cheap_ok(mask, r + 1, NONE, &s) {
+                            let slot = cur[r + 1].entry(mask).or_default();
+                            dp.insert_pareto(slot, s);
                         }
                     }
                 }
@@ -249,19 +341,20 @@ pub fn run(p: &Problem, cfg: &Config, deadline: Instant) -> DpResult {
         cur = next;
     }
     let labels = dp.arena.len() as u64;
-    let plan_of = |dp: &Dp, li: u32| dp.reconstruct(li);
+    // A beam search proves nothing: what it did not find may still exist.
+    let unproven = stop != Stop::Finished || beam.is_some();
     if dp.partial {
         let (status, plan) = match dp.best {
             Some(b) => (
-                if timed_out {
+                if unproven {
                     Status::Feasible
                 } else {
                     Status::Optimal
                 },
-                Some(plan_of(&dp, b)),
+                Some(dp.reconstruct(b)),
             ),
             None => (
-                if timed_out {
+                if unproven {
                     Status::Unknown
                 } else {
                     Status::Infeasible
@@ -279,50 +372,37 @@ pub fn run(p: &Problem, cfg: &Config, deadline: Instant) -> DpResult {
             labels,
         };
     }
+    let status_found = if unproven {
+        Status::Feasible
+    } else {
+        Status::Optimal
+    };
     match (dp.best, &cfg.incumbent) {
-        (Some(b), _) => {
-            let cost = dp.arena[b as usize].cost;
-            let status = if timed_out {
-                Status::Feasible
-            } else {
-                Status::Optimal
-            };
-            DpResult {
-                status,
-                plan: Some(plan_of(&dp, b)),
-                cost: Some(cost),
-                served: full,
-                labels,
-            }
-        }
-        (None, Some((plan, c))) => {
-            let status = if timed_out {
-                Status::Feasible
-            } else {
-                Status::Optimal
-            };
-            DpResult {
-                status,
-                plan: Some(plan.clone()),
-                cost: Some(*c),
-                served: full,
-                labels,
-            }
-        }
-        (None, None) => {
-            let status = if timed_out {
+        (Some(b), _) => DpResult {
+            status: status_found,
+            plan: Some(dp.reconstruct(b)),
+            cost: Some(dp.arena[b as usize].cost),
+            served: full,
+            labels,
+        },
+        (None, Some((plan, c))) => DpResult {
+            status: status_found,
+            plan: Some(plan.clone()),
+            cost: Some(*c),
+            served: full,
+            labels,
+        },
+        (None, None) => DpResult {
+            status: if unproven {
                 Status::Unknown
             } else {
                 Status::Infeasible
-            };
-            DpResult {
-                status,
-                plan: None,
-                cost: None,
-                served: 0,
-                labels,
-            }
-        }
+            },
+            plan: None,
+            cost: None,
+            served: 0,
+            labels,
+        },
     }
 }
 
@@ -375,8 +455,10 @@ impl Dp<'_> {
         }
     }
 
-    /// False if the label cannot lead to a (better) complete schedule.
-    fn lb_ok(&self, mask: u64, r: usize, last: usize, l: &Label) -> bool {
+    /// The checks made when a label is created (O(remaining tasks)). Returns the lower bound on
+    /// the cost of any complete schedule through it, or None if there is none (or none better
+    /// than the incumbent).
+    fn cheap_bound(&self, mask: u64, r: usize, last: usize, l: &Label) -> Option<i64> {
         let p = self.p;
         let loc = self.loc(r, last);
         let need = if self.partial {
@@ -386,7 +468,6 @@ impl Dp<'_> {
         };
         let mut rest = need & !mask;
         let mut lb = l.cost;
-        let mut unit_jobs = 0usize;
         while rest != 0 {
             let k = rest.trailing_zeros() as usize;
             rest &= rest - 1;
@@ -398,56 +479,164 @@ impl Dp<'_> {
             };
             let earliest = here.min(self.later_first[r][k]);
             if earliest == i64::MAX {
-                return false;
+                return None;
             }
             if !self.partial {
                 lb = lb.saturating_add(self.w.start[k].saturating_mul(earliest));
                 lb = lb.saturating_add(self.w.travel * self.min_in[k]);
-                unit_jobs += 1;
             }
         }
-        if self.partial {
-            return true;
+        if !self.partial && lb >= self.ub {
+            return None;
         }
-        if lb >= self.ub {
-            return false;
-        }
-        if r + 1 == p.robots.len() && unit_jobs >= 2 {
-            let mut jobs = self.jobs(mask, loc, l.time);
-            if !edf_feasible(&mut jobs) {
-                return false;
-            }
-            if self.all_unit {
-                let mut jobs: Vec<(i64, i64)> = jobs.iter().map(|j| (j.0, j.1)).collect();
-                let durations: i64 = (0..p.n)
-                    .filter(|&k| mask & (1 << k) == 0)
-                    .map(|k| p.d[k])
-                    .sum();
-                let srpt = l
-                    .cost
-                    .saturating_add(srpt_sum_completion(&mut jobs) - durations);
-                if srpt >= self.ub {
-                    return false;
-                }
-            }
-        }
-        true
+        Some(lb)
     }
 
-    /// The remaining tasks as one-machine jobs (release, processing, completion deadline): each
-    /// covers its cheapest incoming drive and its duration.
-    fn jobs(&self, mask: u64, loc: usize, time: i64) -> Vec<(i64, i64, i64)> {
+    fn cheap_ok(&self, mask: u64, r: usize, last: usize, l: &Label) -> bool {
+        self.cheap_bound(mask, r, last, l).is_some()
+    }
+
+    /// The checks made when a label is expanded (it survived its layer): the cheap ones again
+    /// (the incumbent may have improved) and, on the last robot, the one-machine bounds.
+    fn deep_ok(&mut self, mask: u64, r: usize, last: usize, l: &Label) -> bool {
+        self.partial || self.deep_bound(mask, r, last, l).is_some()
+    }
+
+    /// The strongest lower bound through this label; None if it cannot lead to a (better)
+    /// complete schedule. Not for partial mode.
+    fn deep_bound(&mut self, mask: u64, r: usize, last: usize, l: &Label) -> Option<i64> {
+        let cheap = self.cheap_bound(mask, r, last, l)?;
+        let remaining = (self.full & !mask).count_ones();
+        if r + 1 < self.p.robots.len() || remaining < 2 {
+            return Some(cheap);
+        }
+        let loc = self.loc(r, last);
+        let durations = self.fill_jobs(mask, loc, l.time);
+        if !edf_jobs(&mut self.jobs, &mut self.rem) {
+            return None;
+        }
+        if !self.all_unit {
+            return Some(cheap);
+        }
+        let srpt = srpt_jobs(&mut self.jobs, &mut self.rem);
+        let t0 = self.jobs.iter().map(|j| j.release).min().unwrap_or(l.time);
+        let smith = smith_jobs(&mut self.jobs, t0)?;
+        let lb = l
+            .cost
+            .saturating_add(srpt.max(smith) - durations)
+            .max(cheap);
+        (lb < self.ub).then_some(lb)
+    }
+
+    /// The remaining tasks as one-machine jobs for the last robot, free at `time` at `loc`:
+    /// each covers its cheapest incoming drive (from `loc` or a remaining task) and its
+    /// duration. Returns Σ durations.
+    fn fill_jobs(&mut self, mask: u64, loc: usize, time: i64) -> i64 {
         let p = self.p;
-        let mut jobs = Vec::with_capacity(p.n);
-        let mut rest = self.full & !mask;
+        self.jobs.clear();
+        let rest_all = self.full & !mask;
+        let mut rest = rest_all;
+        let mut durations = 0;
         while rest != 0 {
             let k = rest.trailing_zeros() as usize;
             rest &= rest - 1;
-            let m = self.min_in[k].min(p.travel(loc, p.ls[k]));
-            let release = p.s[k].max(time + p.travel(loc, p.ls[k])) - m;
-            jobs.push((release, m + p.d[k], p.e[k] + p.d[k]));
+            let here = p.travel(loc, p.ls[k]);
+            let mut m = here;
+            for &(t, j) in &self.pred[k] {
+                if t >= m {
+                    break;
+                }
+                if rest_all & (1 << j) != 0 {
+                    m = t;
+                    break;
+                }
+            }
+            let release = p.s[k].max(time + here) - m;
+            self.jobs.push(Job {
+                release,
+                proc: m + p.d[k],
+                due: p.e[k] + p.d[k],
+            });
+            durations += p.d[k];
         }
-        jobs
+        durations
+    }
+
+    fn dominates(&self, a: &Label, b: &Label) -> bool {
+        let batt = self.battery[b.robot as usize];
+        if a.task == b.task {
+            return a.time <= b.time
+                && a.cost <= b.cost
+                && (!batt || a.energy >= b.energy - ENERGY_EPS);
+        }
+        if batt {
+            return false;
+        }
+        let r = b.robot as usize;
+        let (la, lb) = (self.loc(r, a.task as usize), self.loc(r, b.task as usize));
+        if la == NO_LOCATION || lb == NO_LOCATION {
+            return false;
+        }
+        let t = self.p.travel(la, lb);
+        a.time.saturating_add(t) <= b.time && a.cost.saturating_add(self.w.travel * t) <= b.cost
+    }
+
+    /// Inserts unless dominated; drops the labels it dominates. Returns the new label's id.
+    fn insert_pareto(&mut self, slot: &mut Vec<u32>, c: Label) -> Option<u32> {
+        if slot
+            .iter()
+            .any(|&o| self.dominates(&self.arena[o as usize], &c))
+        {
+            return None;
+        }
+        slot.retain(|&o| !self.dominates(&c, &self.arena[o as usize]));
+        let id = self.arena.len() as u32;
+        self.arena.push(c);
+        slot.push(id);
+        Some(id)
+    }
+
+    /// Beam search: keeps only the `width` labels of the layer with the least cost + bound.
+    /// Ranked by the cheap bound first, then the best 4 × width by the deep one.
+    fn keep_best(&mut self, cur: &mut [StateMap], width: usize) {
+        let mut all: Vec<(i64, usize, u64, u32)> = Vec::new();
+        for (r, states) in cur.iter().enumerate() {
+            for (&mask, labels) in states {
+                for &li in labels {
+                    let l = &self.arena[li as usize];
+                    if let Some(lb) = self.cheap_bound(mask, r, l.task as usize, l) {
+                        all.push((lb, r, mask, li));
+                    }
+                }
+            }
+        }
+        if all.len() <= width {
+            return;
+        }
+        if all.len() > 4 * width {
+            all.select_nth_unstable(4 * width - 1);
+            all.truncate(4 * width);
+        }
+        all.retain_mut(|(lb, r, mask, li)| {
+            let l = self.arena[*li as usize];
+            match self.deep_bound(*mask, *r, l.task as usize, &l) {
+                Some(b) => {
+                    *lb = b;
+                    true
+                }
+                None => false,
+            }
+        });
+        if all.len() > width {
+            all.select_nth_unstable(width - 1);
+            all.truncate(width);
+        }
+        for states in cur.iter_mut() {
+            states.clear();
+        }
+        for (_, r, mask, li) in all {
+            cur[r].entry(mask).or_default().push(li);
+        }
     }
 
     fn expand(
@@ -506,49 +695,14 @@ impl Dp<'_> {
                     charged,
                 };
                 let cmask = mask | (1 << j);
-                if !self.lb_ok(cmask, r, j, &child) {
+                if !self.cheap_ok(cmask, r, j, &child) {
                     continue;
                 }
-                let slot = next.entry(key(cmask, j)).or_default();
+                let slot = next.entry(cmask).or_default();
                 if let Some(id) = self.insert_pareto(slot, child) {
                     self.note(id, cmask);
                 }
             }
-        }
-    }
-
-    /// Inserts unless dominated; drops the labels it dominates. Returns the new label's id.
-    fn insert_pareto(&mut self, slot: &mut Vec<u32>, c: Label) -> Option<u32> {
-        let batt = self.p.robots[c.robot as usize].battery.is_some();
-        for &o in slot.iter() {
-            let o = &self.arena[o as usize];
-            if o.time <= c.time && o.cost <= c.cost && (!batt || o.energy >= c.energy - ENERGY_EPS)
-            {
-                return None;
-            }
-        }
-        let arena = &self.arena;
-        slot.retain(|&o| {
-            let o = &arena[o as usize];
-            !(c.time <= o.time && c.cost <= o.cost && (!batt || c.energy >= o.energy - ENERGY_EPS))
-        });
-        let id = self.arena.len() as u32;
-        self.arena.push(c);
-        slot.push(id);
-        Some(id)
-    }
-
-    /// Robot-switch states differ only in cost: keep the cheapest.
-    fn insert_min_cost(&mut self, slot: &mut Vec<u32>, c: Label) {
-        if let Some(&o) = slot.first() {
-            if self.arena[o as usize].cost <= c.cost {
-                return;
-            }
-            self.arena[o as usize] = c;
-        } else {
-            let id = self.arena.len() as u32;
-            self.arena.push(c);
-            slot.push(id);
         }
     }
 
@@ -595,6 +749,122 @@ impl Dp<'_> {
         }
         plan
     }
+}
+
+/// Horn's test on `jobs` (see [`edf_feasible`]), without allocating.
+fn edf_jobs(jobs: &mut [Job], rem: &mut Vec<i64>) -> bool {
+    jobs.sort_unstable_by_key(|j| j.release);
+    let n = jobs.len();
+    rem.clear();
+    rem.extend(jobs.iter().map(|j| j.proc));
+    if jobs.iter().any(|j| j.proc == 0 && j.release > j.due) {
+        return false;
+    }
+    let mut left = rem.iter().filter(|&&r| r > 0).count();
+    let mut next = 0;
+    let mut t = jobs.first().map(|j| j.release).unwrap_or(0);
+    while left > 0 {
+        while next < n && jobs[next].release <= t {
+            next += 1;
+        }
+        let mut k = usize::MAX;
+        for q in 0..next {
+            if rem[q] > 0 && (k == usize::MAX || jobs[q].due < jobs[k].due) {
+                k = q;
+            }
+        }
+        if k == usize::MAX {
+            t = jobs[next].release;
+            continue;
+        }
+        let horizon = if next < n {
+            jobs[next].release
+        } else {
+            i64::MAX
+        };
+        let run = rem[k].min(horizon - t);
+        t += run;
+        rem[k] -= run;
+        if rem[k] == 0 {
+            if t > jobs[k].due {
+                return false;
+            }
+            left -= 1;
+        }
+    }
+    true
+}
+
+/// Minimum Σ completions of the preemptive jobs (releases, no deadlines), by SRPT.
+fn srpt_jobs(jobs: &mut [Job], rem: &mut Vec<i64>) -> i64 {
+    jobs.sort_unstable_by_key(|j| j.release);
+    let n = jobs.len();
+    if n == 0 {
+        return 0;
+    }
+    rem.clear();
+    rem.extend(jobs.iter().map(|j| j.proc));
+    let (mut done, mut next, mut total) = (0, 0, 0);
+    let mut t = jobs[0].release;
+    for (k, j) in jobs.iter().enumerate() {
+        if rem[k] == 0 {
+            total += j.release;
+            done += 1;
+        }
+    }
+    while done < n {
+        while next < n && jobs[next].release <= t {
+            next += 1;
+        }
+        let mut k = usize::MAX;
+        for q in 0..next {
+            if rem[q] > 0 && (k == usize::MAX || rem[q] < rem[k]) {
+                k = q;
+            }
+        }
+        if k == usize::MAX {
+            t = jobs[next].release;
+            continue;
+        }
+        let horizon = if next < n {
+            jobs[next].release
+        } else {
+            i64::MAX
+        };
+        let run = rem[k].min(horizon - t);
+        t += run;
+        rem[k] -= run;
+        if rem[k] == 0 {
+            total += t;
+            done += 1;
+        }
+    }
+    total
+}
+
+/// Minimum Σ completions of non-preemptive jobs all released at `t0` with deadlines
+/// (1|d̄|ΣC), by Smith's backward rule: the last job is, among those due no earlier than the
+/// total, one with the longest processing. None if the deadlines cannot all be met.
+fn smith_jobs(jobs: &mut [Job], t0: i64) -> Option<i64> {
+    let mut end = t0 + jobs.iter().map(|j| j.proc).sum::<i64>();
+    let mut total = 0;
+    let mut m = jobs.len();
+    while m > 0 {
+        let mut best = usize::MAX;
+        for q in 0..m {
+            if jobs[q].due >= end && (best == usize::MAX || jobs[q].proc > jobs[best].proc) {
+                best = q;
+            }
+        }
+        if best == usize::MAX {
+            return None;
+        }
+        total += end;
+        end -= jobs[best].proc;
+        jobs.swap(best, m - 1);
+        m -= 1;
+    }
+    Some(total)
 }
 
 /// Can preemptive jobs (release, processing, deadline) on one machine all meet their deadlines?

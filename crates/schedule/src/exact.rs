@@ -956,6 +956,102 @@ mod tests {
         assert_eq!(srpt_sum_completion(&mut [(0, 1), (5, 1)]), 1 + 6);
     }
 
+    /// Minimum Σ completions over every order of non-preemptive jobs (release, proc, due)
+    /// started no earlier than `t0`, or None if no order meets every due time.
+    fn brute_sum_completion(jobs: &[Job], t0: i64, releases: bool) -> Option<i64> {
+        fn go(jobs: &[Job], used: &mut Vec<bool>, t: i64, sum: i64, rel: bool) -> Option<i64> {
+            if used.iter().all(|&u| u) {
+                return Some(sum);
+            }
+            let mut best: Option<i64> = None;
+            for k in 0..jobs.len() {
+                if used[k] {
+                    continue;
+                }
+                let start = if rel { t.max(jobs[k].release) } else { t };
+                let end = start + jobs[k].proc;
+                if end > jobs[k].due {
+                    continue;
+                }
+                used[k] = true;
+                if let Some(c) = go(jobs, used, end, sum + end, rel) {
+                    best = Some(best.map_or(c, |b| b.min(c)));
+                }
+                used[k] = false;
+            }
+            best
+        }
+        go(jobs, &mut vec![false; jobs.len()], t0, 0, releases)
+    }
+
+    fn random_jobs(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> Vec<Job> {
+        use rand::Rng;
+        (0..n)
+            .map(|_| {
+                let release = rng.random_range(0..100);
+                let proc = rng.random_range(0..40);
+                Job {
+                    release,
+                    proc,
+                    due: release + proc + rng.random_range(0..80),
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn smith_is_exact_and_srpt_a_bound() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (mut smith_infeasible, mut srpt_below) = (0, 0);
+        for _ in 0..400 {
+            let n = rng.random_range(1..=6usize);
+            let mut jobs = random_jobs(&mut rng, n);
+            let t0 = jobs.iter().map(|j| j.release).min().unwrap();
+            // Smith's rule solves 1|d̄|ΣC exactly (all released at t0).
+            let want = brute_sum_completion(&jobs, t0, false);
+            assert_eq!(smith_jobs(&mut jobs.clone(), t0), want, "{jobs:?}");
+            smith_infeasible += want.is_none() as usize;
+            // With release dates and due times, both are lower bounds of the true optimum,
+            // and Horn's test never refuses a set that has a schedule.
+            if let Some(opt) = brute_sum_completion(&jobs, t0, true) {
+                let srpt = srpt_jobs(&mut jobs, &mut Vec::new());
+                assert!(srpt <= opt, "{jobs:?}: srpt {srpt} > {opt}");
+                srpt_below += (srpt < opt) as usize;
+                assert!(edf_jobs(&mut jobs, &mut Vec::new()), "{jobs:?}");
+                if let Some(s) = smith_jobs(&mut jobs, t0) {
+                    assert!(s <= opt);
+                }
+            }
+        }
+        assert!(
+            smith_infeasible > 20 && srpt_below > 20,
+            "{smith_infeasible} {srpt_below}"
+        );
+    }
+
+    #[test]
+    fn beam_schedules_are_never_better_than_the_proof() {
+        use crate::gen::{instance, standin_floor, SetSpec, Windows};
+        let table = standin_floor();
+        let mut spec = SetSpec::paper(Windows::Wide);
+        spec.tasks = 10;
+        let far = Instant::now() + std::time::Duration::from_secs(30);
+        let mut found = 0;
+        for k in 0..12 {
+            let p = instance(&table, spec, 5, k).validate().unwrap();
+            let w = Weights::of(&p);
+            let exact = solve(&p, far);
+            assert!(exact.status.decided());
+            if let Some((plan, c)) = beam(&p, &w, 8, far) {
+                assert_eq!(plan.cost(&p, p.objective), c);
+                assert!(c >= exact.objective.expect("beam found a schedule"));
+                found += 1;
+            }
+        }
+        assert!(found >= 6, "{found}");
+    }
+
     #[test]
     fn edf_finds_overload() {
         assert!(edf_feasible(&mut [(0, 10, 10), (0, 5, 20)]));

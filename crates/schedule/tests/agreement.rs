@@ -6,6 +6,12 @@ use umr_schedule::{solve, Instance, Limits, Objective, Robot, SolverKind, Status
 
 /// A random instance: `n` tasks on a line of 5 locations (so travel times are shortest paths).
 fn random(seed: u64, n: usize, robots: usize, horizon: i64) -> Instance {
+    random_shaped(seed, n, robots, horizon, false)
+}
+
+/// With `wide`: a third ASAP ([0, horizon]), the rest windows of a quarter to the whole horizon
+/// (the shape of the wide-window benchmark set: mostly feasible, many orders to compare).
+fn random_shaped(seed: u64, n: usize, robots: usize, horizon: i64, wide: bool) -> Instance {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let pos: Vec<i64> = (0..5).map(|_| rng.random_range(0..300)).collect();
     let travel_s = pos
@@ -16,14 +22,21 @@ fn random(seed: u64, n: usize, robots: usize, horizon: i64) -> Instance {
         .map(|k| {
             let (start, end) = (rng.random_range(0..5), rng.random_range(0..5));
             let a = rng.random_range(0..=horizon);
-            let b = if rng.random_bool(0.3) {
-                a
+            let b = if wide {
+                if rng.random_range(0..3) == 0 {
+                    (0, horizon)
+                } else {
+                    (a, a + rng.random_range(horizon / 4..=horizon))
+                }
+            } else if rng.random_bool(0.3) {
+                (a, a)
             } else {
-                rng.random_range(0..=horizon)
+                let b = rng.random_range(0..=horizon);
+                (a.min(b), a.max(b))
             };
             Task {
                 id: format!("t{k}"),
-                window_s: [a.min(b), a.max(b)],
+                window_s: [b.0, b.1],
                 // A duration includes the drive from start to end.
                 duration_s: rng.random_range(60..=900) + (pos[start] - pos[end]).abs(),
                 start,
@@ -52,28 +65,38 @@ fn random(seed: u64, n: usize, robots: usize, horizon: i64) -> Instance {
     }
 }
 
-/// Σ starts of robot-less or robot sequences, timed directly from the definitions.
+/// The objective of robot-less or robot sequences, timed directly from the definitions (each
+/// task as early as possible; a fixed task exactly at its time, on its robot).
 fn time_sequence(inst: &Instance, robot: Option<&Robot>, seq: &[usize]) -> Option<i64> {
     let (mut at, mut free) = match robot {
         Some(r) => (Some(r.location), r.available_s),
         None => (None, i64::MIN),
     };
-    let mut sum = 0;
+    let (mut sum, mut travel) = (0, 0);
     for &i in seq {
         let t = &inst.tasks[i];
-        let arrive = match at {
-            Some(a) => free + inst.travel_s[a][t.start],
-            None => free,
-        };
-        let start = arrive.max(t.window_s[0]);
-        if start > t.window_s[1] {
+        let mut window = t.window_s;
+        if let Some(f) = &t.fixed {
+            if robot.is_none_or(|r| r.id != f.robot) {
+                return None;
+            }
+            window = [f.start_s, f.start_s];
+        }
+        let drive = at.map_or(0, |a| inst.travel_s[a][t.start]);
+        let start = (free + drive).max(window[0]);
+        if start > window[1] {
             return None;
         }
         sum += start;
+        travel += drive;
         free = start + t.duration_s;
         at = Some(t.end);
     }
-    Some(sum)
+    Some(match inst.objective {
+        Objective::SumStart => sum,
+        Objective::Travel => travel,
+        Objective::Feasible => 0,
+    })
 }
 
 fn best_permutation(
@@ -174,4 +197,71 @@ fn exact_and_mip_agree_on_small_random_instances() {
         }
     }
     assert!(decided >= 290, "the MIP decided only {decided} of 300");
+}
+
+fn expect_brute_force(inst: &Instance, sol: &umr_schedule::Solution, what: &str) {
+    let want = brute_force(inst);
+    assert_eq!(sol.objective, want, "{what}");
+    let status = if want.is_some() {
+        Status::Optimal
+    } else {
+        Status::Infeasible
+    };
+    assert_eq!(sol.status, status, "{what}");
+}
+
+#[test]
+fn exact_matches_brute_force_on_wide_windows_objectives_and_robots() {
+    let mut feasible = 0;
+    let mut total = 0;
+    for seed in 2000..2240u64 {
+        let robots = (seed % 4) as usize; // batch, one, two or three robots
+        let n = [7, 7, 6, 5][robots];
+        let mut inst = random_shaped(seed, n, robots, 2500, true);
+        inst.objective = match seed % 5 {
+            0 => Objective::Travel,
+            1 => Objective::Feasible,
+            _ => Objective::SumStart,
+        };
+        // Now and then a task already fixed to a robot (the one it is executing).
+        if robots > 0 && seed % 3 == 0 {
+            let r = (seed as usize / 3) % robots;
+            let t = &mut inst.tasks[0];
+            t.window_s = [t.window_s[0], t.window_s[0] + 200];
+            t.fixed = Some(umr_schedule::Fixed {
+                robot: format!("r{r}"),
+                start_s: t.window_s[0] + 100,
+            });
+        }
+        let sol = solve(&inst, SolverKind::Exact, Limits::seconds(10.0)).unwrap();
+        expect_brute_force(&inst, &sol, &format!("seed {seed}"));
+        feasible += sol.objective.is_some() as usize;
+        total += 1;
+    }
+    // Mostly feasible, as the wide set is, but both answers occur.
+    assert!(
+        feasible > total / 2 && feasible < total,
+        "{feasible} feasible of {total}"
+    );
+}
+
+#[test]
+fn exact_and_mip_agree_on_wide_windows() {
+    let mut decided = 0;
+    for seed in 3000..3100u64 {
+        let robots = (seed % 3) as usize;
+        let n = 7 + (seed % 2) as usize;
+        let inst = random_shaped(seed, n, robots, 3000, true);
+        let exact = solve(&inst, SolverKind::Exact, Limits::seconds(10.0)).unwrap();
+        assert!(exact.status.decided(), "seed {seed}: exact undecided");
+        let mip = solve(&inst, SolverKind::Mip, Limits::seconds(2.0)).unwrap();
+        if mip.status.decided() {
+            decided += 1;
+            assert_eq!(mip.status, exact.status, "seed {seed}");
+            assert_eq!(mip.objective, exact.objective, "seed {seed}");
+        } else if let Some(o) = mip.objective {
+            assert!(o >= exact.objective.expect("the MIP's schedule is feasible"));
+        }
+    }
+    assert!(decided >= 80, "the MIP decided only {decided} of 100");
 }

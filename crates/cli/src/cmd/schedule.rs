@@ -85,8 +85,8 @@ struct SetArgs {
     /// Number of instances (default: 1000 for --paper/--uniform, 100 for --wide, 10 for --scale).
     #[arg(short = 'n', long)]
     count: Option<usize>,
-    /// Building map whose floor-7 offices give the locations (default maps/office.toml if it
-    /// exists, else the stand-in floor).
+    /// Building map whose floor-7 offices give the locations (default maps/office.toml here or
+    /// in the repository umr was built from, else the stand-in floor).
     #[arg(long)]
     map: Option<PathBuf>,
 }
@@ -167,11 +167,14 @@ fn solve(a: SolveArgs) -> anyhow::Result<ExitCode> {
 
 /// The floor: the map's floor-7 offices with the map's travel times, or the stand-in.
 fn floor(map: Option<&Path>) -> anyhow::Result<(TravelTable, String)> {
-    let default = Path::new("maps/office.toml");
+    // The default map: maps/office.toml here, else the one of the repository umr was built from.
+    let defaults = [
+        PathBuf::from("maps/office.toml"),
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps/office.toml"),
+    ];
     let path = match map {
         Some(p) => Some(p.to_path_buf()),
-        None if default.is_file() => Some(default.to_path_buf()),
-        None => None,
+        None => defaults.into_iter().find(|p| p.is_file()),
     };
     let Some(path) = path else {
         return Ok((

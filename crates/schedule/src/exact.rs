@@ -127,6 +127,10 @@ struct Dp<'a> {
     best_served: (u32, i64),
     jobs: Vec<Job>,
     rem: Vec<i64>,
+    /// later_in[r][k]: cheapest drive into k from the location of a robot after r.
+    later_in: Vec<Vec<i64>>,
+    pjobs: Vec<(i64, i64)>,
+    machines: Vec<i64>,
 }
 
 /// Why a run stopped before finishing.
@@ -141,8 +145,8 @@ enum Stop {
 pub fn solve(p: &Problem, deadline: Instant) -> Outcome {
     let w = Weights::of(p);
     let mut incumbent = crate::heuristic::quick(p, &w, deadline);
-    // A narrow beam first; a wide one if it found nothing (tight instances, where an incumbent
-    // matters most).
+    // A narrow beam first; a wide one if it found nothing (tight instances, where a good
+    // incumbent matters most).
     for width in [BEAM_WIDTH, BEAM_WIDTH_WIDE] {
         if w.is_zero() && incumbent.is_some() {
             break;
@@ -151,8 +155,6 @@ pub fn solve(p: &Problem, deadline: Instant) -> Outcome {
             if incumbent.as_ref().is_none_or(|(_, b)| c < *b) {
                 incumbent = Some((plan, c));
             }
-        }
-        if incumbent.is_some() {
             break;
         }
     }
@@ -267,6 +269,21 @@ fn search(p: &Problem, cfg: &Config, deadline: Instant, beam: Option<usize>) -> 
         best_served: (0, i64::MAX),
         jobs: Vec::with_capacity(n),
         rem: Vec::with_capacity(n),
+        later_in: (0..nr)
+            .map(|r| {
+                (0..n)
+                    .map(|k| {
+                        p.robots[r + 1..]
+                            .iter()
+                            .map(|rb| p.travel(rb.location, p.ls[k]))
+                            .min()
+                            .unwrap_or(i64::MAX)
+                    })
+                    .collect()
+            })
+            .collect(),
+        pjobs: Vec::with_capacity(n),
+        machines: Vec::with_capacity(nr),
     };
     if cfg.partial {
         dp.ub = i64::MAX;
@@ -507,8 +524,18 @@ impl Dp<'_> {
     fn deep_bound(&mut self, mask: u64, r: usize, last: usize, l: &Label) -> Option<i64> {
         let cheap = self.cheap_bound(mask, r, last, l)?;
         let remaining = (self.full & !mask).count_ones();
-        if r + 1 < self.p.robots.len() || remaining < 2 {
+        if remaining < 2 {
             return Some(cheap);
+        }
+        if r + 1 < self.p.robots.len() {
+            if !self.all_unit {
+                return Some(cheap);
+            }
+            let lb = l
+                .cost
+                .saturating_add(self.parallel_bound(mask, r, last, l))
+                .max(cheap);
+            return (lb < self.ub).then_some(lb);
         }
         let loc = self.loc(r, last);
         let durations = self.fill_jobs(mask, loc, l.time);
@@ -526,6 +553,54 @@ impl Dp<'_> {
             .saturating_add(srpt.max(smith) - durations)
             .max(cheap);
         (lb < self.ub).then_some(lb)
+    }
+
+    /// Σ starts of the remaining tasks when robot r (free at l.time) and the later robots share
+    /// them: the mean-busy-time bound ([`mean_busy_sum`]) with robot r and every later robot
+    /// as machines from the times they are free.
+    fn parallel_bound(&mut self, mask: u64, r: usize, last: usize, l: &Label) -> i64 {
+        let p = self.p;
+        let loc = self.loc(r, last);
+        let rest_all = self.full & !mask;
+        let mut rest = rest_all;
+        self.pjobs.clear();
+        let mut extra = 0;
+        while rest != 0 {
+            let k = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            let here = p.travel(loc, p.ls[k]);
+            let arrive = l.time.saturating_add(here);
+            let own = if p.allowed(r, k) && arrive <= p.e[k] {
+                arrive.max(p.s[k])
+            } else {
+                i64::MAX
+            };
+            let earliest = own.min(self.later_first[r][k]);
+            let mut m = here.min(self.later_in[r][k]);
+            for &(t, j) in &self.pred[k] {
+                if t >= m {
+                    break;
+                }
+                if rest_all & (1 << j) != 0 {
+                    m = t;
+                    break;
+                }
+            }
+            if m + p.d[k] == 0 {
+                extra += earliest;
+            } else {
+                self.pjobs.push((earliest - m, m + p.d[k]));
+                // Σ starts = Σ (mean busy time − proc/2 + drive).
+                extra += m;
+            }
+        }
+        self.machines.clear();
+        self.machines.push(l.time);
+        self.machines
+            .extend(p.robots[r + 1..].iter().map(|rb| rb.available_s));
+        let procs: i64 = self.pjobs.iter().map(|j| j.1).sum();
+        let m = mean_busy_sum(&mut self.pjobs, &mut self.machines);
+        floor_bound(m - procs as f64 / 2.0) + extra
     }
 
     /// The remaining tasks as one-machine jobs for the last robot, free at `time` at `loc`:
@@ -749,6 +824,75 @@ impl Dp<'_> {
         }
         plan
     }
+}
+
+/// Rounds a float lower bound down, with a margin for rounding errors.
+pub(crate) fn floor_bound(x: f64) -> i64 {
+    (x - 1e-9 * x.abs() - 1e-6).floor() as i64
+}
+
+/// A lower bound on Σ mean busy times of non-preemptive jobs (release, processing > 0) on
+/// parallel machines free from the given times: relax to one machine that works at rate (number
+/// of machines free by then) and may split that rate among jobs; a job's mean busy time is the
+/// processing-weighted mean time at which its work is done, so Σ_j (1/p_j) ∫ t ρ_j(t) dt is
+/// minimised by always working on the released job with the shortest total processing (an
+/// exchange argument). For any real schedule, M_j = start + p_j / 2. Sorts both slices.
+pub(crate) fn mean_busy_sum(jobs: &mut [(i64, i64)], machines: &mut [i64]) -> f64 {
+    if jobs.is_empty() || machines.is_empty() {
+        return 0.0;
+    }
+    jobs.sort_unstable();
+    machines.sort_unstable();
+    // Times relative to the first release keep the squares small.
+    let base = jobs[0].0;
+    let rel = |t: i64| (t.max(base) - base) as f64;
+    let n = jobs.len();
+    let mut rem: Vec<f64> = jobs.iter().map(|j| j.1 as f64).collect();
+    let mut moment = vec![0.0f64; n];
+    let (mut next_job, mut next_machine) = (0usize, 0usize);
+    let mut done = 0;
+    let mut t = 0.0f64;
+    let mut cap = 0usize;
+    while done < n {
+        while next_job < n && rel(jobs[next_job].0) <= t {
+            next_job += 1;
+        }
+        while next_machine < machines.len() && rel(machines[next_machine]) <= t {
+            next_machine += 1;
+            cap += 1;
+        }
+        let event = [
+            (next_job < n).then(|| rel(jobs[next_job].0)),
+            (next_machine < machines.len()).then(|| rel(machines[next_machine])),
+        ]
+        .into_iter()
+        .flatten()
+        .fold(f64::INFINITY, f64::min);
+        let mut k = usize::MAX;
+        for q in 0..next_job {
+            if rem[q] > 0.0 && (k == usize::MAX || jobs[q].1 < jobs[k].1) {
+                k = q;
+            }
+        }
+        if k == usize::MAX || cap == 0 {
+            t = event;
+            continue;
+        }
+        let c = cap as f64;
+        let finish = t + rem[k] / c;
+        let t2 = finish.min(event);
+        moment[k] += c * (t2 * t2 - t * t) / 2.0;
+        if finish <= event {
+            rem[k] = 0.0;
+            done += 1;
+        } else {
+            rem[k] -= c * (t2 - t);
+        }
+        t = t2;
+    }
+    (0..n)
+        .map(|k| moment[k] / jobs[k].1 as f64 + base as f64)
+        .sum()
 }
 
 /// Horn's test on `jobs` (see [`edf_feasible`]), without allocating.
@@ -1028,6 +1172,58 @@ mod tests {
             smith_infeasible > 20 && srpt_below > 20,
             "{smith_infeasible} {srpt_below}"
         );
+    }
+
+    #[test]
+    fn mean_busy_bound_holds_on_parallel_machines() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        let mut tight = 0;
+        for _ in 0..300 {
+            let n = rng.random_range(1..=5usize);
+            let m = rng.random_range(1..=3usize);
+            let jobs: Vec<(i64, i64)> = (0..n)
+                .map(|_| (rng.random_range(0..60), rng.random_range(1..40)))
+                .collect();
+            let machines: Vec<i64> = (0..m).map(|_| rng.random_range(0..30)).collect();
+            // Every machine assignment and every order, each job as early as possible.
+            let mut best = f64::INFINITY;
+            let mut order: Vec<usize> = (0..n).collect();
+            let mut perms = Vec::new();
+            permute(&mut order, 0, &mut perms);
+            for code in 0..m.pow(n as u32) {
+                for perm in &perms {
+                    let mut free = machines.clone();
+                    let mut sum = 0.0;
+                    for &j in perm {
+                        let mc = (code / m.pow(j as u32)) % m;
+                        let start = free[mc].max(jobs[j].0);
+                        free[mc] = start + jobs[j].1;
+                        sum += start as f64 + jobs[j].1 as f64 / 2.0;
+                    }
+                    best = best.min(sum);
+                }
+            }
+            let bound = mean_busy_sum(&mut jobs.clone(), &mut machines.clone());
+            assert!(
+                bound <= best + 1e-6,
+                "{jobs:?} on {machines:?}: {bound} > {best}"
+            );
+            tight += (bound > best - 1.0) as usize;
+        }
+        assert!(tight > 30, "{tight}");
+    }
+
+    fn permute(v: &mut Vec<usize>, k: usize, out: &mut Vec<Vec<usize>>) {
+        if k == v.len() {
+            out.push(v.clone());
+            return;
+        }
+        for j in k..v.len() {
+            v.swap(k, j);
+            permute(v, k + 1, out);
+            v.swap(k, j);
+        }
     }
 
     #[test]

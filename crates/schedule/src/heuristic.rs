@@ -263,11 +263,13 @@ pub fn search(
 
 /// A lower bound on the optimum of the instance's own objective.
 ///
-/// Σ starts: the larger of (a) each task at its earliest possible start on any robot and (b) a
+/// Σ starts: the largest of (a) each task at its earliest possible start on any robot, (b) a
 /// parallel-machine bound: with each task as a job of its duration plus its cheapest incoming
 /// drive, Σ completions on R machines (free from the earliest robot time) is at least that of
-/// shortest-job-first round robin; Σ starts = Σ completions − Σ durations. Travel: each task's
-/// cheapest incoming drive. Feasible: 0.
+/// shortest-job-first round robin; Σ starts = Σ completions − Σ durations, and (c) the
+/// mean-busy-time bound of the same jobs with their release dates on the robots from when each
+/// is free ([`crate::exact::mean_busy_sum`]). Travel: each task's cheapest incoming drive.
+/// Feasible: 0.
 pub fn lower_bound(p: &Problem) -> i64 {
     let n = p.n;
     let nr = p.robots.len();
@@ -293,8 +295,31 @@ pub fn lower_bound(p: &Problem) -> i64 {
                         .unwrap_or(p.s[i])
                 })
                 .sum();
+            // Mean busy times on the robots from when each is free (see exact::mean_busy_sum):
+            // each task as a job of its cheapest incoming drive plus its duration, released at
+            // its earliest start minus that drive.
+            let mut jobs = Vec::with_capacity(n);
+            let mut extra = 0;
+            for (i, &drive_in) in min_in.iter().enumerate() {
+                let earliest = (0..nr)
+                    .filter(|&r| p.allowed(r, i))
+                    .map(|r| p.first_start(r, i))
+                    .min()
+                    .unwrap_or(p.s[i]);
+                let m = if p.batch { 0 } else { drive_in };
+                if m + p.d[i] == 0 {
+                    extra += earliest;
+                } else {
+                    jobs.push((earliest - m, m + p.d[i]));
+                    extra += m;
+                }
+            }
+            let procs: i64 = jobs.iter().map(|j| j.1).sum();
+            let mut machines: Vec<i64> = p.robots.iter().map(|r| r.available_s).collect();
+            let busy = crate::exact::mean_busy_sum(&mut jobs, &mut machines);
+            let mean_busy = crate::exact::floor_bound(busy - procs as f64 / 2.0) + extra;
             if p.batch {
-                return release;
+                return release.max(mean_busy);
             }
             let a0 = p.robots.iter().map(|r| r.available_s).min().unwrap_or(0);
             let mut jobs: Vec<i64> = (0..n).map(|k| p.d[k] + min_in[k]).collect();
@@ -307,7 +332,7 @@ pub fn lower_bound(p: &Problem) -> i64 {
                 completions += machines[m];
             }
             let durations: i64 = p.d.iter().sum();
-            release.max(completions - durations)
+            release.max(completions - durations).max(mean_busy)
         }
     }
 }

@@ -39,6 +39,9 @@ pub const MAX_TASKS: usize = 56;
 /// Labels kept at most (about 32 bytes each) before the search stops undecided: memory control.
 pub const MAX_LABELS: usize = 24_000_000;
 
+/// Labels the first, small DP run of [`solve`] may keep.
+pub const FIRST_LABELS: usize = 4096;
+
 /// Labels kept per layer by the beam search that seeds the incumbent, and by the second, wider
 /// one run when the first finds nothing.
 pub const BEAM_WIDTH: usize = 64;
@@ -142,38 +145,44 @@ enum Stop {
 }
 
 /// Solves with the instance's own objective.
+///
+/// First the DP with the heuristic's quick incumbent and a small label budget: most infeasible
+/// and easy instances finish within it. Otherwise beam searches improve the incumbent and the
+/// DP runs again in full.
 pub fn solve(p: &Problem, deadline: Instant) -> Outcome {
     let w = Weights::of(p);
+    let all = (1u64 << p.n.min(63)) - 1;
+    let config = |incumbent| Config {
+        weights: &w,
+        incumbent,
+        partial: false,
+        required: all,
+    };
     let mut incumbent = crate::heuristic::quick(p, &w, deadline);
-    // A narrow beam first; a wide one if it found nothing (tight instances, where a good
-    // incumbent matters most).
-    for width in [BEAM_WIDTH, BEAM_WIDTH_WIDE] {
-        if w.is_zero() && incumbent.is_some() {
-            break;
-        }
-        if let Some((plan, c)) = beam(p, &w, width, deadline) {
-            if incumbent.as_ref().is_none_or(|(_, b)| c < *b) {
-                incumbent = Some((plan, c));
+    let (first, stop) = search(p, &config(incumbent.clone()), deadline, None, FIRST_LABELS);
+    let (r, mut labels) = if stop == Stop::Memory {
+        // A narrow beam first; a wide one if it found nothing (tight instances, where a good
+        // incumbent matters most).
+        for width in [BEAM_WIDTH, BEAM_WIDTH_WIDE] {
+            if let Some((plan, c)) = beam(p, &w, width, deadline) {
+                if incumbent.as_ref().is_none_or(|(_, b)| c < *b) {
+                    incumbent = Some((plan, c));
+                }
+                break;
             }
-            break;
         }
-    }
-    let r = run(
-        p,
-        &Config {
-            weights: &w,
-            incumbent,
-            partial: false,
-            required: (1u64 << p.n.min(63)) - 1,
-        },
-        deadline,
-    );
+        let labels = first.labels;
+        (run(p, &config(incumbent), deadline), labels)
+    } else {
+        (first, 0)
+    };
+    labels += r.labels;
     Outcome {
         status: r.status,
         plan: r.plan,
         objective: r.cost,
         bound: None,
-        nodes: r.labels,
+        nodes: labels,
     }
 }
 
@@ -186,16 +195,23 @@ pub fn beam(p: &Problem, w: &Weights, width: usize, deadline: Instant) -> Option
         partial: false,
         required: u64::MAX,
     };
-    let r = search(p, &cfg, deadline, Some(width.max(1)));
+    let (r, _) = search(p, &cfg, deadline, Some(width.max(1)), MAX_LABELS);
     r.plan.zip(r.cost)
 }
 
 /// Runs the DP. Returns Unknown (or Feasible with the incumbent) past the deadline.
 pub fn run(p: &Problem, cfg: &Config, deadline: Instant) -> DpResult {
-    search(p, cfg, deadline, None)
+    search(p, cfg, deadline, None, MAX_LABELS).0
 }
 
-fn search(p: &Problem, cfg: &Config, deadline: Instant, beam: Option<usize>) -> DpResult {
+/// The DP (or, with `beam`, a beam search over its states), keeping at most `max_labels`.
+fn search(
+    p: &Problem,
+    cfg: &Config,
+    deadline: Instant,
+    beam: Option<usize>,
+    max_labels: usize,
+) -> (DpResult, Stop) {
     if p.n > MAX_TASKS || p.robots.len() > 250 {
         let (plan, cost) = cfg
             .incumbent
@@ -207,13 +223,14 @@ fn search(p: &Problem, cfg: &Config, deadline: Instant, beam: Option<usize>) -> 
         } else {
             Status::Unknown
         };
-        return DpResult {
+        let r = DpResult {
             status,
             plan,
             cost,
             served: 0,
             labels: 0,
         };
+        return (r, Stop::Finished);
     }
     let n = p.n;
     let nr = p.robots.len();
@@ -292,13 +309,14 @@ fn search(p: &Problem, cfg: &Config, deadline: Instant, beam: Option<usize>) -> 
     let zero = cfg.weights.is_zero();
     if zero && !cfg.partial {
         if let Some((plan, c)) = &cfg.incumbent {
-            return DpResult {
+            let r = DpResult {
                 status: Status::Optimal,
                 plan: Some(plan.clone()),
                 cost: Some(*c),
                 served: full,
                 labels: 0,
             };
+            return (r, Stop::Finished);
         }
     }
     let mut cur: Vec<StateMap> = (0..nr).map(|_| StateMap::default()).collect();
@@ -326,7 +344,7 @@ fn search(p: &Problem, cfg: &Config, deadline: Instant, beam: Option<usize>) -> 
                         stop = Stop::Deadline;
                         break 'layers;
                     }
-                    if dp.arena.len() > MAX_LABELS {
+                    if dp.arena.len() > max_labels {
                         stop = Stop::Memory;
                         break 'layers;
                     }
@@ -381,20 +399,21 @@ fn search(p: &Problem, cfg: &Config, deadline: Instant, beam: Option<usize>) -> 
         };
         let served = plan.as_ref().map(served_mask).unwrap_or(0);
         let cost = plan.as_ref().map(|_| dp.best_served.1);
-        return DpResult {
+        let r = DpResult {
             status,
             plan,
             cost,
             served,
             labels,
         };
+        return (r, stop);
     }
     let status_found = if unproven {
         Status::Feasible
     } else {
         Status::Optimal
     };
-    match (dp.best, &cfg.incumbent) {
+    let r = match (dp.best, &cfg.incumbent) {
         (Some(b), _) => DpResult {
             status: status_found,
             plan: Some(dp.reconstruct(b)),
@@ -420,7 +439,8 @@ fn search(p: &Problem, cfg: &Config, deadline: Instant, beam: Option<usize>) -> 
             served: 0,
             labels,
         },
-    }
+    };
+    (r, stop)
 }
 
 fn served_mask(plan: &Plan) -> u64 {

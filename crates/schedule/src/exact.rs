@@ -915,16 +915,29 @@ pub(crate) fn mean_busy_sum(jobs: &mut [(i64, i64)], machines: &mut [i64]) -> f6
         .sum()
 }
 
-/// Horn's test on `jobs` (see [`edf_feasible`]), without allocating.
-fn edf_jobs(jobs: &mut [Job], rem: &mut Vec<i64>) -> bool {
+/// One machine that always runs the released, unfinished job of least `priority(job,
+/// remaining)`, preempting at releases. `done(job, t)` is told each completion (zero-length
+/// jobs complete at their release); false from it stops the run, which then returns false.
+fn preemptive_run(
+    jobs: &mut [Job],
+    rem: &mut Vec<i64>,
+    priority: impl Fn(&Job, i64) -> i64,
+    mut done: impl FnMut(&Job, i64) -> bool,
+) -> bool {
     jobs.sort_unstable_by_key(|j| j.release);
     let n = jobs.len();
     rem.clear();
     rem.extend(jobs.iter().map(|j| j.proc));
-    if jobs.iter().any(|j| j.proc == 0 && j.release > j.due) {
-        return false;
+    let mut left = 0;
+    for (k, j) in jobs.iter().enumerate() {
+        if rem[k] == 0 {
+            if !done(j, j.release) {
+                return false;
+            }
+        } else {
+            left += 1;
+        }
     }
-    let mut left = rem.iter().filter(|&&r| r > 0).count();
     let mut next = 0;
     let mut t = jobs.first().map(|j| j.release).unwrap_or(0);
     while left > 0 {
@@ -933,7 +946,9 @@ fn edf_jobs(jobs: &mut [Job], rem: &mut Vec<i64>) -> bool {
         }
         let mut k = usize::MAX;
         for q in 0..next {
-            if rem[q] > 0 && (k == usize::MAX || jobs[q].due < jobs[k].due) {
+            if rem[q] > 0
+                && (k == usize::MAX || priority(&jobs[q], rem[q]) < priority(&jobs[k], rem[k]))
+            {
                 k = q;
             }
         }
@@ -950,7 +965,7 @@ fn edf_jobs(jobs: &mut [Job], rem: &mut Vec<i64>) -> bool {
         t += run;
         rem[k] -= run;
         if rem[k] == 0 {
-            if t > jobs[k].due {
+            if !done(&jobs[k], t) {
                 return false;
             }
             left -= 1;
@@ -959,50 +974,24 @@ fn edf_jobs(jobs: &mut [Job], rem: &mut Vec<i64>) -> bool {
     true
 }
 
+/// Horn's test: can the preemptive jobs all meet their due times? Earliest-deadline-first
+/// decides it exactly; a no means no schedule at all.
+fn edf_jobs(jobs: &mut [Job], rem: &mut Vec<i64>) -> bool {
+    preemptive_run(jobs, rem, |j, _| j.due, |j, t| t <= j.due)
+}
+
 /// Minimum Σ completions of the preemptive jobs (releases, no deadlines), by SRPT.
 fn srpt_jobs(jobs: &mut [Job], rem: &mut Vec<i64>) -> i64 {
-    jobs.sort_unstable_by_key(|j| j.release);
-    let n = jobs.len();
-    if n == 0 {
-        return 0;
-    }
-    rem.clear();
-    rem.extend(jobs.iter().map(|j| j.proc));
-    let (mut done, mut next, mut total) = (0, 0, 0);
-    let mut t = jobs[0].release;
-    for (k, j) in jobs.iter().enumerate() {
-        if rem[k] == 0 {
-            total += j.release;
-            done += 1;
-        }
-    }
-    while done < n {
-        while next < n && jobs[next].release <= t {
-            next += 1;
-        }
-        let mut k = usize::MAX;
-        for q in 0..next {
-            if rem[q] > 0 && (k == usize::MAX || rem[q] < rem[k]) {
-                k = q;
-            }
-        }
-        if k == usize::MAX {
-            t = jobs[next].release;
-            continue;
-        }
-        let horizon = if next < n {
-            jobs[next].release
-        } else {
-            i64::MAX
-        };
-        let run = rem[k].min(horizon - t);
-        t += run;
-        rem[k] -= run;
-        if rem[k] == 0 {
+    let mut total = 0;
+    preemptive_run(
+        jobs,
+        rem,
+        |_, remaining| remaining,
+        |_, t| {
             total += t;
-            done += 1;
-        }
-    }
+            true
+        },
+    );
     total
 }
 
@@ -1034,78 +1023,24 @@ fn smith_jobs(jobs: &mut [Job], t0: i64) -> Option<i64> {
 /// Can preemptive jobs (release, processing, deadline) on one machine all meet their deadlines?
 /// Earliest-deadline-first decides it exactly (Horn); a no means no schedule at all.
 pub fn edf_feasible(jobs: &mut [(i64, i64, i64)]) -> bool {
-    jobs.sort_unstable();
-    let n = jobs.len();
-    let mut remaining: Vec<i64> = jobs.iter().map(|j| j.1).collect();
-    let mut left = remaining.iter().filter(|&&r| r > 0).count();
-    if jobs.iter().any(|j| j.1 == 0 && j.0 > j.2) {
-        return false;
-    }
-    let mut next = 0;
-    let mut t = jobs.first().map(|j| j.0).unwrap_or(0);
-    while left > 0 {
-        while next < n && jobs[next].0 <= t {
-            next += 1;
-        }
-        let Some(k) = (0..next)
-            .filter(|&k| remaining[k] > 0)
-            .min_by_key(|&k| jobs[k].2)
-        else {
-            t = jobs[next].0;
-            continue;
-        };
-        let horizon = if next < n { jobs[next].0 } else { i64::MAX };
-        let run = remaining[k].min(horizon - t);
-        t += run;
-        remaining[k] -= run;
-        if remaining[k] == 0 {
-            if t > jobs[k].2 {
-                return false;
-            }
-            left -= 1;
-        }
-    }
-    true
+    let mut js: Vec<Job> = jobs
+        .iter()
+        .map(|&(release, proc, due)| Job { release, proc, due })
+        .collect();
+    edf_jobs(&mut js, &mut Vec::new())
 }
 
 /// Minimum Σ completion times of preemptive jobs (release, processing) on one machine (SRPT).
 pub fn srpt_sum_completion(jobs: &mut [(i64, i64)]) -> i64 {
-    jobs.sort_unstable();
-    let n = jobs.len();
-    if n == 0 {
-        return 0;
-    }
-    let mut remaining: Vec<i64> = jobs.iter().map(|j| j.1).collect();
-    let (mut done, mut next, mut total) = (0, 0, 0);
-    let mut t = jobs[0].0;
-    for (k, j) in jobs.iter().enumerate() {
-        if remaining[k] == 0 {
-            total += j.0;
-            done += 1;
-        }
-    }
-    while done < n {
-        while next < n && jobs[next].0 <= t {
-            next += 1;
-        }
-        // Shortest remaining among released and unfinished; idle until the next release if none.
-        let Some(k) = (0..next)
-            .filter(|&k| remaining[k] > 0)
-            .min_by_key(|&k| remaining[k])
-        else {
-            t = jobs[next].0;
-            continue;
-        };
-        let horizon = if next < n { jobs[next].0 } else { i64::MAX };
-        let run = remaining[k].min(horizon - t);
-        t += run;
-        remaining[k] -= run;
-        if remaining[k] == 0 {
-            total += t;
-            done += 1;
-        }
-    }
-    total
+    let mut js: Vec<Job> = jobs
+        .iter()
+        .map(|&(release, proc)| Job {
+            release,
+            proc,
+            due: i64::MAX,
+        })
+        .collect();
+    srpt_jobs(&mut js, &mut Vec::new())
 }
 
 #[cfg(test)]

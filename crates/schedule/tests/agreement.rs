@@ -187,16 +187,29 @@ fn exact_and_mip_agree_on_small_random_instances() {
         if seed % 5 == 0 {
             inst.objective = Objective::Feasible;
         }
-        let exact = solve(&inst, SolverKind::Exact, Limits::seconds(10.0)).unwrap();
-        assert!(exact.status.decided(), "seed {seed}: exact undecided");
-        let mip = solve(&inst, SolverKind::Mip, Limits::seconds(2.0)).unwrap();
-        if mip.status.decided() {
-            decided += 1;
-            assert_eq!(mip.status, exact.status, "seed {seed}");
-            assert_eq!(mip.objective, exact.objective, "seed {seed}");
-        }
+        decided += exact_and_mip_agree(&inst, seed) as usize;
     }
     assert!(decided >= 290, "the MIP decided only {decided} of 300");
+}
+
+/// Both decide the same, or the MIP is undecided with no better schedule. True if it decided.
+fn exact_and_mip_agree(inst: &Instance, seed: u64) -> bool {
+    let exact = solve(inst, SolverKind::Exact, Limits::seconds(10.0)).unwrap();
+    assert!(exact.status.decided(), "seed {seed}: exact undecided");
+    let mip = solve(inst, SolverKind::Mip, Limits::seconds(2.0)).unwrap();
+    if mip.status.decided() {
+        assert_eq!(mip.status, exact.status, "seed {seed}");
+        assert_eq!(mip.objective, exact.objective, "seed {seed}");
+        return true;
+    }
+    if let Some(o) = mip.objective {
+        let best = exact.objective.expect("the MIP's schedule is feasible");
+        assert!(
+            o >= best,
+            "seed {seed}: MIP schedule {o} beats the optimum {best}"
+        );
+    }
+    false
 }
 
 fn expect_brute_force(inst: &Instance, sol: &umr_schedule::Solution, what: &str) {
@@ -252,16 +265,7 @@ fn exact_and_mip_agree_on_wide_windows() {
         let robots = (seed % 3) as usize;
         let n = 7 + (seed % 2) as usize;
         let inst = random_shaped(seed, n, robots, 3000, true);
-        let exact = solve(&inst, SolverKind::Exact, Limits::seconds(10.0)).unwrap();
-        assert!(exact.status.decided(), "seed {seed}: exact undecided");
-        let mip = solve(&inst, SolverKind::Mip, Limits::seconds(2.0)).unwrap();
-        if mip.status.decided() {
-            decided += 1;
-            assert_eq!(mip.status, exact.status, "seed {seed}");
-            assert_eq!(mip.objective, exact.objective, "seed {seed}");
-        } else if let Some(o) = mip.objective {
-            assert!(o >= exact.objective.expect("the MIP's schedule is feasible"));
-        }
+        decided += exact_and_mip_agree(&inst, seed) as usize;
     }
     assert!(decided >= 80, "the MIP decided only {decided} of 100");
 }

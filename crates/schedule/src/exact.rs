@@ -42,6 +42,10 @@ pub const MAX_LABELS: usize = 24_000_000;
 /// Labels the first, small DP run of [`solve`] may keep.
 pub const FIRST_LABELS: usize = 4096;
 
+/// Longest local search [`solve`] runs for an incumbent with several robots (at most a tenth
+/// of the time limit).
+pub const MULTI_ROBOT_SEARCH: std::time::Duration = std::time::Duration::from_millis(100);
+
 /// Labels kept per layer by the beam search that seeds the incumbent, and by the second, wider
 /// one run when the first finds nothing.
 pub const BEAM_WIDTH: usize = 64;
@@ -147,8 +151,8 @@ enum Stop {
 /// Solves with the instance's own objective.
 ///
 /// First the DP with the heuristic's quick incumbent and a small label budget: most infeasible
-/// and easy instances finish within it. Otherwise beam searches improve the incumbent and the
-/// DP runs again in full.
+/// and easy instances finish within it. Otherwise beam searches (and, with several robots, a
+/// short local search) improve the incumbent and the DP runs again in full.
 pub fn solve(p: &Problem, deadline: Instant) -> Outcome {
     let w = Weights::of(p);
     let all = (1u64 << p.n.min(63)) - 1;
@@ -161,6 +165,20 @@ pub fn solve(p: &Problem, deadline: Instant) -> Outcome {
     let mut incumbent = crate::heuristic::quick(p, &w, deadline);
     let (first, stop) = search(p, &config(incumbent.clone()), deadline, None, FIRST_LABELS);
     let (r, mut labels) = if stop == Stop::Memory {
+        // With several robots the beam (robots filled one after another) is a poor guide; a
+        // short run of the heuristic's local search finds far better schedules there.
+        if p.robots.len() > 1 {
+            let budget = deadline
+                .saturating_duration_since(Instant::now())
+                .div_f64(10.0)
+                .min(MULTI_ROBOT_SEARCH);
+            let (out, _) = crate::heuristic::search(p, &w, Instant::now() + budget, None);
+            if let (Some(plan), Some(c)) = (out.plan, out.objective) {
+                if incumbent.as_ref().is_none_or(|(_, b)| c < *b) {
+                    incumbent = Some((plan, c));
+                }
+            }
+        }
         // A narrow beam first; a wide one if it found nothing (tight instances, where a good
         // incumbent matters most).
         for width in [BEAM_WIDTH, BEAM_WIDTH_WIDE] {

@@ -1,30 +1,55 @@
 //! The exact combinatorial solver: label-setting dynamic programming over task subsets.
 //!
-//! A state is (tasks done, current robot, last task); robots are filled one after another, so a
-//! path through the states is a complete multi-robot schedule (a "switch" moves from robot r,
-//! finished, to robot r+1 at its location and time). Each state keeps the Pareto set of labels
-//! (time the robot is free, cost so far, battery charge): a label that is no earlier, no cheaper
-//! and no fuller than another is dropped, which is exact because every task starts as early as
-//! its window and the drive allow (with windows on starts, a left-shifted schedule is never
-//! worse for Σ starts, travel or feasibility). Layers are processed by subset size.
+//! A state is (tasks done, current robot); each of its labels records the last task, the time
+//! the robot is free, the cost so far and the battery charge. Robots are filled one after
+//! another, so a path through the states is a complete multi-robot schedule (a "switch" closes
+//! robot r and starts robot r+1 at its location and time). Every task starts as early as its
+//! window and the drive allow (with windows on starts, a left-shifted schedule is never worse
+//! for Σ starts, travel or feasibility), so dropping dominated labels is exact. A label is
+//! dominated by another of the same state that ends at the same task no later, no dearer and no
+//! emptier, or — without a battery — by one that ends at another task a and could drive from
+//! there to this label's end location b and still be no later (free time + travel(a, b)) and
+//! no dearer (cost + travel weight × travel(a, b)): by the triangle inequality it can copy
+//! every continuation. Layers are processed by subset size.
 //!
-//! Pruning, all exact: a label dies when some task not yet done can no longer start in its
-//! window — neither by this robot from here nor by any later robot; and when its cost plus a
-//! lower bound on the rest reaches the incumbent (from a quick heuristic run). The bound is, per
-//! remaining task, its earliest possible start times its weight plus its cheapest incoming
-//! drive; on the last robot with Σ starts it is the stronger preemptive SRPT bound (each task
-//! with its cheapest incoming drive as one job with release dates on one machine).
+//! Pruning, all exact. When a label is made: it dies when some task not yet done can no longer
+//! start in its window — neither by this robot from here nor by any later robot — or when its
+//! cost plus Σ over the remaining tasks of (weight × earliest possible start + travel weight ×
+//! cheapest incoming drive) reaches the incumbent. When it survives its layer and is expanded,
+//! on the last robot: the remaining tasks as one-machine jobs (each its cheapest incoming drive
+//! from the remaining tasks or here, plus its duration; released at its earliest start minus
+//! that drive; due by e + d) must pass Horn's preemptive earliest-deadline-first test, and for
+//! Σ starts the cost plus the larger of two one-machine bounds must stay below the incumbent:
+//! the preemptive SRPT bound (release dates, no deadlines) and Smith's backward rule (deadlines,
+//! every job released at the earliest release — 1|d̄|ΣC is solved exactly by it). The
+//! incumbent comes from the heuristic's construction and descent and from a beam search over the
+//! same states (a few best labels per layer), both run first.
 
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 use std::time::Instant;
 
-use crate::problem::Problem;
+use crate::problem::{Problem, NO_LOCATION};
 use crate::solution::{Plan, Status, Step, ENERGY_EPS};
 use crate::solve::{Outcome, Weights};
 
 /// Largest task count the subset masks hold.
 pub const MAX_TASKS: usize = 56;
+
+/// Labels kept at most (about 32 bytes each) before the search stops undecided: memory control.
+pub const MAX_LABELS: usize = 24_000_000;
+
+/// Labels the first, small DP run of [`solve`] may keep.
+pub const FIRST_LABELS: usize = 4096;
+
+/// Longest local search [`solve`] runs for an incumbent with several robots (at most a tenth
+/// of the time limit).
+pub const MULTI_ROBOT_SEARCH: std::time::Duration = std::time::Duration::from_millis(100);
+
+/// Labels kept per layer by the beam search that seeds the incumbent, and by the second, wider
+/// one run when the first finds nothing.
+pub const BEAM_WIDTH: usize = 64;
+pub const BEAM_WIDTH_WIDE: usize = 512;
 
 const NONE: usize = 255;
 
@@ -35,6 +60,7 @@ struct Label {
     cost: i64,
     energy: f64,
     parent: u32,
+    /// The last task, or NONE at a robot's start.
     task: u8,
     robot: u8,
     /// Charged at the dock just before `task`.
@@ -57,11 +83,8 @@ impl Hasher for KeyHasher {
     }
 }
 
+/// Per robot: tasks-done mask → the labels of that state.
 type StateMap = HashMap<u64, Vec<u32>, BuildHasherDefault<KeyHasher>>;
-
-fn key(mask: u64, last: usize) -> u64 {
-    (mask << 8) | last as u64
-}
 
 /// Options of one DP run.
 pub struct Config<'a> {
@@ -83,6 +106,14 @@ pub struct DpResult {
     pub labels: u64,
 }
 
+/// A remaining task as a one-machine job.
+#[derive(Clone, Copy, Debug)]
+struct Job {
+    release: i64,
+    proc: i64,
+    due: i64,
+}
+
 struct Dp<'a> {
     p: &'a Problem,
     w: &'a Weights,
@@ -93,38 +124,112 @@ struct Dp<'a> {
     later_first: Vec<Vec<i64>>,
     /// Cheapest drive into task k's start from anywhere it could come from.
     min_in: Vec<i64>,
+    /// pred[k]: (drive, j) from the end of task j ≠ k to the start of k, cheapest first.
+    pred: Vec<Vec<(i64, u8)>>,
     all_unit: bool,
+    battery: Vec<bool>,
     arena: Vec<Label>,
     ub: i64,
     best: Option<u32>,
     best_served: (u32, i64),
+    jobs: Vec<Job>,
+    rem: Vec<i64>,
+    /// later_in[r][k]: cheapest drive into k from the location of a robot after r.
+    later_in: Vec<Vec<i64>>,
+    pjobs: Vec<(i64, i64)>,
+    machines: Vec<i64>,
+}
+
+/// Why a run stopped before finishing.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Stop {
+    Finished,
+    Deadline,
+    Memory,
 }
 
 /// Solves with the instance's own objective.
+///
+/// First the DP with the heuristic's quick incumbent and a small label budget: most infeasible
+/// and easy instances finish within it. Otherwise beam searches (and, with several robots, a
+/// short local search) improve the incumbent and the DP runs again in full.
 pub fn solve(p: &Problem, deadline: Instant) -> Outcome {
     let w = Weights::of(p);
-    let incumbent = crate::heuristic::quick(p, &w, deadline);
-    let r = run(
-        p,
-        &Config {
-            weights: &w,
-            incumbent,
-            partial: false,
-            required: (1u64 << p.n.min(63)) - 1,
-        },
-        deadline,
-    );
+    let all = (1u64 << p.n.min(63)) - 1;
+    let config = |incumbent| Config {
+        weights: &w,
+        incumbent,
+        partial: false,
+        required: all,
+    };
+    let mut incumbent = crate::heuristic::quick(p, &w, deadline);
+    let (first, stop) = search(p, &config(incumbent.clone()), deadline, None, FIRST_LABELS);
+    let (r, mut labels) = if stop == Stop::Memory {
+        // With several robots the beam (robots filled one after another) is a poor guide; a
+        // short run of the heuristic's local search finds far better schedules there.
+        if p.robots.len() > 1 {
+            let budget = deadline
+                .saturating_duration_since(Instant::now())
+                .div_f64(10.0)
+                .min(MULTI_ROBOT_SEARCH);
+            let (out, _) = crate::heuristic::search(p, &w, Instant::now() + budget, None);
+            if let (Some(plan), Some(c)) = (out.plan, out.objective) {
+                if incumbent.as_ref().is_none_or(|(_, b)| c < *b) {
+                    incumbent = Some((plan, c));
+                }
+            }
+        }
+        // A narrow beam first; a wide one if it found nothing (tight instances, where a good
+        // incumbent matters most).
+        for width in [BEAM_WIDTH, BEAM_WIDTH_WIDE] {
+            if let Some((plan, c)) = beam(p, &w, width, deadline) {
+                if incumbent.as_ref().is_none_or(|(_, b)| c < *b) {
+                    incumbent = Some((plan, c));
+                }
+                break;
+            }
+        }
+        let labels = first.labels;
+        (run(p, &config(incumbent), deadline), labels)
+    } else {
+        (first, 0)
+    };
+    labels += r.labels;
     Outcome {
         status: r.status,
         plan: r.plan,
         objective: r.cost,
         bound: None,
-        nodes: r.labels,
+        nodes: labels,
     }
+}
+
+/// A schedule from a beam search over the DP's states: per layer only the `width` labels with
+/// the smallest cost plus lower bound survive. A heuristic (no proof); None if it found nothing.
+pub fn beam(p: &Problem, w: &Weights, width: usize, deadline: Instant) -> Option<(Plan, i64)> {
+    let cfg = Config {
+        weights: w,
+        incumbent: None,
+        partial: false,
+        required: u64::MAX,
+    };
+    let (r, _) = search(p, &cfg, deadline, Some(width.max(1)), MAX_LABELS);
+    r.plan.zip(r.cost)
 }
 
 /// Runs the DP. Returns Unknown (or Feasible with the incumbent) past the deadline.
 pub fn run(p: &Problem, cfg: &Config, deadline: Instant) -> DpResult {
+    search(p, cfg, deadline, None, MAX_LABELS).0
+}
+
+/// The DP (or, with `beam`, a beam search over its states), keeping at most `max_labels`.
+fn search(
+    p: &Problem,
+    cfg: &Config,
+    deadline: Instant,
+    beam: Option<usize>,
+    max_labels: usize,
+) -> (DpResult, Stop) {
     if p.n > MAX_TASKS || p.robots.len() > 250 {
         let (plan, cost) = cfg
             .incumbent
@@ -136,13 +241,14 @@ pub fn run(p: &Problem, cfg: &Config, deadline: Instant) -> DpResult {
         } else {
             Status::Unknown
         };
-        return DpResult {
+        let r = DpResult {
             status,
             plan,
             cost,
             served: 0,
             labels: 0,
         };
+        return (r, Stop::Finished);
     }
     let n = p.n;
     let nr = p.robots.len();
@@ -171,6 +277,16 @@ pub fn run(p: &Problem, cfg: &Config, deadline: Instant) -> DpResult {
             from_tasks.chain(from_robots).min().unwrap_or(0)
         })
         .collect();
+    let pred = (0..n)
+        .map(|k| {
+            let mut v: Vec<(i64, u8)> = (0..n)
+                .filter(|&j| j != k)
+                .map(|j| (p.travel(p.le[j], p.ls[k]), j as u8))
+                .collect();
+            v.sort_unstable();
+            v
+        })
+        .collect();
     let mut dp = Dp {
         p,
         w: cfg.weights,
@@ -179,11 +295,30 @@ pub fn run(p: &Problem, cfg: &Config, deadline: Instant) -> DpResult {
         partial: cfg.partial,
         later_first,
         min_in,
+        pred,
         all_unit: cfg.weights.travel == 0 && cfg.weights.start.iter().all(|&x| x == 1),
+        battery: p.robots.iter().map(|r| r.battery.is_some()).collect(),
         arena: Vec::new(),
         ub: cfg.incumbent.as_ref().map(|(_, c)| *c).unwrap_or(i64::MAX),
         best: None,
         best_served: (0, i64::MAX),
+        jobs: Vec::with_capacity(n),
+        rem: Vec::with_capacity(n),
+        later_in: (0..nr)
+            .map(|r| {
+                (0..n)
+                    .map(|k| {
+                        p.robots[r + 1..]
+                            .iter()
+                            .map(|rb| p.travel(rb.location, p.ls[k]))
+                            .min()
+                            .unwrap_or(i64::MAX)
+                    })
+                    .collect()
+            })
+            .collect(),
+        pjobs: Vec::with_capacity(n),
+        machines: Vec::with_capacity(nr),
     };
     if cfg.partial {
         dp.ub = i64::MAX;
@@ -192,49 +327,59 @@ pub fn run(p: &Problem, cfg: &Config, deadline: Instant) -> DpResult {
     let zero = cfg.weights.is_zero();
     if zero && !cfg.partial {
         if let Some((plan, c)) = &cfg.incumbent {
-            return DpResult {
+            let r = DpResult {
                 status: Status::Optimal,
                 plan: Some(plan.clone()),
                 cost: Some(*c),
                 served: full,
                 labels: 0,
             };
+            return (r, Stop::Finished);
         }
     }
     let mut cur: Vec<StateMap> = (0..nr).map(|_| StateMap::default()).collect();
     let root = dp.start_label(0, 0, u32::MAX);
-    if dp.lb_ok(0, 0, NONE, &root) {
+    if dp.cheap_ok(0, 0, NONE, &root) {
         dp.arena.push(root);
-        cur[0].insert(key(0, NONE), vec![0]);
+        cur[0].insert(0, vec![0]);
         dp.note(0, 0);
     }
-    let mut timed_out = false;
+    let mut stop = Stop::Finished;
     let mut steps: u64 = 0;
     'layers: for _layer in 0..=n {
         let mut next: Vec<StateMap> = (0..nr).map(|_| StateMap::default()).collect();
         let mut any = false;
+        if let Some(width) = beam {
+            dp.keep_best(&mut cur, width);
+        }
         for r in 0..nr {
             let states: Vec<(u64, Vec<u32>)> = cur[r].drain().collect();
-            for (k, labels) in states {
-                let mask = k >> 8;
-                let last = (k & 0xff) as usize;
+            for (mask, labels) in states {
                 for li in labels {
                     any = true;
                     steps += 1;
                     if steps.is_multiple_of(1024) && Instant::now() > deadline {
-                        timed_out = true;
+                        stop = Stop::Deadline;
+                        break 'layers;
+                    }
+                    if dp.arena.len() > max_labels {
+                        stop = Stop::Memory;
                         break 'layers;
                     }
                     let l = dp.arena[li as usize];
-                    if l.cost >= dp.ub && !dp.partial {
+                    if mask == full || (!dp.partial && l.cost >= dp.ub) {
+                        continue;
+                    }
+                    let last = l.task as usize;
+                    if !dp.deep_ok(mask, r, last, &l) {
                         continue;
                     }
                     dp.expand(mask, r, last, li, &l, &mut next[r]);
                     if r + 1 < nr {
                         let s = dp.start_label(r + 1, l.cost, li);
-                        if dp.lb_ok(mask, r + 1, NONE, &s) {
-                            let slot = cur[r + 1].entry(key(mask, NONE)).or_default();
-                            dp.insert_min_cost(slot, s);
+                        if dp.cheap_ok(mask, r + 1, NONE, &s) {
+                            let slot = cur[r + 1].entry(mask).or_default();
+                            dp.insert_pareto(slot, s);
                         }
                     }
                 }
@@ -249,19 +394,20 @@ pub fn run(p: &Problem, cfg: &Config, deadline: Instant) -> DpResult {
         cur = next;
     }
     let labels = dp.arena.len() as u64;
-    let plan_of = |dp: &Dp, li: u32| dp.reconstruct(li);
+    // A beam search proves nothing: what it did not find may still exist.
+    let unproven = stop != Stop::Finished || beam.is_some();
     if dp.partial {
         let (status, plan) = match dp.best {
             Some(b) => (
-                if timed_out {
+                if unproven {
                     Status::Feasible
                 } else {
                     Status::Optimal
                 },
-                Some(plan_of(&dp, b)),
+                Some(dp.reconstruct(b)),
             ),
             None => (
-                if timed_out {
+                if unproven {
                     Status::Unknown
                 } else {
                     Status::Infeasible
@@ -271,59 +417,48 @@ pub fn run(p: &Problem, cfg: &Config, deadline: Instant) -> DpResult {
         };
         let served = plan.as_ref().map(served_mask).unwrap_or(0);
         let cost = plan.as_ref().map(|_| dp.best_served.1);
-        return DpResult {
+        let r = DpResult {
             status,
             plan,
             cost,
             served,
             labels,
         };
+        return (r, stop);
     }
-    match (dp.best, &cfg.incumbent) {
-        (Some(b), _) => {
-            let cost = dp.arena[b as usize].cost;
-            let status = if timed_out {
-                Status::Feasible
-            } else {
-                Status::Optimal
-            };
-            DpResult {
-                status,
-                plan: Some(plan_of(&dp, b)),
-                cost: Some(cost),
-                served: full,
-                labels,
-            }
-        }
-        (None, Some((plan, c))) => {
-            let status = if timed_out {
-                Status::Feasible
-            } else {
-                Status::Optimal
-            };
-            DpResult {
-                status,
-                plan: Some(plan.clone()),
-                cost: Some(*c),
-                served: full,
-                labels,
-            }
-        }
-        (None, None) => {
-            let status = if timed_out {
+    let status_found = if unproven {
+        Status::Feasible
+    } else {
+        Status::Optimal
+    };
+    let r = match (dp.best, &cfg.incumbent) {
+        (Some(b), _) => DpResult {
+            status: status_found,
+            plan: Some(dp.reconstruct(b)),
+            cost: Some(dp.arena[b as usize].cost),
+            served: full,
+            labels,
+        },
+        (None, Some((plan, c))) => DpResult {
+            status: status_found,
+            plan: Some(plan.clone()),
+            cost: Some(*c),
+            served: full,
+            labels,
+        },
+        (None, None) => DpResult {
+            status: if unproven {
                 Status::Unknown
             } else {
                 Status::Infeasible
-            };
-            DpResult {
-                status,
-                plan: None,
-                cost: None,
-                served: 0,
-                labels,
-            }
-        }
-    }
+            },
+            plan: None,
+            cost: None,
+            served: 0,
+            labels,
+        },
+    };
+    (r, stop)
 }
 
 fn served_mask(plan: &Plan) -> u64 {
@@ -375,8 +510,10 @@ impl Dp<'_> {
         }
     }
 
-    /// False if the label cannot lead to a (better) complete schedule.
-    fn lb_ok(&self, mask: u64, r: usize, last: usize, l: &Label) -> bool {
+    /// The checks made when a label is created (O(remaining tasks)). Returns the lower bound on
+    /// the cost of any complete schedule through it, or None if there is none (or none better
+    /// than the incumbent).
+    fn cheap_bound(&self, mask: u64, r: usize, last: usize, l: &Label) -> Option<i64> {
         let p = self.p;
         let loc = self.loc(r, last);
         let need = if self.partial {
@@ -386,7 +523,6 @@ impl Dp<'_> {
         };
         let mut rest = need & !mask;
         let mut lb = l.cost;
-        let mut unit_jobs = 0usize;
         while rest != 0 {
             let k = rest.trailing_zeros() as usize;
             rest &= rest - 1;
@@ -398,56 +534,222 @@ impl Dp<'_> {
             };
             let earliest = here.min(self.later_first[r][k]);
             if earliest == i64::MAX {
-                return false;
+                return None;
             }
             if !self.partial {
                 lb = lb.saturating_add(self.w.start[k].saturating_mul(earliest));
                 lb = lb.saturating_add(self.w.travel * self.min_in[k]);
-                unit_jobs += 1;
             }
         }
-        if self.partial {
-            return true;
+        if !self.partial && lb >= self.ub {
+            return None;
         }
-        if lb >= self.ub {
-            return false;
-        }
-        if r + 1 == p.robots.len() && unit_jobs >= 2 {
-            let mut jobs = self.jobs(mask, loc, l.time);
-            if !edf_feasible(&mut jobs) {
-                return false;
-            }
-            if self.all_unit {
-                let mut jobs: Vec<(i64, i64)> = jobs.iter().map(|j| (j.0, j.1)).collect();
-                let durations: i64 = (0..p.n)
-                    .filter(|&k| mask & (1 << k) == 0)
-                    .map(|k| p.d[k])
-                    .sum();
-                let srpt = l
-                    .cost
-                    .saturating_add(srpt_sum_completion(&mut jobs) - durations);
-                if srpt >= self.ub {
-                    return false;
-                }
-            }
-        }
-        true
+        Some(lb)
     }
 
-    /// The remaining tasks as one-machine jobs (release, processing, completion deadline): each
-    /// covers its cheapest incoming drive and its duration.
-    fn jobs(&self, mask: u64, loc: usize, time: i64) -> Vec<(i64, i64, i64)> {
+    fn cheap_ok(&self, mask: u64, r: usize, last: usize, l: &Label) -> bool {
+        self.cheap_bound(mask, r, last, l).is_some()
+    }
+
+    /// The checks made when a label is expanded (it survived its layer): the cheap ones again
+    /// (the incumbent may have improved) and, on the last robot, the one-machine bounds.
+    fn deep_ok(&mut self, mask: u64, r: usize, last: usize, l: &Label) -> bool {
+        self.partial || self.deep_bound(mask, r, last, l).is_some()
+    }
+
+    /// The strongest lower bound through this label; None if it cannot lead to a (better)
+    /// complete schedule. Not for partial mode.
+    fn deep_bound(&mut self, mask: u64, r: usize, last: usize, l: &Label) -> Option<i64> {
+        let cheap = self.cheap_bound(mask, r, last, l)?;
+        let remaining = (self.full & !mask).count_ones();
+        if remaining < 2 {
+            return Some(cheap);
+        }
+        if r + 1 < self.p.robots.len() {
+            if !self.all_unit {
+                return Some(cheap);
+            }
+            let lb = l
+                .cost
+                .saturating_add(self.parallel_bound(mask, r, last, l))
+                .max(cheap);
+            return (lb < self.ub).then_some(lb);
+        }
+        let loc = self.loc(r, last);
+        let durations = self.fill_jobs(mask, loc, l.time);
+        if !edf_jobs(&mut self.jobs, &mut self.rem) {
+            return None;
+        }
+        if !self.all_unit {
+            return Some(cheap);
+        }
+        let srpt = srpt_jobs(&mut self.jobs, &mut self.rem);
+        let t0 = self.jobs.iter().map(|j| j.release).min().unwrap_or(l.time);
+        let smith = smith_jobs(&mut self.jobs, t0)?;
+        let lb = l
+            .cost
+            .saturating_add(srpt.max(smith) - durations)
+            .max(cheap);
+        (lb < self.ub).then_some(lb)
+    }
+
+    /// Σ starts of the remaining tasks when robot r (free at l.time) and the later robots share
+    /// them: the mean-busy-time bound ([`mean_busy_sum`]) with robot r and every later robot
+    /// as machines from the times they are free.
+    fn parallel_bound(&mut self, mask: u64, r: usize, last: usize, l: &Label) -> i64 {
         let p = self.p;
-        let mut jobs = Vec::with_capacity(p.n);
-        let mut rest = self.full & !mask;
+        let loc = self.loc(r, last);
+        let rest_all = self.full & !mask;
+        let mut rest = rest_all;
+        self.pjobs.clear();
+        let mut extra = 0;
         while rest != 0 {
             let k = rest.trailing_zeros() as usize;
             rest &= rest - 1;
-            let m = self.min_in[k].min(p.travel(loc, p.ls[k]));
-            let release = p.s[k].max(time + p.travel(loc, p.ls[k])) - m;
-            jobs.push((release, m + p.d[k], p.e[k] + p.d[k]));
+            let here = p.travel(loc, p.ls[k]);
+            let arrive = l.time.saturating_add(here);
+            let own = if p.allowed(r, k) && arrive <= p.e[k] {
+                arrive.max(p.s[k])
+            } else {
+                i64::MAX
+            };
+            let earliest = own.min(self.later_first[r][k]);
+            let mut m = here.min(self.later_in[r][k]);
+            for &(t, j) in &self.pred[k] {
+                if t >= m {
+                    break;
+                }
+                if rest_all & (1 << j) != 0 {
+                    m = t;
+                    break;
+                }
+            }
+            if m + p.d[k] == 0 {
+                extra += earliest;
+            } else {
+                self.pjobs.push((earliest - m, m + p.d[k]));
+                // Σ starts = Σ (mean busy time − proc/2 + drive).
+                extra += m;
+            }
         }
-        jobs
+        self.machines.clear();
+        self.machines.push(l.time);
+        self.machines
+            .extend(p.robots[r + 1..].iter().map(|rb| rb.available_s));
+        let procs: i64 = self.pjobs.iter().map(|j| j.1).sum();
+        let m = mean_busy_sum(&mut self.pjobs, &mut self.machines);
+        floor_bound(m - procs as f64 / 2.0) + extra
+    }
+
+    /// The remaining tasks as one-machine jobs for the last robot, free at `time` at `loc`:
+    /// each covers its cheapest incoming drive (from `loc` or a remaining task) and its
+    /// duration. Returns Σ durations.
+    fn fill_jobs(&mut self, mask: u64, loc: usize, time: i64) -> i64 {
+        let p = self.p;
+        self.jobs.clear();
+        let rest_all = self.full & !mask;
+        let mut rest = rest_all;
+        let mut durations = 0;
+        while rest != 0 {
+            let k = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            let here = p.travel(loc, p.ls[k]);
+            let mut m = here;
+            for &(t, j) in &self.pred[k] {
+                if t >= m {
+                    break;
+                }
+                if rest_all & (1 << j) != 0 {
+                    m = t;
+                    break;
+                }
+            }
+            let release = p.s[k].max(time + here) - m;
+            self.jobs.push(Job {
+                release,
+                proc: m + p.d[k],
+                due: p.e[k] + p.d[k],
+            });
+            durations += p.d[k];
+        }
+        durations
+    }
+
+    fn dominates(&self, a: &Label, b: &Label) -> bool {
+        let batt = self.battery[b.robot as usize];
+        if a.task == b.task {
+            return a.time <= b.time
+                && a.cost <= b.cost
+                && (!batt || a.energy >= b.energy - ENERGY_EPS);
+        }
+        if batt {
+            return false;
+        }
+        let r = b.robot as usize;
+        let (la, lb) = (self.loc(r, a.task as usize), self.loc(r, b.task as usize));
+        if la == NO_LOCATION || lb == NO_LOCATION {
+            return false;
+        }
+        let t = self.p.travel(la, lb);
+        a.time.saturating_add(t) <= b.time && a.cost.saturating_add(self.w.travel * t) <= b.cost
+    }
+
+    /// Inserts unless dominated; drops the labels it dominates. Returns the new label's id.
+    fn insert_pareto(&mut self, slot: &mut Vec<u32>, c: Label) -> Option<u32> {
+        if slot
+            .iter()
+            .any(|&o| self.dominates(&self.arena[o as usize], &c))
+        {
+            return None;
+        }
+        slot.retain(|&o| !self.dominates(&c, &self.arena[o as usize]));
+        let id = self.arena.len() as u32;
+        self.arena.push(c);
+        slot.push(id);
+        Some(id)
+    }
+
+    /// Beam search: keeps only the `width` labels of the layer with the least cost + bound.
+    /// Ranked by the cheap bound first, then the best 4 × width by the deep one.
+    fn keep_best(&mut self, cur: &mut [StateMap], width: usize) {
+        let mut all: Vec<(i64, usize, u64, u32)> = Vec::new();
+        for (r, states) in cur.iter().enumerate() {
+            for (&mask, labels) in states {
+                for &li in labels {
+                    let l = &self.arena[li as usize];
+                    if let Some(lb) = self.cheap_bound(mask, r, l.task as usize, l) {
+                        all.push((lb, r, mask, li));
+                    }
+                }
+            }
+        }
+        if all.len() <= width {
+            return;
+        }
+        if all.len() > 4 * width {
+            all.select_nth_unstable(4 * width - 1);
+            all.truncate(4 * width);
+        }
+        all.retain_mut(|(lb, r, mask, li)| {
+            let l = self.arena[*li as usize];
+            match self.deep_bound(*mask, *r, l.task as usize, &l) {
+                Some(b) => {
+                    *lb = b;
+                    true
+                }
+                None => false,
+            }
+        });
+        if all.len() > width {
+            all.select_nth_unstable(width - 1);
+            all.truncate(width);
+        }
+        for states in cur.iter_mut() {
+            states.clear();
+        }
+        for (_, r, mask, li) in all {
+            cur[r].entry(mask).or_default().push(li);
+        }
     }
 
     fn expand(
@@ -506,49 +808,14 @@ impl Dp<'_> {
                     charged,
                 };
                 let cmask = mask | (1 << j);
-                if !self.lb_ok(cmask, r, j, &child) {
+                if !self.cheap_ok(cmask, r, j, &child) {
                     continue;
                 }
-                let slot = next.entry(key(cmask, j)).or_default();
+                let slot = next.entry(cmask).or_default();
                 if let Some(id) = self.insert_pareto(slot, child) {
                     self.note(id, cmask);
                 }
             }
-        }
-    }
-
-    /// Inserts unless dominated; drops the labels it dominates. Returns the new label's id.
-    fn insert_pareto(&mut self, slot: &mut Vec<u32>, c: Label) -> Option<u32> {
-        let batt = self.p.robots[c.robot as usize].battery.is_some();
-        for &o in slot.iter() {
-            let o = &self.arena[o as usize];
-            if o.time <= c.time && o.cost <= c.cost && (!batt || o.energy >= c.energy - ENERGY_EPS)
-            {
-                return None;
-            }
-        }
-        let arena = &self.arena;
-        slot.retain(|&o| {
-            let o = &arena[o as usize];
-            !(c.time <= o.time && c.cost <= o.cost && (!batt || c.energy >= o.energy - ENERGY_EPS))
-        });
-        let id = self.arena.len() as u32;
-        self.arena.push(c);
-        slot.push(id);
-        Some(id)
-    }
-
-    /// Robot-switch states differ only in cost: keep the cheapest.
-    fn insert_min_cost(&mut self, slot: &mut Vec<u32>, c: Label) {
-        if let Some(&o) = slot.first() {
-            if self.arena[o as usize].cost <= c.cost {
-                return;
-            }
-            self.arena[o as usize] = c;
-        } else {
-            let id = self.arena.len() as u32;
-            self.arena.push(c);
-            slot.push(id);
         }
     }
 
@@ -597,35 +864,126 @@ impl Dp<'_> {
     }
 }
 
-/// Can preemptive jobs (release, processing, deadline) on one machine all meet their deadlines?
-/// Earliest-deadline-first decides it exactly (Horn); a no means no schedule at all.
-pub fn edf_feasible(jobs: &mut [(i64, i64, i64)]) -> bool {
+/// Rounds a float lower bound down, with a margin for rounding errors.
+pub(crate) fn floor_bound(x: f64) -> i64 {
+    (x - 1e-9 * x.abs() - 1e-6).floor() as i64
+}
+
+/// A lower bound on Σ mean busy times of non-preemptive jobs (release, processing > 0) on
+/// parallel machines free from the given times: relax to one machine that works at rate (number
+/// of machines free by then) and may split that rate among jobs; a job's mean busy time is the
+/// processing-weighted mean time at which its work is done, so Σ_j (1/p_j) ∫ t ρ_j(t) dt is
+/// minimised by always working on the released job with the shortest total processing (an
+/// exchange argument). For any real schedule, M_j = start + p_j / 2. Sorts both slices.
+pub(crate) fn mean_busy_sum(jobs: &mut [(i64, i64)], machines: &mut [i64]) -> f64 {
+    if jobs.is_empty() || machines.is_empty() {
+        return 0.0;
+    }
     jobs.sort_unstable();
+    machines.sort_unstable();
+    // Times relative to the first release keep the squares small.
+    let base = jobs[0].0;
+    let rel = |t: i64| (t.max(base) - base) as f64;
     let n = jobs.len();
-    let mut remaining: Vec<i64> = jobs.iter().map(|j| j.1).collect();
-    let mut left = remaining.iter().filter(|&&r| r > 0).count();
-    if jobs.iter().any(|j| j.1 == 0 && j.0 > j.2) {
-        return false;
+    let mut rem: Vec<f64> = jobs.iter().map(|j| j.1 as f64).collect();
+    let mut moment = vec![0.0f64; n];
+    let (mut next_job, mut next_machine) = (0usize, 0usize);
+    let mut done = 0;
+    let mut t = 0.0f64;
+    let mut cap = 0usize;
+    while done < n {
+        while next_job < n && rel(jobs[next_job].0) <= t {
+            next_job += 1;
+        }
+        while next_machine < machines.len() && rel(machines[next_machine]) <= t {
+            next_machine += 1;
+            cap += 1;
+        }
+        let event = [
+            (next_job < n).then(|| rel(jobs[next_job].0)),
+            (next_machine < machines.len()).then(|| rel(machines[next_machine])),
+        ]
+        .into_iter()
+        .flatten()
+        .fold(f64::INFINITY, f64::min);
+        let mut k = usize::MAX;
+        for q in 0..next_job {
+            if rem[q] > 0.0 && (k == usize::MAX || jobs[q].1 < jobs[k].1) {
+                k = q;
+            }
+        }
+        if k == usize::MAX || cap == 0 {
+            t = event;
+            continue;
+        }
+        let c = cap as f64;
+        let finish = t + rem[k] / c;
+        let t2 = finish.min(event);
+        moment[k] += c * (t2 * t2 - t * t) / 2.0;
+        if finish <= event {
+            rem[k] = 0.0;
+            done += 1;
+        } else {
+            rem[k] -= c * (t2 - t);
+        }
+        t = t2;
+    }
+    (0..n)
+        .map(|k| moment[k] / jobs[k].1 as f64 + base as f64)
+        .sum()
+}
+
+/// One machine that always runs the released, unfinished job of least `priority(job,
+/// remaining)`, preempting at releases. `done(job, t)` is told each completion (zero-length
+/// jobs complete at their release); false from it stops the run, which then returns false.
+fn preemptive_run(
+    jobs: &mut [Job],
+    rem: &mut Vec<i64>,
+    priority: impl Fn(&Job, i64) -> i64,
+    mut done: impl FnMut(&Job, i64) -> bool,
+) -> bool {
+    jobs.sort_unstable_by_key(|j| j.release);
+    let n = jobs.len();
+    rem.clear();
+    rem.extend(jobs.iter().map(|j| j.proc));
+    let mut left = 0;
+    for (k, j) in jobs.iter().enumerate() {
+        if rem[k] == 0 {
+            if !done(j, j.release) {
+                return false;
+            }
+        } else {
+            left += 1;
+        }
     }
     let mut next = 0;
-    let mut t = jobs.first().map(|j| j.0).unwrap_or(0);
+    let mut t = jobs.first().map(|j| j.release).unwrap_or(0);
     while left > 0 {
-        while next < n && jobs[next].0 <= t {
+        while next < n && jobs[next].release <= t {
             next += 1;
         }
-        let Some(k) = (0..next)
-            .filter(|&k| remaining[k] > 0)
-            .min_by_key(|&k| jobs[k].2)
-        else {
-            t = jobs[next].0;
+        let mut k = usize::MAX;
+        for q in 0..next {
+            if rem[q] > 0
+                && (k == usize::MAX || priority(&jobs[q], rem[q]) < priority(&jobs[k], rem[k]))
+            {
+                k = q;
+            }
+        }
+        if k == usize::MAX {
+            t = jobs[next].release;
             continue;
+        }
+        let horizon = if next < n {
+            jobs[next].release
+        } else {
+            i64::MAX
         };
-        let horizon = if next < n { jobs[next].0 } else { i64::MAX };
-        let run = remaining[k].min(horizon - t);
+        let run = rem[k].min(horizon - t);
         t += run;
-        remaining[k] -= run;
-        if remaining[k] == 0 {
-            if t > jobs[k].2 {
+        rem[k] -= run;
+        if rem[k] == 0 {
+            if !done(&jobs[k], t) {
                 return false;
             }
             left -= 1;
@@ -634,44 +992,73 @@ pub fn edf_feasible(jobs: &mut [(i64, i64, i64)]) -> bool {
     true
 }
 
+/// Horn's test: can the preemptive jobs all meet their due times? Earliest-deadline-first
+/// decides it exactly; a no means no schedule at all.
+fn edf_jobs(jobs: &mut [Job], rem: &mut Vec<i64>) -> bool {
+    preemptive_run(jobs, rem, |j, _| j.due, |j, t| t <= j.due)
+}
+
+/// Minimum Σ completions of the preemptive jobs (releases, no deadlines), by SRPT.
+fn srpt_jobs(jobs: &mut [Job], rem: &mut Vec<i64>) -> i64 {
+    let mut total = 0;
+    preemptive_run(
+        jobs,
+        rem,
+        |_, remaining| remaining,
+        |_, t| {
+            total += t;
+            true
+        },
+    );
+    total
+}
+
+/// Minimum Σ completions of non-preemptive jobs all released at `t0` with deadlines
+/// (1|d̄|ΣC), by Smith's backward rule: the last job is, among those due no earlier than the
+/// total, one with the longest processing. None if the deadlines cannot all be met.
+fn smith_jobs(jobs: &mut [Job], t0: i64) -> Option<i64> {
+    let mut end = t0 + jobs.iter().map(|j| j.proc).sum::<i64>();
+    let mut total = 0;
+    let mut m = jobs.len();
+    while m > 0 {
+        let mut best = usize::MAX;
+        for q in 0..m {
+            if jobs[q].due >= end && (best == usize::MAX || jobs[q].proc > jobs[best].proc) {
+                best = q;
+            }
+        }
+        if best == usize::MAX {
+            return None;
+        }
+        total += end;
+        end -= jobs[best].proc;
+        jobs.swap(best, m - 1);
+        m -= 1;
+    }
+    Some(total)
+}
+
+/// Can preemptive jobs (release, processing, deadline) on one machine all meet their deadlines?
+/// Earliest-deadline-first decides it exactly (Horn); a no means no schedule at all.
+pub fn edf_feasible(jobs: &mut [(i64, i64, i64)]) -> bool {
+    let mut js: Vec<Job> = jobs
+        .iter()
+        .map(|&(release, proc, due)| Job { release, proc, due })
+        .collect();
+    edf_jobs(&mut js, &mut Vec::new())
+}
+
 /// Minimum Σ completion times of preemptive jobs (release, processing) on one machine (SRPT).
 pub fn srpt_sum_completion(jobs: &mut [(i64, i64)]) -> i64 {
-    jobs.sort_unstable();
-    let n = jobs.len();
-    if n == 0 {
-        return 0;
-    }
-    let mut remaining: Vec<i64> = jobs.iter().map(|j| j.1).collect();
-    let (mut done, mut next, mut total) = (0, 0, 0);
-    let mut t = jobs[0].0;
-    for (k, j) in jobs.iter().enumerate() {
-        if remaining[k] == 0 {
-            total += j.0;
-            done += 1;
-        }
-    }
-    while done < n {
-        while next < n && jobs[next].0 <= t {
-            next += 1;
-        }
-        // Shortest remaining among released and unfinished; idle until the next release if none.
-        let Some(k) = (0..next)
-            .filter(|&k| remaining[k] > 0)
-            .min_by_key(|&k| remaining[k])
-        else {
-            t = jobs[next].0;
-            continue;
-        };
-        let horizon = if next < n { jobs[next].0 } else { i64::MAX };
-        let run = remaining[k].min(horizon - t);
-        t += run;
-        remaining[k] -= run;
-        if remaining[k] == 0 {
-            total += t;
-            done += 1;
-        }
-    }
-    total
+    let mut js: Vec<Job> = jobs
+        .iter()
+        .map(|&(release, proc)| Job {
+            release,
+            proc,
+            due: i64::MAX,
+        })
+        .collect();
+    srpt_jobs(&mut js, &mut Vec::new())
 }
 
 #[cfg(test)]
@@ -684,6 +1071,154 @@ mod tests {
         assert_eq!(srpt_sum_completion(&mut [(0, 10), (2, 2)]), 16);
         // Idle gap before the second job.
         assert_eq!(srpt_sum_completion(&mut [(0, 1), (5, 1)]), 1 + 6);
+    }
+
+    /// Minimum Σ completions over every order of non-preemptive jobs (release, proc, due)
+    /// started no earlier than `t0`, or None if no order meets every due time.
+    fn brute_sum_completion(jobs: &[Job], t0: i64, releases: bool) -> Option<i64> {
+        fn go(jobs: &[Job], used: &mut Vec<bool>, t: i64, sum: i64, rel: bool) -> Option<i64> {
+            if used.iter().all(|&u| u) {
+                return Some(sum);
+            }
+            let mut best: Option<i64> = None;
+            for k in 0..jobs.len() {
+                if used[k] {
+                    continue;
+                }
+                let start = if rel { t.max(jobs[k].release) } else { t };
+                let end = start + jobs[k].proc;
+                if end > jobs[k].due {
+                    continue;
+                }
+                used[k] = true;
+                if let Some(c) = go(jobs, used, end, sum + end, rel) {
+                    best = Some(best.map_or(c, |b| b.min(c)));
+                }
+                used[k] = false;
+            }
+            best
+        }
+        go(jobs, &mut vec![false; jobs.len()], t0, 0, releases)
+    }
+
+    fn random_jobs(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> Vec<Job> {
+        use rand::Rng;
+        (0..n)
+            .map(|_| {
+                let release = rng.random_range(0..100);
+                let proc = rng.random_range(0..40);
+                Job {
+                    release,
+                    proc,
+                    due: release + proc + rng.random_range(0..80),
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn smith_is_exact_and_srpt_a_bound() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (mut smith_infeasible, mut srpt_below) = (0, 0);
+        for _ in 0..400 {
+            let n = rng.random_range(1..=6usize);
+            let mut jobs = random_jobs(&mut rng, n);
+            let t0 = jobs.iter().map(|j| j.release).min().unwrap();
+            // Smith's rule solves 1|d̄|ΣC exactly (all released at t0).
+            let want = brute_sum_completion(&jobs, t0, false);
+            assert_eq!(smith_jobs(&mut jobs.clone(), t0), want, "{jobs:?}");
+            smith_infeasible += want.is_none() as usize;
+            // With release dates and due times, both are lower bounds of the true optimum,
+            // and Horn's test never refuses a set that has a schedule.
+            if let Some(opt) = brute_sum_completion(&jobs, t0, true) {
+                let srpt = srpt_jobs(&mut jobs, &mut Vec::new());
+                assert!(srpt <= opt, "{jobs:?}: srpt {srpt} > {opt}");
+                srpt_below += (srpt < opt) as usize;
+                assert!(edf_jobs(&mut jobs, &mut Vec::new()), "{jobs:?}");
+                if let Some(s) = smith_jobs(&mut jobs, t0) {
+                    assert!(s <= opt);
+                }
+            }
+        }
+        assert!(
+            smith_infeasible > 20 && srpt_below > 20,
+            "{smith_infeasible} {srpt_below}"
+        );
+    }
+
+    #[test]
+    fn mean_busy_bound_holds_on_parallel_machines() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        let mut tight = 0;
+        for _ in 0..300 {
+            let n = rng.random_range(1..=5usize);
+            let m = rng.random_range(1..=3usize);
+            let jobs: Vec<(i64, i64)> = (0..n)
+                .map(|_| (rng.random_range(0..60), rng.random_range(1..40)))
+                .collect();
+            let machines: Vec<i64> = (0..m).map(|_| rng.random_range(0..30)).collect();
+            // Every machine assignment and every order, each job as early as possible.
+            let mut best = f64::INFINITY;
+            let mut order: Vec<usize> = (0..n).collect();
+            let mut perms = Vec::new();
+            permute(&mut order, 0, &mut perms);
+            for code in 0..m.pow(n as u32) {
+                for perm in &perms {
+                    let mut free = machines.clone();
+                    let mut sum = 0.0;
+                    for &j in perm {
+                        let mc = (code / m.pow(j as u32)) % m;
+                        let start = free[mc].max(jobs[j].0);
+                        free[mc] = start + jobs[j].1;
+                        sum += start as f64 + jobs[j].1 as f64 / 2.0;
+                    }
+                    best = best.min(sum);
+                }
+            }
+            let bound = mean_busy_sum(&mut jobs.clone(), &mut machines.clone());
+            assert!(
+                bound <= best + 1e-6,
+                "{jobs:?} on {machines:?}: {bound} > {best}"
+            );
+            tight += (bound > best - 1.0) as usize;
+        }
+        assert!(tight > 30, "{tight}");
+    }
+
+    fn permute(v: &mut Vec<usize>, k: usize, out: &mut Vec<Vec<usize>>) {
+        if k == v.len() {
+            out.push(v.clone());
+            return;
+        }
+        for j in k..v.len() {
+            v.swap(k, j);
+            permute(v, k + 1, out);
+            v.swap(k, j);
+        }
+    }
+
+    #[test]
+    fn beam_schedules_are_never_better_than_the_proof() {
+        use crate::gen::{instance, standin_floor, SetSpec, Windows};
+        let table = standin_floor();
+        let mut spec = SetSpec::paper(Windows::Wide);
+        spec.tasks = 10;
+        let far = Instant::now() + std::time::Duration::from_secs(30);
+        let mut found = 0;
+        for k in 0..12 {
+            let p = instance(&table, spec, 5, k).validate().unwrap();
+            let w = Weights::of(&p);
+            let exact = solve(&p, far);
+            assert!(exact.status.decided());
+            if let Some((plan, c)) = beam(&p, &w, 8, far) {
+                assert_eq!(plan.cost(&p, p.objective), c);
+                assert!(c >= exact.objective.expect("beam found a schedule"));
+                found += 1;
+            }
+        }
+        assert!(found >= 6, "{found}");
     }
 
     #[test]

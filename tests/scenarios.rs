@@ -122,12 +122,6 @@ fn in_process_runs_are_deterministic() {
 }
 
 #[test]
-fn cancel_during_execution_processes() {
-    let r = run("cancel-executing", Mode::Processes);
-    assert_eq!(r["bookings"][0]["final"]["status"], "cancelled");
-}
-
-#[test]
 fn cancel_during_execution_in_process() {
     let r = run("cancel-executing", Mode::InProcess);
     assert_eq!(r["bookings"][0]["final"]["status"], "cancelled");
@@ -154,11 +148,6 @@ fn check_two_floor(r: &serde_json::Value) {
         figs.iter().any(|f| f.ends_with("trajectories-floor-8.svg")),
         "the robot drove on floor 8: {figs:?}"
     );
-}
-
-#[test]
-fn two_floor_delivery_through_the_elevator_processes() {
-    check_two_floor(&run("two-floor", Mode::Processes));
 }
 
 #[test]

@@ -197,8 +197,8 @@ struct RawExpect {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ExpectAll {
-    /// The most collisions of a moving robot allowed (default 0; a person walking into a
-    /// robot that stands still is reported but not counted).
+    /// The most collisions of a robot driving into something allowed (default 0; a person
+    /// walking into a robot that stands, or into its side or back, is reported, not counted).
     #[serde(default)]
     pub max_collisions: u32,
     /// Every accepted booking is still there at the end, with the last status it was seen in

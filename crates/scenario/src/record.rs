@@ -50,9 +50,11 @@ impl Trajectory {
 #[derive(Debug, Default)]
 pub struct Recorder {
     pub trajectories: BTreeMap<String, Trajectory>,
-    /// Each collision with the robot's speed then (m/s).
-    pub collisions: Vec<(String, Collision, f64)>,
-    speeds: BTreeMap<String, f64>,
+    /// Each collision with the robot's speed then (m/s) and whether the robot was moving
+    /// toward what it touched (its own doing).
+    pub collisions: Vec<(String, Collision, f64, bool)>,
+    /// Per robot: the last true position and velocity (map frame).
+    motion: BTreeMap<String, (f64, f64, f64, f64)>,
     pub min_battery: BTreeMap<String, f64>,
     /// Each booking's changes, in order (booking id → (status, stamp, detail)).
     pub booking_history: BTreeMap<u64, Vec<(BookingStatus, SimTime, Option<String>)>>,
@@ -68,8 +70,14 @@ impl Recorder {
     }
 
     pub fn ground_truth(&mut self, robot: &str, odom: &Odometry) {
-        self.speeds
-            .insert(robot.to_string(), odom.velocity.vx.hypot(odom.velocity.vy));
+        // The twist is in the robot's frame.
+        let (sin, cos) = odom.pose.theta.sin_cos();
+        let (vx, vy) = (
+            cos * odom.velocity.vx - sin * odom.velocity.vy,
+            sin * odom.velocity.vx + cos * odom.velocity.vy,
+        );
+        self.motion
+            .insert(robot.to_string(), (odom.pose.x, odom.pose.y, vx, vy));
         self.trajectories.entry(robot.to_string()).or_default().add(
             odom.floor,
             odom.pose.x,
@@ -78,17 +86,18 @@ impl Recorder {
     }
 
     pub fn collision(&mut self, robot: &str, c: Collision) {
-        let speed = self.speeds.get(robot).copied().unwrap_or(0.0);
-        self.collisions.push((robot.to_string(), c, speed));
+        let (x, y, vx, vy) = self.motion.get(robot).copied().unwrap_or_default();
+        let speed = vx.hypot(vy);
+        let toward = (c.x - x) * vx + (c.y - y) * vy > 0.0;
+        let own = speed > MOVING_M_S && toward;
+        self.collisions.push((robot.to_string(), c, speed, own));
     }
 
-    /// Collisions while the robot itself was moving (faster than 5 cm/s): a person walking
-    /// into a robot that stands still is recorded but is not the robot's doing.
-    pub fn moving_collisions(&self) -> usize {
-        self.collisions
-            .iter()
-            .filter(|(_, _, v)| *v > MOVING_M_S)
-            .count()
+    /// Collisions of the robot's own doing: it was moving (faster than 5 cm/s) toward what it
+    /// touched. A person walking into a robot that stands, or into its side or back, is
+    /// recorded but not counted.
+    pub fn own_collisions(&self) -> usize {
+        self.collisions.iter().filter(|c| c.3).count()
     }
 
     pub fn battery(&mut self, robot: &str, charge: f64) {
@@ -132,6 +141,41 @@ mod tests {
         t.add(8, 30.0, 0.0); // a jump, not driving
         assert_eq!(t.segments.len(), 3);
         assert!((t.distance_m - 10.5).abs() < 0.11);
+    }
+
+    #[test]
+    fn a_collision_is_the_robots_own_only_when_it_drives_into_it() {
+        let mut r = Recorder::default();
+        let odom = |vx: f64| Odometry {
+            stamp: SimTime(0),
+            floor: 7,
+            pose: umr_msgs::Pose {
+                x: 0.0,
+                y: 0.0,
+                theta: std::f64::consts::FRAC_PI_2,
+            },
+            velocity: umr_msgs::Twist {
+                vx,
+                vy: 0.0,
+                omega: 0.0,
+            },
+        };
+        let hit = |x: f64, y: f64| Collision {
+            stamp: SimTime(0),
+            floor: 7,
+            x,
+            y,
+            with: "person:p1".into(),
+        };
+        // Facing north at 0.5 m/s: a contact to the north is its own, to the south is not.
+        r.ground_truth("r", &odom(0.5));
+        r.collision("r", hit(0.0, 0.3));
+        r.collision("r", hit(0.0, -0.3));
+        // Standing: never its own.
+        r.ground_truth("r", &odom(0.0));
+        r.collision("r", hit(0.0, 0.3));
+        assert_eq!(r.collisions.len(), 3);
+        assert_eq!(r.own_collisions(), 1);
     }
 
     #[test]

@@ -72,6 +72,8 @@ pub struct CollisionReport {
     pub robot: String,
     /// The robot's own speed then, m/s (a person can walk into a robot standing still).
     pub robot_speed_mps: f64,
+    /// Whether the robot was moving toward what it touched (counted by `max_collisions`).
+    pub robots_doing: bool,
     pub at: String,
     pub floor: i32,
     pub x: f64,
@@ -105,8 +107,8 @@ pub struct Summary {
     pub navigation_minutes: f64,
     pub legs: usize,
     pub collisions: usize,
-    /// Of those, while the robot itself was moving.
-    pub collisions_moving: usize,
+    /// Of those, the robot's own doing (it drove into what it touched).
+    pub collisions_own: usize,
     pub prompts_seen: u32,
     pub prompts_answered: u32,
 }
@@ -270,7 +272,7 @@ pub fn build(i: Inputs<'_>) -> Report {
     summary.legs = i.legs.len();
     summary.navigation_minutes = i.legs.iter().map(|l| l.duration_s).sum::<f64>() / 60.0;
     summary.collisions = i.record.collisions.len();
-    summary.collisions_moving = i.record.moving_collisions();
+    summary.collisions_own = i.record.own_collisions();
 
     // Per-booking expectations.
     for x in &sc.expects {
@@ -338,24 +340,30 @@ pub fn build(i: Inputs<'_>) -> Report {
 
     // Whole-run expectations.
     let ea = &sc.expect_all;
-    let moving = i.record.moving_collisions();
+    let own = i.record.own_collisions();
     exps.push(ExpectResult {
-        what: format!("at most {} collisions of a moving robot", ea.max_collisions),
-        ok: moving <= ea.max_collisions as usize,
+        what: format!(
+            "at most {} collisions of a robot driving into something",
+            ea.max_collisions
+        ),
+        ok: own <= ea.max_collisions as usize,
         detail: if i.record.collisions.is_empty() {
             "none".into()
         } else {
             format!(
-                "{moving} while moving, {} while standing: {}",
-                i.record.collisions.len() - moving,
+                "{own} driving into something, {} something running into it: {}",
+                i.record.collisions.len() - own,
                 i.record
                     .collisions
                     .iter()
                     .take(6)
-                    .map(|(r, c, v)| {
+                    .map(|(r, c, v, o)| {
                         format!(
-                            "{r} ({v:.2} m/s) and {} at ({:.1}, {:.1})",
-                            c.with, c.x, c.y
+                            "{r} ({v:.2} m/s{}) and {} at ({:.1}, {:.1})",
+                            if *o { ", its doing" } else { "" },
+                            c.with,
+                            c.x,
+                            c.y
                         )
                     })
                     .collect::<Vec<_>>()
@@ -464,7 +472,7 @@ pub fn build(i: Inputs<'_>) -> Report {
                 .record
                 .collisions
                 .iter()
-                .filter(|(x, _, _)| x == r)
+                .filter(|c| &c.0 == r)
                 .count(),
         })
         .collect();
@@ -472,9 +480,10 @@ pub fn build(i: Inputs<'_>) -> Report {
         .record
         .collisions
         .iter()
-        .map(|(r, c, v)| CollisionReport {
+        .map(|(r, c, v, own)| CollisionReport {
             robot: r.clone(),
             robot_speed_mps: *v,
+            robots_doing: *own,
             at: fmt(c.stamp),
             floor: c.floor,
             x: c.x,

@@ -495,7 +495,16 @@ impl World {
                     })
                 });
             w.advance(now_s, dt, blocked);
-            let body = &mut self.floors[person.floor].phys.bodies[person.body];
+            // Squeezing past a robot, a person steps round it: in this flat world they pass
+            // without touching (a kinematic body would shove the robot into the wall).
+            let squeezing = now_s < w.squeeze_until_s;
+            let phys = &mut self.floors[person.floor].phys;
+            if let Some(co) = phys.colliders.get_mut(person.collider) {
+                if co.is_enabled() == squeezing {
+                    co.set_enabled(!squeezing);
+                }
+            }
+            let body = &mut phys.bodies[person.body];
             body.set_next_kinematic_translation(v(w.x, w.y));
         }
         // 3. Physics, floor by floor.

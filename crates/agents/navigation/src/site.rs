@@ -20,7 +20,7 @@ pub const LASER_HEIGHT_M: f64 = 0.3;
 /// brush it. Travel-time estimates elsewhere keep the map's default planner.
 pub fn driving_planner() -> PlannerConfig {
     PlannerConfig {
-        margin_m: 0.15,
+        margin_m: 0.10,
         ..PlannerConfig::default()
     }
 }

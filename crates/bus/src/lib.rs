@@ -1,12 +1,16 @@
 //! The UMR message bus: Zenoh's model (key expressions, put/delete, subscribers, get and
 //! queryables, liveliness tokens) over a small TCP protocol of our own.
 //!
+//! - [`endpoint`]: where a session connects, and with which backend (TCP router or Zenoh);
 //! - [`keyexpr`]: key expressions, their canonical form and their matching;
 //! - [`frame`]: the wire format (length-prefixed frames, versioned hello);
 //! - `connection`: framed reads and batched writes over a stream;
 //! - [`router`]: the router process's core (accept loop, tables, routing);
 //! - [`session`]: the client session every agent uses, shaped like the `zenoh` crate's;
 //! - [`typed`]: typed publish/subscribe of `umr_msgs` messages.
+//!
+//! With the `zenoh` cargo feature, the same [`Session`] runs on the `zenoh` crate when its
+//! endpoint is `zenoh:...`, and [`ZenohRouter`] routes in-process like `zenohd`.
 //!
 //! ```no_run
 //! # async fn demo() -> Result<(), umr_bus::BusError> {
@@ -19,6 +23,7 @@
 //! ```
 
 mod connection;
+pub mod endpoint;
 pub mod frame;
 pub mod keyexpr;
 mod queue;
@@ -26,9 +31,12 @@ pub mod router;
 pub mod session;
 pub mod typed;
 
+pub use endpoint::{Endpoint, EndpointError, ZenohEndpoints, ZenohMode, ZENOH_BUILT};
 pub use frame::{CongestionControl, SampleKind, PROTOCOL_VERSION};
 pub use keyexpr::{IntoKeyExpr, KeyExpr, KeyExprError};
 pub use router::{Router, RouterConfig, RouterHandle};
+#[cfg(feature = "zenoh")]
+pub use session::ZenohRouter;
 pub use session::{
     open, BusError, Config, LivelinessToken, Publisher, Query, Queryable, RecvError, Replies,
     Reply, ReplyError, Sample, Session, Subscriber, DEFAULT_ROUTER, ROUTER_ENV,

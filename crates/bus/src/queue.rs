@@ -9,7 +9,7 @@
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Mutex;
+use std::sync::{Condvar, Mutex};
 use std::time::Duration;
 
 use tokio::sync::Notify;
@@ -29,6 +29,9 @@ pub(crate) struct Queue<T> {
     capacity: usize,
     ready: Notify,
     space: Notify,
+    /// Wakes producers blocked in [`Queue::push_block_sync`] (threads outside our runtime:
+    /// the Zenoh backend's callbacks).
+    space_sync: Condvar,
     dropped: AtomicU64,
 }
 
@@ -50,6 +53,7 @@ impl<T> Queue<T> {
             capacity: capacity.max(1),
             ready: Notify::new(),
             space: Notify::new(),
+            space_sync: Condvar::new(),
             dropped: AtomicU64::new(0),
         }
     }
@@ -127,6 +131,32 @@ impl<T> Queue<T> {
         }
     }
 
+    /// [`Queue::push_block`] for a plain thread: blocks the calling thread until there is
+    /// room, at most `timeout`.
+    #[cfg_attr(not(feature = "zenoh"), allow(dead_code))]
+    pub(crate) fn push_block_sync(&self, item: T, timeout: Duration) -> Result<(), PushError> {
+        let deadline = std::time::Instant::now() + timeout;
+        let mut st = self.lock();
+        loop {
+            if st.closed {
+                return Err(PushError::Closed);
+            }
+            if st.items.len() < self.capacity {
+                self.enqueue(st, item, false);
+                return Ok(());
+            }
+            let now = std::time::Instant::now();
+            if now >= deadline {
+                return Err(PushError::Timeout);
+            }
+            st = self
+                .space_sync
+                .wait_timeout(st, deadline - now)
+                .unwrap_or_else(|p| p.into_inner())
+                .0;
+        }
+    }
+
     fn enqueue(&self, mut st: std::sync::MutexGuard<'_, State<T>>, item: T, droppable: bool) {
         let was_empty = st.items.is_empty();
         st.items.push_back(Slot { item, droppable });
@@ -150,6 +180,7 @@ impl<T> Queue<T> {
                     out.extend(st.items.drain(..n).map(|s| s.item));
                     drop(st);
                     self.space.notify_waiters();
+                    self.space_sync.notify_all();
                     return true;
                 }
                 if st.closed {
@@ -184,6 +215,7 @@ impl<T> Queue<T> {
         drop(st);
         if item.is_some() {
             self.space.notify_waiters();
+            self.space_sync.notify_all();
             if more {
                 // Another consumer may be waiting on the same queue.
                 self.ready.notify_one();
@@ -198,12 +230,14 @@ impl<T> Queue<T> {
         self.ready.notify_waiters();
         self.ready.notify_one();
         self.space.notify_waiters();
+        self.space_sync.notify_all();
     }
 
     /// Throws away every queued item (a connection ended) and wakes blocked producers.
     pub(crate) fn clear(&self) {
         self.lock().items.clear();
         self.space.notify_waiters();
+        self.space_sync.notify_all();
     }
 }
 
@@ -251,5 +285,26 @@ mod tests {
         q.close();
         assert_eq!(q.pop().await, None);
         assert_eq!(q.push_block(4, None).await, Err(PushError::Closed));
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn sync_block_waits_for_room_or_times_out() {
+        let q = std::sync::Arc::new(Queue::new(1));
+        q.push_drop(1);
+        assert_eq!(
+            q.push_block_sync(2, Duration::from_millis(20)),
+            Err(PushError::Timeout)
+        );
+        let q2 = q.clone();
+        let pusher = std::thread::spawn(move || q2.push_block_sync(3, Duration::from_secs(10)));
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        assert_eq!(q.pop().await, Some(1));
+        pusher.join().unwrap().unwrap();
+        assert_eq!(q.pop().await, Some(3));
+        q.close();
+        assert_eq!(
+            q.push_block_sync(4, Duration::from_secs(1)),
+            Err(PushError::Closed)
+        );
     }
 }

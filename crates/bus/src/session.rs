@@ -11,6 +11,9 @@
 //! re-declares its subscribers, queryables, tokens and liveliness subscribers. While it is
 //! disconnected, puts are discarded (counted in [`Session::dropped_while_disconnected`]) and
 //! pending gets end.
+//!
+//! With the `zenoh` feature, an endpoint `zenoh:...` (see [`crate::endpoint`]) opens a Zenoh
+//! session instead: the same types, with the `zenoh` crate underneath (`zenoh_backend.rs`).
 
 use std::collections::HashMap;
 use std::future::{Future, IntoFuture};
@@ -27,12 +30,19 @@ use tokio::task::JoinHandle;
 use tracing::{debug, info, warn};
 
 use crate::connection::{write_loop, ConnectionError, FrameReader, Outgoing};
+use crate::endpoint::{Endpoint, EndpointError};
 use crate::frame::{
     CongestionControl, DataRef, DeclKind, FrameError, Message, SampleKind, DEFAULT_MAX_FRAME,
     PROTOCOL_VERSION,
 };
 use crate::keyexpr::{IntoKeyExpr, KeyExpr, KeyExprError};
 use crate::queue::{PushError, Queue};
+
+#[cfg(feature = "zenoh")]
+#[path = "zenoh_backend.rs"]
+mod zenoh_backend;
+#[cfg(feature = "zenoh")]
+pub use zenoh_backend::ZenohRouter;
 
 /// The router's address when neither `--connect` nor `UMR_BUS` says otherwise.
 pub const DEFAULT_ROUTER: &str = "127.0.0.1:7450";
@@ -44,7 +54,8 @@ type BoxFuture<'a, T> = Pin<Box<dyn Future<Output = T> + Send + 'a>>;
 /// How to reach the bus and how to behave on it.
 #[derive(Debug, Clone)]
 pub struct Config {
-    /// The router's endpoint: `host:port` or `tcp/host:port`.
+    /// Where to connect: `host:port` or `tcp/host:port` (our router), or `zenoh:...` (a Zenoh
+    /// session; see [`crate::endpoint`]).
     pub connect: String,
     /// Shown by the router in its logs and in `umr bus list`.
     pub name: String,
@@ -99,6 +110,11 @@ impl Config {
     fn address(&self) -> &str {
         self.connect.strip_prefix("tcp/").unwrap_or(&self.connect)
     }
+
+    /// The backend and endpoints [`Config::connect`] names.
+    pub fn endpoint(&self) -> Result<Endpoint, EndpointError> {
+        Endpoint::parse(&self.connect)
+    }
 }
 
 /// Everything a session call can fail with.
@@ -121,6 +137,15 @@ pub enum BusError {
     ReplyKey { key: String, query: String },
     #[error("the session is closed")]
     Closed,
+    #[error(transparent)]
+    Endpoint(#[from] EndpointError),
+    #[error(
+        "`{spec}` asks for the Zenoh backend, but this binary was built without the `zenoh` \
+         feature (build with `cargo build -p umr-cli --features zenoh`, or use bus.backend = \"tcp\")"
+    )]
+    ZenohNotBuilt { spec: String },
+    #[error("zenoh: {0}")]
+    Zenoh(String),
 }
 
 /// The receiving end is closed: the declaration was undeclared, the session closed, or (for
@@ -132,7 +157,7 @@ pub struct RecvError;
 /// A value (or deletion) received on a key.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Sample {
-    key: KeyExpr,
+    pub(crate) key: KeyExpr,
     payload: Bytes,
     kind: SampleKind,
     timestamp_ns: u64,
@@ -204,6 +229,9 @@ struct State {
     gets: HashMap<u32, Arc<Queue<Reply>>>,
     /// Per received key: its key expression and the queues of the subscribers it matches.
     routes: HashMap<String, Route>,
+    /// The Zenoh backend's declarations, by our id (dropping one undeclares it).
+    #[cfg(feature = "zenoh")]
+    zdecls: HashMap<u32, zenoh_backend::Decl>,
 }
 
 struct Inner {
@@ -218,6 +246,9 @@ struct Inner {
     dropped_disconnected: AtomicU64,
     runtime: Mutex<Option<JoinHandle<()>>>,
     writer: Mutex<Option<JoinHandle<()>>>,
+    /// The Zenoh session, when this is the Zenoh backend.
+    #[cfg(feature = "zenoh")]
+    zenoh: Option<zenoh::Session>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -276,9 +307,22 @@ impl Inner {
         if kind == DeclKind::Subscriber {
             st.routes.clear();
         }
+        #[cfg(feature = "zenoh")]
+        if self.zenoh.is_some() {
+            let decl = st.zdecls.remove(&id);
+            drop(st);
+            drop(decl);
+            return;
+        }
         if removed && !self.closed.load(Ordering::Acquire) {
             self.send_control(&Message::Undeclare { kind, id });
         }
+    }
+
+    /// The Zenoh session, if this is the Zenoh backend.
+    #[cfg(feature = "zenoh")]
+    fn zenoh(&self) -> Option<&zenoh::Session> {
+        self.zenoh.as_ref()
     }
 
     /// Closes everything, without flushing.
@@ -303,6 +347,14 @@ impl Inner {
             q.close();
         }
         st.gets.clear();
+        #[cfg(feature = "zenoh")]
+        let zdecls = std::mem::take(&mut st.zdecls);
+        drop(st);
+        #[cfg(feature = "zenoh")]
+        {
+            drop(zdecls);
+            zenoh_backend::close_in_background(self.zenoh.as_ref());
+        }
         self.connected.send_replace(false);
     }
 }
@@ -326,7 +378,22 @@ pub struct Session {
 
 /// Opens a session: connects, says hello, and starts the background tasks. Fails if the first
 /// connection cannot be made (later losses are handled by reconnecting).
+///
+/// `config.connect` chooses the backend: an address is our TCP router, `zenoh:...` a Zenoh
+/// session (an error naming the endpoint if this build has no `zenoh` feature).
 pub async fn open(config: Config) -> Result<Session, BusError> {
+    match config.endpoint()? {
+        Endpoint::Tcp(_) => open_tcp(config).await,
+        #[cfg(feature = "zenoh")]
+        Endpoint::Zenoh(z) => zenoh_backend::open(config, z).await,
+        #[cfg(not(feature = "zenoh"))]
+        Endpoint::Zenoh(_) => Err(BusError::ZenohNotBuilt {
+            spec: config.connect,
+        }),
+    }
+}
+
+async fn open_tcp(config: Config) -> Result<Session, BusError> {
     let (reader, writer, session_id) = connect(&config).await?;
     let (tx, _) = watch::channel(false);
     let inner = Arc::new(Inner {
@@ -341,6 +408,8 @@ pub async fn open(config: Config) -> Result<Session, BusError> {
         dropped_disconnected: AtomicU64::new(0),
         runtime: Mutex::new(None),
         writer: Mutex::new(None),
+        #[cfg(feature = "zenoh")]
+        zenoh: None,
     });
     // The runtime holds the inner state, not the owner, so dropping the last Session ends it.
     let runtime = tokio::spawn(run(inner.clone(), reader, writer));
@@ -601,6 +670,8 @@ async fn dispatch(inner: &Arc<Inner>, msg: Message) -> Result<(), String> {
                 key,
                 parameters,
                 payload,
+                #[cfg(feature = "zenoh")]
+                zquery: None,
             };
             match queue {
                 Some(q) => {
@@ -751,6 +822,14 @@ impl Session {
         Liveliness { session: self }
     }
 
+    /// Whether this session runs on the Zenoh backend (a `zenoh:...` endpoint).
+    pub fn is_zenoh(&self) -> bool {
+        #[cfg(feature = "zenoh")]
+        return self.inner.zenoh.is_some();
+        #[cfg(not(feature = "zenoh"))]
+        false
+    }
+
     /// Whether the session is connected to a router right now.
     pub fn is_connected(&self) -> bool {
         self.inner.is_connected.load(Ordering::Acquire)
@@ -780,6 +859,15 @@ impl Session {
 
     /// Sends what is queued (waiting at most two seconds), then closes the session.
     pub async fn close(self) {
+        #[cfg(feature = "zenoh")]
+        if let Some(z) = self.inner.zenoh() {
+            self.inner.closed.store(true, Ordering::Release);
+            if let Err(e) = z.close().await {
+                debug!("closing the Zenoh session: {e}");
+            }
+            self.inner.shutdown();
+            return;
+        }
         self.inner.closed.store(true, Ordering::Release);
         self.inner.out.close();
         let writer = lock(&self.inner.writer).take();
@@ -809,6 +897,10 @@ impl Session {
         let inner = &self.inner;
         if inner.closed.load(Ordering::Acquire) {
             return Err(BusError::Closed);
+        }
+        #[cfg(feature = "zenoh")]
+        if let Some(z) = inner.zenoh() {
+            return zenoh_backend::put(z, key, payload, kind, congestion, express).await;
         }
         let frame = DataRef {
             kind,
@@ -902,11 +994,22 @@ impl<'a> IntoFuture for PublisherBuilder<'a> {
     type IntoFuture = BoxFuture<'a, Self::Output>;
     fn into_future(self) -> Self::IntoFuture {
         Box::pin(async move {
+            let key = self.key?;
+            #[cfg(feature = "zenoh")]
+            let zpub = match self.session.inner.zenoh() {
+                Some(z) => Some(
+                    zenoh_backend::declare_publisher(z, &key, self.congestion, self.express)
+                        .await?,
+                ),
+                None => None,
+            };
             Ok(Publisher {
                 session: self.session.clone(),
-                key: self.key?,
+                key,
                 congestion: self.congestion,
                 express: self.express,
+                #[cfg(feature = "zenoh")]
+                zpub,
             })
         })
     }
@@ -918,6 +1021,9 @@ pub struct Publisher {
     key: KeyExpr,
     congestion: CongestionControl,
     express: bool,
+    /// The Zenoh publisher (key declared once), when this is the Zenoh backend.
+    #[cfg(feature = "zenoh")]
+    zpub: Option<zenoh::pubsub::Publisher<'static>>,
 }
 
 impl Publisher {
@@ -925,6 +1031,10 @@ impl Publisher {
         &self.key
     }
     pub async fn put(&self, payload: impl AsRef<[u8]>) -> Result<(), BusError> {
+        #[cfg(feature = "zenoh")]
+        if let (Some(p), Some(z)) = (&self.zpub, self.session.inner.zenoh()) {
+            return zenoh_backend::publish(z, p, payload.as_ref(), SampleKind::Put).await;
+        }
         self.session
             .send_data(
                 &self.key,
@@ -936,6 +1046,10 @@ impl Publisher {
             .await
     }
     pub async fn delete(&self) -> Result<(), BusError> {
+        #[cfg(feature = "zenoh")]
+        if let (Some(p), Some(z)) = (&self.zpub, self.session.inner.zenoh()) {
+            return zenoh_backend::publish(z, p, &[], SampleKind::Delete).await;
+        }
         self.session
             .send_data(
                 &self.key,
@@ -986,6 +1100,24 @@ impl<'a> IntoFuture for SubscriberBuilder<'a> {
                 DeclKind::Subscriber
             };
             let queue = Arc::new(Queue::new(self.capacity));
+            #[cfg(feature = "zenoh")]
+            if let Some(z) = inner.zenoh() {
+                let decl = if self.liveliness {
+                    zenoh_backend::declare_liveliness_subscriber(z, &key, self.history, &queue)
+                        .await?
+                } else {
+                    zenoh_backend::declare_subscriber(z, &key, &queue, inner.config.block_timeout)
+                        .await?
+                };
+                lock(&inner.state).zdecls.insert(id, decl);
+                return Ok(Subscriber {
+                    inner: inner.clone(),
+                    id,
+                    kind,
+                    key,
+                    queue,
+                });
+            }
             let entry = Entry {
                 kind,
                 key: key.clone(),
@@ -1062,6 +1194,17 @@ impl<'a> IntoFuture for QueryableBuilder<'a> {
             }
             let id = self.session.next_id();
             let queue = Arc::new(Queue::new(inner.config.subscriber_capacity));
+            #[cfg(feature = "zenoh")]
+            if let Some(z) = inner.zenoh() {
+                let decl = zenoh_backend::declare_queryable(z, &key, &queue, inner).await?;
+                lock(&inner.state).zdecls.insert(id, decl);
+                return Ok(Queryable {
+                    inner: inner.clone(),
+                    id,
+                    key,
+                    queue,
+                });
+            }
             let mut st = lock(&inner.state);
             st.queryables.insert(
                 id,
@@ -1118,6 +1261,9 @@ pub struct Query {
     key: KeyExpr,
     parameters: String,
     payload: Option<Bytes>,
+    /// The Zenoh query, when this is the Zenoh backend (dropping it sends the final).
+    #[cfg(feature = "zenoh")]
+    zquery: Option<zenoh::query::Query>,
 }
 
 impl Query {
@@ -1154,6 +1300,10 @@ impl Query {
     }
 
     async fn send_reply(&self, ok: bool, key: String, payload: Bytes) -> Result<(), BusError> {
+        #[cfg(feature = "zenoh")]
+        if let Some(q) = &self.zquery {
+            return zenoh_backend::reply(q, ok, &key, payload).await;
+        }
         let msg = Message::Reply {
             qid: self.rqid,
             ok,
@@ -1180,6 +1330,10 @@ impl Query {
 
 impl Drop for Query {
     fn drop(&mut self) {
+        #[cfg(feature = "zenoh")]
+        if self.zquery.is_some() {
+            return;
+        }
         self.inner.send_control(&Message::Final { qid: self.rqid });
     }
 }
@@ -1217,6 +1371,25 @@ impl<'a> IntoFuture for GetBuilder<'a> {
             }
             let qid = self.session.next_id();
             let queue = Arc::new(Queue::new(usize::MAX));
+            #[cfg(feature = "zenoh")]
+            if let Some(z) = inner.zenoh() {
+                zenoh_backend::get(
+                    z,
+                    &key,
+                    &self.parameters,
+                    self.payload,
+                    self.timeout,
+                    self.liveliness,
+                    &queue,
+                )
+                .await?;
+                return Ok(Replies {
+                    inner: inner.clone(),
+                    qid,
+                    queue,
+                    deadline: tokio::time::Instant::now() + self.timeout,
+                });
+            }
             let msg = Message::Get {
                 qid,
                 liveliness: self.liveliness,
@@ -1322,6 +1495,16 @@ impl<'a> IntoFuture for TokenBuilder<'a> {
                 return Err(BusError::Closed);
             }
             let id = self.session.next_id();
+            #[cfg(feature = "zenoh")]
+            if let Some(z) = inner.zenoh() {
+                let decl = zenoh_backend::declare_token(z, &key).await?;
+                lock(&inner.state).zdecls.insert(id, decl);
+                return Ok(LivelinessToken {
+                    inner: inner.clone(),
+                    id,
+                    key,
+                });
+            }
             let mut st = lock(&inner.state);
             st.tokens.insert(id, key.clone());
             inner.send_control(&Inner::declare_msg(id, DeclKind::Token, &key, false));

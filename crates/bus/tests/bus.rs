@@ -2,6 +2,11 @@
 //! killed process, queue policies with slow subscribers, and bad input of each kind.
 //!
 //! Waits are generous (a loaded 2-core machine) and nothing asserts on timing.
+//!
+//! The behaviour tests (put/delete, own puts, gets, liveliness, a killed process, queue
+//! policies, typed subscribers) run on both backends: `tcp::NAME` through our router and, with
+//! the `zenoh` feature, `zenoh::NAME` through an in-process Zenoh router. The rest test our
+//! router and wire protocol themselves.
 
 use std::time::Duration;
 
@@ -28,8 +33,86 @@ async fn router() -> RouterHandle {
     router_with(RouterConfig::default()).await
 }
 
-async fn session(r: &RouterHandle, name: &str) -> Session {
-    open(Config::connect(r.local_addr().to_string()).name(name))
+/// Something sessions connect to: our router, or (feature `zenoh`) a Zenoh router.
+trait Endpoint {
+    fn spec(&self) -> String;
+}
+
+impl Endpoint for RouterHandle {
+    fn spec(&self) -> String {
+        self.local_addr().to_string()
+    }
+}
+
+/// The bus a behaviour test runs on: each such test runs once per backend (`tcp::NAME`,
+/// `zenoh::NAME`).
+enum Net {
+    Tcp(RouterHandle),
+    #[cfg(feature = "zenoh")]
+    Zenoh(umr_bus::ZenohRouter),
+}
+
+impl Net {
+    async fn tcp() -> Net {
+        Net::Tcp(router().await)
+    }
+
+    #[cfg(feature = "zenoh")]
+    async fn zenoh() -> Net {
+        let r = umr_bus::ZenohRouter::start(&["tcp/127.0.0.1:0".to_string()], &[])
+            .await
+            .expect("a Zenoh router starts");
+        Net::Zenoh(r)
+    }
+}
+
+impl Endpoint for Net {
+    fn spec(&self) -> String {
+        match self {
+            Net::Tcp(r) => r.spec(),
+            #[cfg(feature = "zenoh")]
+            Net::Zenoh(r) => format!("zenoh:{}", r.listeners()[0]),
+        }
+    }
+}
+
+/// Runs each listed test once per backend (Zenoh's half under the `zenoh` feature).
+macro_rules! on_both_backends {
+    ($($name:ident),* $(,)?) => {
+        mod tcp {
+            $(
+                #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+                async fn $name() {
+                    super::$name(super::Net::tcp().await).await
+                }
+            )*
+        }
+        #[cfg(feature = "zenoh")]
+        mod zenoh {
+            $(
+                #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+                async fn $name() {
+                    super::$name(super::Net::zenoh().await).await
+                }
+            )*
+        }
+    };
+}
+
+on_both_backends!(
+    put_and_delete_reach_matching_subscribers_only,
+    a_session_receives_its_own_puts_and_undeclare_stops_delivery,
+    get_streams_replies_from_every_queryable_then_ends,
+    get_ends_at_its_timeout_when_a_queryable_never_finishes,
+    liveliness_tokens_come_and_go_with_their_session,
+    a_killed_process_loses_its_liveliness_token,
+    drop_policy_keeps_the_newest_for_a_slow_subscriber_and_counts_the_rest,
+    block_policy_delivers_everything_to_a_slow_subscriber,
+    typed_subscribers_skip_and_count_malformed_payloads
+);
+
+async fn session(r: &impl Endpoint, name: &str) -> Session {
+    open(Config::connect(r.spec()).name(name))
         .await
         .expect("session opens")
 }
@@ -40,7 +123,8 @@ async fn within<T>(what: &str, f: impl std::future::Future<Output = T>) -> T {
         .unwrap_or_else(|_| panic!("timed out waiting for {what}"))
 }
 
-/// A subscriber is active once the router has its declaration: probe until a put arrives.
+/// A subscriber is active once the router has its declaration: probe until a put arrives,
+/// then put a fence and read up to it, so that no probe is still on its way afterwards.
 async fn until_routed(publisher: &Session, key: &str, sub: &umr_bus::Subscriber) {
     within("the subscription to reach the router", async {
         loop {
@@ -51,14 +135,31 @@ async fn until_routed(publisher: &Session, key: &str, sub: &umr_bus::Subscriber)
                 break;
             }
         }
+        publisher
+            .put(key, "fence")
+            .congestion_control(CongestionControl::Block)
+            .await
+            .unwrap();
+        while sub.recv_async().await.unwrap().payload().as_ref() != b"fence" {}
     })
     .await;
-    while sub.try_recv().is_some() {}
 }
 
-#[tokio::test]
-async fn put_and_delete_reach_matching_subscribers_only() {
-    let r = router().await;
+/// The next sample that is not one of [`until_routed`]'s probes or fences (for the other
+/// subscribers of a session that probed).
+async fn recv_real(sub: &umr_bus::Subscriber, what: &str) -> umr_bus::Sample {
+    within(what, async {
+        loop {
+            let s = sub.recv_async().await.unwrap();
+            if !matches!(s.payload().as_ref(), b"probe" | b"fence") {
+                break s;
+            }
+        }
+    })
+    .await
+}
+
+async fn put_and_delete_reach_matching_subscribers_only(r: Net) {
     let a = session(&r, "a").await;
     let b = session(&r, "b").await;
     let all = b.declare_subscriber("umr/robot/*/state").await.unwrap();
@@ -66,8 +167,6 @@ async fn put_and_delete_reach_matching_subscribers_only() {
     let other = b.declare_subscriber("umr/clock").await.unwrap();
     let admin = b.declare_subscriber("**").await.unwrap();
     until_routed(&a, "umr/robot/cobot2/state", &all).await;
-    while one.try_recv().is_some() {}
-    while admin.try_recv().is_some() {}
 
     a.put("umr/robot/cobot1/state", r#"{"n":1}"#).await.unwrap();
     a.put("umr/robot/cobot2/state", r#"{"n":2}"#).await.unwrap();
@@ -85,39 +184,24 @@ async fn put_and_delete_reach_matching_subscribers_only() {
     let del = within("delete", all.recv_async()).await.unwrap();
     assert_eq!(del.kind(), SampleKind::Delete);
 
-    let o1 = within("one", one.recv_async()).await.unwrap();
+    let o1 = recv_real(&one, "one").await;
     assert_eq!(o1.payload().as_ref(), br#"{"n":2}"#);
     assert_eq!(
-        within("one delete", one.recv_async()).await.unwrap().kind(),
+        recv_real(&one, "one delete").await.kind(),
         SampleKind::Delete
     );
 
-    assert_eq!(
-        within("clock", other.recv_async())
-            .await
-            .unwrap()
-            .payload()
-            .as_ref(),
-        b"3"
-    );
+    assert_eq!(recv_real(&other, "clock").await.payload().as_ref(), b"3");
     // `**` saw every put except the one under the verbatim `@router` chunk.
     let mut keys = Vec::new();
     while keys.len() < 4 {
-        keys.push(
-            within("admin", admin.recv_async())
-                .await
-                .unwrap()
-                .key_expr()
-                .to_string(),
-        );
+        keys.push(recv_real(&admin, "admin").await.key_expr().to_string());
     }
     assert!(!keys.iter().any(|k| k.starts_with('@')), "{keys:?}");
-    assert!(all.try_recv().is_none() && one.try_recv().is_none());
+    assert!(all.try_recv().is_none());
 }
 
-#[tokio::test]
-async fn a_session_receives_its_own_puts_and_undeclare_stops_delivery() {
-    let r = router().await;
+async fn a_session_receives_its_own_puts_and_undeclare_stops_delivery(r: Net) {
     let a = session(&r, "a").await;
     let sub = a.declare_subscriber("t/**").await.unwrap();
     until_routed(&a, "t/x", &sub).await;
@@ -148,9 +232,7 @@ async fn a_session_receives_its_own_puts_and_undeclare_stops_delivery() {
     );
 }
 
-#[tokio::test]
-async fn get_streams_replies_from_every_queryable_then_ends() {
-    let r = router().await;
+async fn get_streams_replies_from_every_queryable_then_ends(r: Net) {
     let server = session(&r, "server").await;
     let client = session(&r, "client").await;
     let q1 = server.declare_queryable("umr/kbase/**").await.unwrap();
@@ -230,9 +312,7 @@ async fn get_streams_replies_from_every_queryable_then_ends() {
         .is_err());
 }
 
-#[tokio::test]
-async fn get_ends_at_its_timeout_when_a_queryable_never_finishes() {
-    let r = router().await;
+async fn get_ends_at_its_timeout_when_a_queryable_never_finishes(r: Net) {
     let server = session(&r, "server").await;
     let client = session(&r, "client").await;
     let q = server.declare_queryable("slow").await.unwrap();
@@ -250,23 +330,21 @@ async fn get_ends_at_its_timeout_when_a_queryable_never_finishes() {
                 .timeout(Duration::from_millis(300))
                 .await
                 .unwrap();
-            let mut n = 0;
-            while replies.recv_async().await.is_ok() {
-                n += 1;
+            let mut got = Vec::new();
+            while let Ok(r) = replies.recv_async().await {
+                got.push(r);
             }
-            if n > 0 {
-                break n;
+            if !got.is_empty() {
+                break got;
             }
         }
     })
     .await;
-    assert_eq!(got, 1);
+    assert_eq!(got.len(), 1, "{got:?}");
     holder.abort();
 }
 
-#[tokio::test]
-async fn liveliness_tokens_come_and_go_with_their_session() {
-    let r = router().await;
+async fn liveliness_tokens_come_and_go_with_their_session(r: Net) {
     let watcher = session(&r, "watcher").await;
     let events = watcher
         .liveliness()
@@ -326,9 +404,7 @@ async fn liveliness_tokens_come_and_go_with_their_session() {
     assert_eq!(gone.key_expr().as_str(), "umr/alive/sim/world");
 }
 
-#[tokio::test]
-async fn a_killed_process_loses_its_liveliness_token() {
-    let r = router().await;
+async fn a_killed_process_loses_its_liveliness_token(r: Net) {
     let watcher = session(&r, "watcher").await;
     let events = watcher
         .liveliness()
@@ -338,7 +414,7 @@ async fn a_killed_process_loses_its_liveliness_token() {
     let exe = std::env::current_exe().unwrap();
     let mut child = std::process::Command::new(exe)
         .args(["child_holds_a_token", "--exact", "--ignored", "--nocapture"])
-        .env("UMR_TEST_CHILD_ROUTER", r.local_addr().to_string())
+        .env("UMR_TEST_CHILD_ROUTER", r.spec())
         .stdout(std::process::Stdio::null())
         .spawn()
         .expect("spawn the child test process");
@@ -357,7 +433,7 @@ async fn a_killed_process_loses_its_liveliness_token() {
 }
 
 /// Run only as the child of `a_killed_process_loses_its_liveliness_token`.
-#[tokio::test]
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore]
 async fn child_holds_a_token() {
     let Ok(addr) = std::env::var("UMR_TEST_CHILD_ROUTER") else {
@@ -443,9 +519,7 @@ async fn sessions_reconnect_and_redeclare_after_the_router_restarts() {
     assert_eq!(alive.result().unwrap().key_expr().as_str(), "re/alive");
 }
 
-#[tokio::test]
-async fn drop_policy_keeps_the_newest_for_a_slow_subscriber_and_counts_the_rest() {
-    let r = router().await;
+async fn drop_policy_keeps_the_newest_for_a_slow_subscriber_and_counts_the_rest(r: Net) {
     let a = session(&r, "pub").await;
     let b = session(&r, "sub").await;
     let slow = b.declare_subscriber("drop/x").capacity(4).await.unwrap();
@@ -467,9 +541,7 @@ async fn drop_policy_keeps_the_newest_for_a_slow_subscriber_and_counts_the_rest(
     assert_eq!(slow.dropped(), 96);
 }
 
-#[tokio::test]
-async fn block_policy_delivers_everything_to_a_slow_subscriber() {
-    let r = router().await;
+async fn block_policy_delivers_everything_to_a_slow_subscriber(r: Net) {
     let a = session(&r, "pub").await;
     let b = session(&r, "sub").await;
     let slow = b.declare_subscriber("block/x").capacity(4).await.unwrap();
@@ -810,9 +882,7 @@ async fn router_reports_keys_publishers_and_subscriber_counts() {
     assert_eq!(count["subscribers"], 2);
 }
 
-#[tokio::test]
-async fn typed_subscribers_skip_and_count_malformed_payloads() {
-    let r = router().await;
+async fn typed_subscribers_skip_and_count_malformed_payloads(r: Net) {
     let a = session(&r, "a").await;
     let sub = umr_bus::typed::subscribe::<serde_json::Value>(&a, "typed/x")
         .await
@@ -841,4 +911,40 @@ async fn typed_subscribers_skip_and_count_malformed_payloads() {
     assert_eq!(got.msg["ok"], 1);
     assert_eq!(got.key.as_str(), "typed/x");
     assert!(sub.malformed() >= 1);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn zenoh_endpoints_fail_clearly() {
+    let free = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let spec = format!("zenoh:tcp/{}", free.local_addr().unwrap());
+    drop(free);
+    let mut config = Config::connect(&spec);
+    config.connect_timeout = Duration::from_millis(300);
+    let err = open(config).await.err().expect("nothing listens there");
+    let text = err.to_string();
+    if umr_bus::ZENOH_BUILT {
+        assert!(matches!(err, BusError::Connect { .. }), "{text}");
+    } else {
+        assert!(matches!(err, BusError::ZenohNotBuilt { .. }), "{text}");
+        assert!(text.contains("--features zenoh"), "{text}");
+    }
+    assert!(text.contains(&spec), "{text}");
+    let err = open(Config::connect("zenoh:udp/127.0.0.1:7447"))
+        .await
+        .err()
+        .expect("a bad endpoint");
+    assert!(matches!(err, BusError::Endpoint(_)), "{err}");
+    assert!(err.to_string().contains("only the TCP transport"), "{err}");
+}
+
+/// Zenoh blocks in place when a session closes, which a current-thread runtime cannot do: the
+/// open says so instead of panicking later.
+#[cfg(feature = "zenoh")]
+#[tokio::test]
+async fn zenoh_refuses_a_current_thread_runtime() {
+    let err = open(Config::connect("zenoh:tcp/127.0.0.1:1"))
+        .await
+        .err()
+        .expect("refused");
+    assert!(err.to_string().contains("multi-thread"), "{err}");
 }

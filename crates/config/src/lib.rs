@@ -92,9 +92,12 @@ pub struct BusSection {
     /// "tcp" (our router) or "zenoh" (needs the `zenoh` feature).
     #[serde(default = "default_backend")]
     pub backend: String,
-    /// Where the router listens and every client connects.
+    /// Where the router listens and every client connects (the "tcp" backend).
     #[serde(default = "default_bus_addr")]
     pub address: String,
+    /// The "zenoh" backend's modes and endpoints.
+    #[serde(default)]
+    pub zenoh: ZenohSection,
 }
 
 impl Default for BusSection {
@@ -102,6 +105,67 @@ impl Default for BusSection {
         BusSection {
             backend: default_backend(),
             address: default_bus_addr(),
+            zenoh: ZenohSection::default(),
+        }
+    }
+}
+
+impl BusSection {
+    pub fn is_zenoh(&self) -> bool {
+        self.backend == "zenoh"
+    }
+
+    /// What every agent's session connects to, as the bus crate reads it (`umr_bus::Config::
+    /// connect`, `UMR_BUS`): the router's address, or `zenoh:MODE;connect=...;listen=...`.
+    pub fn endpoint(&self) -> String {
+        if !self.is_zenoh() {
+            return self.address.clone();
+        }
+        let z = &self.zenoh;
+        let mut e = format!("zenoh:{}", z.mode);
+        if !z.connect.is_empty() {
+            e.push_str(&format!(";connect={}", z.connect.join(",")));
+        }
+        if !z.listen.is_empty() {
+            e.push_str(&format!(";listen={}", z.listen.join(",")));
+        }
+        e
+    }
+}
+
+/// `[bus.zenoh]`: how agents join a Zenoh network, and the router `umr launch` runs.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ZenohSection {
+    /// Each agent's session: "client" (through a router), "peer" or "router".
+    #[serde(default = "default_zenoh_mode")]
+    pub mode: String,
+    /// Endpoints the agents connect to (`tcp/HOST:PORT`).
+    #[serde(default = "default_zenoh_endpoints")]
+    pub connect: Vec<String>,
+    /// Endpoints the agents listen on (peer or router mode; `tcp/HOST:0` picks a port).
+    #[serde(default)]
+    pub listen: Vec<String>,
+    /// Whether `umr launch` runs a Zenoh router in-process (as `zenohd` would).
+    #[serde(default = "yes")]
+    pub router: bool,
+    /// Where that router listens.
+    #[serde(default = "default_zenoh_endpoints")]
+    pub router_listen: Vec<String>,
+    /// Other routers (other machines) that router connects to.
+    #[serde(default)]
+    pub router_connect: Vec<String>,
+}
+
+impl Default for ZenohSection {
+    fn default() -> Self {
+        ZenohSection {
+            mode: default_zenoh_mode(),
+            connect: default_zenoh_endpoints(),
+            listen: Vec::new(),
+            router: true,
+            router_listen: default_zenoh_endpoints(),
+            router_connect: Vec::new(),
         }
     }
 }
@@ -197,6 +261,15 @@ fn ten() -> f64 {
 fn default_backend() -> String {
     "tcp".into()
 }
+fn default_zenoh_mode() -> String {
+    "client".into()
+}
+fn default_zenoh_endpoints() -> Vec<String> {
+    vec!["tcp/127.0.0.1:7447".into()]
+}
+fn yes() -> bool {
+    true
+}
 fn default_bus_addr() -> String {
     "127.0.0.1:7450".into()
 }
@@ -271,7 +344,8 @@ impl SystemConfig {
             ));
         }
         match self.bus.backend.as_str() {
-            "tcp" | "zenoh" => {}
+            "tcp" => {}
+            "zenoh" => self.zenoh_problems(&mut p),
             other => p.push(format!(
                 "bus.backend must be \"tcp\" or \"zenoh\", got {other:?}"
             )),
@@ -336,6 +410,45 @@ impl SystemConfig {
             }
         }
         p
+    }
+
+    fn zenoh_problems(&self, p: &mut Vec<String>) {
+        if !umr_bus::ZENOH_BUILT {
+            p.push(
+                "bus.backend = \"zenoh\", but this umr was built without the `zenoh` feature \
+                 (build it with `cargo build --release -p umr-cli --features zenoh`, or set \
+                 bus.backend = \"tcp\")"
+                    .into(),
+            );
+        }
+        let z = &self.bus.zenoh;
+        if umr_bus::ZenohMode::parse(&z.mode).is_none() {
+            p.push(format!(
+                "bus.zenoh.mode must be \"client\", \"peer\" or \"router\", got {:?}",
+                z.mode
+            ));
+        }
+        for (field, list) in [
+            ("connect", &z.connect),
+            ("listen", &z.listen),
+            ("router_listen", &z.router_listen),
+            ("router_connect", &z.router_connect),
+        ] {
+            for ep in list {
+                if let Err(e) = umr_bus::endpoint::check_zenoh_endpoint(ep) {
+                    p.push(format!("bus.zenoh.{field}: {e}"));
+                }
+            }
+        }
+        if z.mode == "client" && z.connect.is_empty() {
+            p.push("bus.zenoh.connect: a client needs a router endpoint to connect to".into());
+        }
+        if z.router && z.router_listen.is_empty() {
+            p.push(
+                "bus.zenoh.router_listen: the launcher's router needs an endpoint to listen on"
+                    .into(),
+            );
+        }
     }
 
     /// Checks what needs the map: every robot's dock is one of `locations`.
@@ -428,6 +541,12 @@ impl Overrides {
         }
         if let Some(b) = &self.bus {
             cfg.bus.address = b.clone();
+            if cfg.bus.is_zenoh() {
+                // The launcher's router listens there and the agents connect there.
+                let ep = format!("tcp/{b}");
+                cfg.bus.zenoh.connect = vec![ep.clone()];
+                cfg.bus.zenoh.router_listen = vec![ep];
+            }
         }
         if let Some(r) = self.rtf {
             cfg.system.rtf = r;
@@ -672,6 +791,72 @@ restart = "never"
             .unwrap_err()
             .to_string()
             .contains("bus.address"));
+    }
+
+    #[test]
+    fn zenoh_section_gives_the_agents_endpoint() {
+        let dir = tempfile::tempdir().unwrap();
+        write_map(dir.path());
+        let cfg = SystemConfig::parse(GOOD, &dir.path().join("c.toml")).unwrap();
+        assert_eq!(cfg.bus.endpoint(), "127.0.0.1:7450");
+        let text = GOOD.replace(
+            "[users]",
+            "[bus]\nbackend = \"zenoh\"\n[bus.zenoh]\nmode = \"peer\"\n\
+             connect = [\"tcp/10.0.0.1:7447\"]\nlisten = [\"tcp/0.0.0.0:0\"]\n[users]",
+        );
+        match (
+            SystemConfig::parse(&text, &dir.path().join("z.toml")),
+            umr_bus::ZENOH_BUILT,
+        ) {
+            (Ok(mut cfg), true) => {
+                assert_eq!(
+                    cfg.bus.endpoint(),
+                    "zenoh:peer;connect=tcp/10.0.0.1:7447;listen=tcp/0.0.0.0:0"
+                );
+                assert!(cfg.bus.zenoh.router);
+                assert_eq!(cfg.bus.zenoh.router_listen, ["tcp/127.0.0.1:7447"]);
+                // The endpoint string is what the bus crate parses.
+                let ep = umr_bus::Endpoint::parse(&cfg.bus.endpoint()).unwrap();
+                assert!(ep.is_zenoh());
+                let o = Overrides {
+                    bus: Some("127.0.0.1:17447".into()),
+                    ..Default::default()
+                };
+                o.apply(&mut cfg).unwrap();
+                assert_eq!(cfg.bus.zenoh.connect, ["tcp/127.0.0.1:17447"]);
+                assert_eq!(cfg.bus.zenoh.router_listen, ["tcp/127.0.0.1:17447"]);
+            }
+            (Err(e), false) => {
+                let text = e.to_string();
+                assert!(text.contains("without the `zenoh` feature"), "{text}");
+                assert!(text.contains("z.toml"), "{text}");
+            }
+            (result, built) => panic!("zenoh built: {built}, but parsing gave {result:?}"),
+        }
+    }
+
+    #[test]
+    fn bad_zenoh_settings_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        write_map(dir.path());
+        let text = GOOD.replace(
+            "[users]",
+            "[bus]\nbackend = \"zenoh\"\n[bus.zenoh]\nmode = \"boss\"\n\
+             connect = [\"udp/1.2.3.4:5\"]\nrouter_listen = []\nlisten = [\"tcp/x\"]\n[users]",
+        );
+        let err = SystemConfig::parse(&text, &dir.path().join("c.toml")).unwrap_err();
+        let text = err.to_string();
+        for needle in [
+            "bus.zenoh.mode must be",
+            "bus.zenoh.connect: Zenoh endpoint `udp/1.2.3.4:5`",
+            "bus.zenoh.listen: Zenoh endpoint `tcp/x`",
+            "bus.zenoh.router_listen",
+        ] {
+            assert!(text.contains(needle), "missing {needle:?} in:\n{text}");
+        }
+        let typo = GOOD.replace("[users]", "[bus.zenoh]\nlisten_on = []\n[users]");
+        let err = SystemConfig::parse(&typo, &dir.path().join("c.toml")).unwrap_err();
+        assert!(err.to_string().contains("listen_on"), "{err}");
     }
 
     #[test]

@@ -60,7 +60,7 @@ impl AgentConfig {
         };
         let defaults = StoreOptions::default();
         let config = AgentConfig {
-            bus: cfg.bus.address.clone(),
+            bus: cfg.bus.endpoint(),
             db,
             nominal_speed_mps: settings
                 .nominal_speed_mps

@@ -120,7 +120,7 @@ pub async fn run_agent(
 /// bus it names, until Ctrl-C or SIGTERM.
 pub async fn run_from_system(system: &umr_config::SystemConfig) -> anyhow::Result<()> {
     let cfg = InterfaceConfig::from_system(system)?;
-    let session = umr_bus::open(umr_bus::Config::connect(&system.bus.address).name("interface"))
+    let session = umr_bus::open(umr_bus::Config::connect(system.bus.endpoint()).name("interface"))
         .await
         .context("interface: cannot reach the bus")?;
     run_agent(cfg, session, umr_agent::runtime::shutdown_signal()).await

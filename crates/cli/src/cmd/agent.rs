@@ -86,7 +86,7 @@ pub async fn run(args: AgentArgs) -> anyhow::Result<ExitCode> {
         (_, _) => "main".to_string(),
     };
     let bus_cfg =
-        umr_bus::Config::connect(cfg.bus.address.clone()).name(format!("{}/{}", args.name, robot));
+        umr_bus::Config::connect(cfg.bus.endpoint()).name(format!("{}/{}", args.name, robot));
     let session = umr_bus::open(bus_cfg)
         .await
         .with_context(|| format!("{}: cannot reach the bus", args.name))?;

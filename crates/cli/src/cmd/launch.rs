@@ -59,13 +59,17 @@ struct ProcessStatus {
     log: PathBuf,
 }
 
-/// The processes of a system: the router first, then the agents in start order.
+/// The processes of a system: our TCP router first (none on the Zenoh backend: its router
+/// runs inside the launcher), then the agents in start order.
 pub fn children(cfg: &SystemConfig) -> Vec<ChildSpec> {
-    let mut specs = vec![ChildSpec {
-        agent: "router".into(),
-        instance: "main".into(),
-        restart: umr_config::RestartPolicy::Always,
-    }];
+    let mut specs = Vec::new();
+    if !cfg.bus.is_zenoh() {
+        specs.push(ChildSpec {
+            agent: "router".into(),
+            instance: "main".into(),
+            restart: umr_config::RestartPolicy::Always,
+        });
+    }
     for (name, scope) in AGENTS {
         let a = cfg.agent(name);
         if a.disabled {
@@ -93,10 +97,17 @@ fn preflight(cfg: &SystemConfig) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("{}: system.map: {e}", cfg.source.display()))?;
     let names: Vec<&str> = building.locations().map(|l| l.name.as_str()).collect();
     cfg.check_against_locations(names.iter().copied())?;
-    let mut ports = vec![
-        ("bus.address", cfg.bus.address.clone()),
-        ("web.listen", cfg.web.listen.clone()),
-    ];
+    let mut ports = vec![("web.listen", cfg.web.listen.clone())];
+    if !cfg.bus.is_zenoh() {
+        ports.push(("bus.address", cfg.bus.address.clone()));
+    } else if cfg.bus.zenoh.router {
+        for ep in &cfg.bus.zenoh.router_listen {
+            let addr = ep.trim_start_matches("tcp/");
+            if !addr.ends_with(":0") {
+                ports.push(("bus.zenoh.router_listen", addr.to_string()));
+            }
+        }
+    }
     let host = cfg
         .web
         .listen
@@ -117,6 +128,36 @@ fn preflight(cfg: &SystemConfig) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The in-process Zenoh router, when the config has `bus.backend = "zenoh"` and
+/// `bus.zenoh.router = true`. (Without the `zenoh` feature the config does not load.)
+#[cfg(feature = "zenoh")]
+async fn start_zenoh_router(cfg: &SystemConfig) -> anyhow::Result<Option<umr_bus::ZenohRouter>> {
+    if !(cfg.bus.is_zenoh() && cfg.bus.zenoh.router) {
+        return Ok(None);
+    }
+    let z = &cfg.bus.zenoh;
+    let router = umr_bus::ZenohRouter::start(&z.router_listen, &z.router_connect)
+        .await
+        .with_context(|| format!("{}: bus.zenoh.router_listen", cfg.source.display()))?;
+    println!(
+        "  up: zenoh router {} on {}",
+        router.zid(),
+        router.listeners().join(", ")
+    );
+    Ok(Some(router))
+}
+
+#[cfg(not(feature = "zenoh"))]
+async fn start_zenoh_router(cfg: &SystemConfig) -> anyhow::Result<Option<()>> {
+    if cfg.bus.is_zenoh() {
+        anyhow::bail!(
+            "{}: bus.backend = \"zenoh\", but this umr was built without the `zenoh` feature",
+            cfg.source.display()
+        );
+    }
+    Ok(None)
 }
 
 fn log_path(logs: &Path, spec: &ChildSpec) -> PathBuf {
@@ -154,7 +195,7 @@ fn spawn(
         }
         cmd.args(overrides.overrides().to_args());
     }
-    cmd.env("UMR_BUS", &cfg.bus.address)
+    cmd.env("UMR_BUS", cfg.bus.endpoint())
         .stdin(Stdio::null())
         .stdout(log.try_clone()?)
         .stderr(log)
@@ -256,9 +297,17 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<ExitCode> {
     let stop = umr_agent::runtime::shutdown_signal();
     tokio::pin!(stop);
 
+    // On the Zenoh backend, the router runs here, in-process, before any agent.
+    let zenoh_router = start_zenoh_router(&cfg).await?;
     // Start in order, each once the previous is up.
     let up_timeout = Duration::from_secs_f64(args.up_timeout);
     let mut session: Option<umr_bus::Session> = None;
+    if cfg.bus.is_zenoh() {
+        let s = umr_bus::open(umr_bus::Config::connect(cfg.bus.endpoint()).name("launcher"))
+            .await
+            .with_context(|| format!("launch: cannot open the bus {}", cfg.bus.endpoint()))?;
+        session = Some(s);
+    }
     let mut failed_start = None;
     'start: for (i, spec) in specs.iter().enumerate() {
         for a in sup.start(i, started.elapsed()) {
@@ -269,10 +318,8 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<ExitCode> {
         let deadline = Instant::now() + up_timeout;
         loop {
             let up = if spec.agent == "router" {
-                match umr_bus::open(
-                    umr_bus::Config::connect(cfg.bus.address.clone()).name("launcher"),
-                )
-                .await
+                match umr_bus::open(umr_bus::Config::connect(cfg.bus.endpoint()).name("launcher"))
+                    .await
                 {
                     Ok(s) => {
                         session = Some(s);
@@ -329,7 +376,7 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<ExitCode> {
         let status = LaunchStatus {
             launcher_pid: std::process::id(),
             web: cfg.web.listen.clone(),
-            bus: cfg.bus.address.clone(),
+            bus: cfg.bus.endpoint(),
             processes: (0..sup.len())
                 .map(|i| ProcessStatus {
                     label: sup.spec(i).label(),
@@ -402,7 +449,7 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<ExitCode> {
                 }
             }
             if specs[0].agent == "router" && session.is_none() {
-                session = umr_bus::open(umr_bus::Config::connect(cfg.bus.address.clone()))
+                session = umr_bus::open(umr_bus::Config::connect(cfg.bus.endpoint()))
                     .await
                     .ok();
             }
@@ -412,6 +459,7 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<ExitCode> {
     // Stop: ask each (last started first), then kill after the grace period.
     println!("stopping…");
     drop(session);
+    let _zenoh_router = zenoh_router;
     for a in sup.stop_all(started.elapsed()) {
         if let Action::Terminate(i) = a {
             signal(running.pids[i], libc::SIGTERM);
@@ -549,7 +597,7 @@ pub async fn status(args: StatusArgs) -> anyhow::Result<ExitCode> {
             );
         }
     }
-    match umr_bus::open(umr_bus::Config::connect(cfg.bus.address.clone()).name("status")).await {
+    match umr_bus::open(umr_bus::Config::connect(cfg.bus.endpoint()).name("status")).await {
         Ok(s) => {
             let replies = s
                 .liveliness()
@@ -563,12 +611,12 @@ pub async fn status(args: StatusArgs) -> anyhow::Result<ExitCode> {
                 }
             }
             alive.sort();
-            println!("\nalive on the bus at {}:", cfg.bus.address);
+            println!("\nalive on the bus at {}:", cfg.bus.endpoint());
             for a in &alive {
                 println!("  {a}");
             }
         }
-        Err(e) => println!("\nthe bus at {} does not answer: {e}", cfg.bus.address),
+        Err(e) => println!("\nthe bus at {} does not answer: {e}", cfg.bus.endpoint()),
     }
     Ok(if launcher_alive {
         ExitCode::SUCCESS

@@ -1,6 +1,7 @@
 //! `umr bus`: the router, and the inspection tools (like `ros2 topic` and the Zenoh examples).
 //!
-//! One file per verb. Every client verb takes `--connect ADDR` (or `UMR_BUS`).
+//! One file per verb. Every client verb takes `--connect ENDPOINT` (or `UMR_BUS`) and
+//! `--backend tcp|zenoh`; the verbs are the same on both backends.
 
 mod bench;
 mod echo;
@@ -50,20 +51,53 @@ enum BusCommand {
     Bench(bench::BenchArgs),
 }
 
-/// Where the router is.
+/// Which bus backend.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Backend {
+    /// Our router (`umr bus router`).
+    Tcp,
+    /// Zenoh (needs the `zenoh` feature).
+    Zenoh,
+}
+
+/// Where the bus is.
 #[derive(Args, Clone, Debug)]
 pub struct ConnectArgs {
-    /// The router's address.
-    #[arg(long, env = umr_bus::ROUTER_ENV, default_value = umr_bus::DEFAULT_ROUTER)]
-    pub connect: String,
+    /// Our router's HOST:PORT (default 127.0.0.1:7450), or a Zenoh endpoint: `zenoh:tcp/HOST:PORT`
+    /// (a client of that router) or `zenoh:peer;connect=...;listen=...`.
+    #[arg(long, env = umr_bus::ROUTER_ENV)]
+    pub connect: Option<String>,
+    /// `zenoh`: join as a client of the Zenoh router at --connect (default tcp/127.0.0.1:7447).
+    #[arg(long, value_enum)]
+    pub backend: Option<Backend>,
 }
 
 impl ConnectArgs {
+    /// The endpoint string `umr_bus::open` reads.
+    pub fn endpoint(&self) -> String {
+        endpoint_for(self.connect.as_deref(), self.backend)
+    }
+
     pub async fn open(&self, name: &str) -> anyhow::Result<Session> {
-        let session = umr_bus::open(Config::connect(&self.connect).name(name))
+        let endpoint = self.endpoint();
+        let session = umr_bus::open(Config::connect(&endpoint).name(name))
             .await
-            .with_context(|| format!("`umr bus` could not open a session on {}", self.connect))?;
+            .with_context(|| format!("`umr bus` could not open a session on {endpoint}"))?;
         Ok(session)
+    }
+}
+
+/// `--connect` and `--backend` as one endpoint string.
+pub fn endpoint_for(connect: Option<&str>, backend: Option<Backend>) -> String {
+    match (backend, connect) {
+        (Some(Backend::Zenoh), Some(c)) if c.starts_with("zenoh:") => c.to_string(),
+        (Some(Backend::Zenoh), Some(c)) => format!("zenoh:tcp/{}", c.trim_start_matches("tcp/")),
+        (Some(Backend::Zenoh), None) => format!(
+            "zenoh:tcp/127.0.0.1:{}",
+            umr_bus::endpoint::ZENOH_DEFAULT_PORT
+        ),
+        (_, Some(c)) => c.to_string(),
+        (_, None) => umr_bus::DEFAULT_ROUTER.to_string(),
     }
 }
 
@@ -124,6 +158,25 @@ pub async fn ctrl_c() {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn backend_and_connect_make_one_endpoint() {
+        assert_eq!(endpoint_for(None, None), "127.0.0.1:7450");
+        assert_eq!(endpoint_for(Some("10.0.0.1:1"), None), "10.0.0.1:1");
+        let z = Some(Backend::Zenoh);
+        assert_eq!(endpoint_for(None, z), "zenoh:tcp/127.0.0.1:7447");
+        assert_eq!(endpoint_for(Some("10.0.0.1:1"), z), "zenoh:tcp/10.0.0.1:1");
+        assert_eq!(
+            endpoint_for(Some("tcp/10.0.0.1:1"), z),
+            "zenoh:tcp/10.0.0.1:1"
+        );
+        assert_eq!(
+            endpoint_for(Some("zenoh:peer;listen=tcp/0.0.0.0:0"), z),
+            "zenoh:peer;listen=tcp/0.0.0.0:0"
+        );
+        // UMR_BUS (as the launcher sets it) may already name the Zenoh backend.
+        assert_eq!(endpoint_for(Some("zenoh:tcp/h:1"), None), "zenoh:tcp/h:1");
+    }
 
     #[test]
     fn utc_formatting() {

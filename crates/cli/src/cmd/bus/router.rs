@@ -1,4 +1,5 @@
-//! `umr bus router`: runs the router until Ctrl-C.
+//! `umr bus router`: runs the router until Ctrl-C — ours, or (`--backend zenoh`, with the
+//! `zenoh` feature) a Zenoh session in router mode, as `zenohd` would.
 
 use std::io::Write;
 use std::process::ExitCode;
@@ -10,9 +11,16 @@ use umr_bus::{Router, RouterConfig};
 
 #[derive(Args)]
 pub struct RouterArgs {
-    /// Address to listen on (port 0 picks a free port; the chosen address is printed).
-    #[arg(long, default_value = umr_bus::DEFAULT_ROUTER)]
-    listen: String,
+    /// Address to listen on (port 0 picks a free port; the chosen address is printed). Default
+    /// 127.0.0.1:7450, or tcp/127.0.0.1:7447 for Zenoh.
+    #[arg(long)]
+    listen: Option<String>,
+    /// Which router: ours (`tcp`) or Zenoh's (`zenoh`; needs the `zenoh` feature).
+    #[arg(long, value_enum, default_value_t = super::Backend::Tcp)]
+    backend: super::Backend,
+    /// Zenoh only: other routers to connect to (`tcp/HOST:PORT`, repeatable).
+    #[arg(long = "zenoh-connect")]
+    zenoh_connect: Vec<String>,
     /// Largest frame accepted, in bytes.
     #[arg(long, default_value_t = umr_bus::frame::DEFAULT_MAX_FRAME)]
     max_frame: usize,
@@ -35,7 +43,14 @@ pub async fn run(args: RouterArgs) -> anyhow::Result<ExitCode> {
         block_timeout: Duration::from_secs_f64(args.block_timeout_s),
         ..RouterConfig::default()
     };
-    let router = Router::bind(&args.listen, config)
+    if args.backend == super::Backend::Zenoh {
+        return run_zenoh(&args).await;
+    }
+    let listen = args
+        .listen
+        .clone()
+        .unwrap_or_else(|| umr_bus::DEFAULT_ROUTER.to_string());
+    let router = Router::bind(&listen, config)
         .await
         .context("the bus router cannot start")?;
     let addr = router.local_addr()?;
@@ -48,4 +63,32 @@ pub async fn run(args: RouterArgs) -> anyhow::Result<ExitCode> {
         _ = super::ctrl_c() => tracing::info!("bus router stopping (Ctrl-C)"),
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(feature = "zenoh")]
+async fn run_zenoh(args: &RouterArgs) -> anyhow::Result<ExitCode> {
+    let listen = match &args.listen {
+        Some(l) if l.starts_with("tcp/") => l.clone(),
+        Some(l) => format!("tcp/{l}"),
+        None => format!("tcp/127.0.0.1:{}", umr_bus::endpoint::ZENOH_DEFAULT_PORT),
+    };
+    let router = umr_bus::ZenohRouter::start(&[listen], &args.zenoh_connect)
+        .await
+        .context("the Zenoh router cannot start")?;
+    // Scripts and tests read this line to learn the endpoint.
+    println!("listening on zenoh:{}", router.listeners().join(","));
+    std::io::stdout().flush()?;
+    tracing::info!("zenoh router {} listening", router.zid());
+    super::ctrl_c().await;
+    tracing::info!("zenoh router stopping (Ctrl-C)");
+    router.close().await;
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(not(feature = "zenoh"))]
+async fn run_zenoh(_args: &RouterArgs) -> anyhow::Result<ExitCode> {
+    anyhow::bail!(
+        "`--backend zenoh` needs the `zenoh` feature: build with `cargo build --release -p \
+         umr-cli --features zenoh`"
+    )
 }

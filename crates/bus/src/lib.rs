@@ -1,6 +1,7 @@
 //! The UMR message bus: Zenoh's model (key expressions, put/delete, subscribers, get and
 //! queryables, liveliness tokens) over a small TCP protocol of our own.
 //!
+//! - [`admin`]: what the inspection tools ask the bus about itself, on either backend;
 //! - [`endpoint`]: where a session connects, and with which backend (TCP router or Zenoh);
 //! - [`keyexpr`]: key expressions, their canonical form and their matching;
 //! - [`frame`]: the wire format (length-prefixed frames, versioned hello);
@@ -22,6 +23,7 @@
 //! # Ok(()) }
 //! ```
 
+pub mod admin;
 mod connection;
 pub mod endpoint;
 pub mod frame;

@@ -95,7 +95,7 @@ pub(super) async fn open(config: Config, ep: ZenohEndpoints) -> Result<Session, 
     check_runtime()?;
     let zconfig = zenoh_config(&ep, &config.name, config.connect_timeout)?;
     let z = zenoh::open(zconfig).await.map_err(|e| BusError::Connect {
-        addr: ep.to_string(),
+        addr: config.connect.clone(),
         detail: e.to_string(),
     })?;
     let zid = z.zid().to_le_bytes();
@@ -375,13 +375,9 @@ impl Drop for EndOnDrop {
 
 fn to_reply(r: zenoh::query::Reply) -> Option<Reply> {
     let result = match r.into_result() {
-        // Zenoh ends a get at its timeout with this error; ours just end.
-        Err(e)
-            if *e.encoding() == zenoh::bytes::Encoding::ZENOH_STRING
-                && e.payload().to_bytes().as_ref() == b"Timeout" =>
-        {
-            return None
-        }
+        // Zenoh (the session, or a router on the way) ends a get at its timeout with this
+        // error; ours just end. (So an application's own error reply "Timeout" is not seen.)
+        Err(e) if e.payload().to_bytes().as_ref() == b"Timeout" => return None,
         Ok(s) => {
             let mut sample = to_sample(&s)?;
             sample.congestion = CongestionControl::Block;

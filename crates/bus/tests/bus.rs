@@ -108,7 +108,8 @@ on_both_backends!(
     a_killed_process_loses_its_liveliness_token,
     drop_policy_keeps_the_newest_for_a_slow_subscriber_and_counts_the_rest,
     block_policy_delivers_everything_to_a_slow_subscriber,
-    typed_subscribers_skip_and_count_malformed_payloads
+    typed_subscribers_skip_and_count_malformed_payloads,
+    the_tools_see_subscriber_counts
 );
 
 async fn session(r: &impl Endpoint, name: &str) -> Session {
@@ -361,10 +362,18 @@ async fn liveliness_tokens_come_and_go_with_their_session(r: Net) {
     assert_eq!(s.kind(), SampleKind::Put);
     assert_eq!(s.key_expr().as_str(), "umr/alive/navigation/cobot1");
 
-    let replies = watcher.liveliness().get("umr/alive/*/*").await.unwrap();
-    let r1 = within("liveliness get", replies.recv_async())
-        .await
-        .unwrap();
+    // Asked again if empty: right after a token appears, a Zenoh liveliness get sometimes
+    // comes back empty (seen about one run in five on 1.10.2, never with our router).
+    let (r1, replies) = within("liveliness get", async {
+        loop {
+            let replies = watcher.liveliness().get("umr/alive/*/*").await.unwrap();
+            if let Ok(r) = replies.recv_async().await {
+                break (r, replies);
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
     assert_eq!(r1.result().unwrap().key_expr(), token.key_expr());
     assert!(within("get end", replies.recv_async()).await.is_err());
 
@@ -947,4 +956,114 @@ async fn zenoh_refuses_a_current_thread_runtime() {
         .err()
         .expect("refused");
     assert!(err.to_string().contains("multi-thread"), "{err}");
+}
+
+/// Zenoh's half of `sessions_reconnect_and_redeclare_after_the_router_restarts`: Zenoh clients
+/// reconnect by themselves, and their subscribers, queryables and tokens come back.
+#[cfg(feature = "zenoh")]
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn zenoh_sessions_reconnect_and_redeclare_after_the_router_restarts() {
+    let r = Net::zenoh().await;
+    let Net::Zenoh(router) = r else {
+        unreachable!()
+    };
+    let listen = router.listeners().to_vec();
+    let spec = format!("zenoh:{}", listen[0]);
+    let open_named = |name: &'static str| open(Config::connect(&spec).name(name));
+    let sub_side = open_named("sub").await.unwrap();
+    let pub_side = open_named("pub").await.unwrap();
+    let watcher = open_named("watcher").await.unwrap();
+    let sub = sub_side.declare_subscriber("re/**").await.unwrap();
+    let qbl = sub_side.declare_queryable("re/q").await.unwrap();
+    let _token = sub_side
+        .liveliness()
+        .declare_token("re/alive")
+        .await
+        .unwrap();
+    let _answer = tokio::spawn(async move {
+        while let Ok(q) = qbl.recv_async().await {
+            q.reply("re/q", "answer").await.unwrap();
+        }
+    });
+    assert!(sub_side.wait_connected(WAIT).await);
+    until_routed(&pub_side, "re/x", &sub).await;
+
+    router.close().await;
+    within("the sessions to notice", async {
+        while sub_side.is_connected() || pub_side.is_connected() {
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+    })
+    .await;
+    // A put while the router is down is not an error.
+    pub_side.put("re/x", "lost").await.unwrap();
+
+    let _r2 = within("the router to restart on its port", async {
+        loop {
+            match umr_bus::ZenohRouter::start(&listen, &[]).await {
+                Ok(r) => break r,
+                Err(_) => tokio::time::sleep(Duration::from_millis(100)).await,
+            }
+        }
+    })
+    .await;
+    assert!(sub_side.wait_connected(WAIT).await);
+    assert!(pub_side.wait_connected(WAIT).await);
+    assert!(watcher.wait_connected(WAIT).await);
+    until_routed(&pub_side, "re/x", &sub).await;
+    let answered = within("the queryable after reconnect", async {
+        loop {
+            let replies = watcher
+                .get("re/q")
+                .timeout(Duration::from_secs(2))
+                .await
+                .unwrap();
+            if let Ok(r) = replies.recv_async().await {
+                break r;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await;
+    assert_eq!(answered.result().unwrap().payload().as_ref(), b"answer");
+    let alive = within("the token after reconnect", async {
+        loop {
+            let replies = watcher.liveliness().get("re/**").await.unwrap();
+            if let Ok(r) = replies.recv_async().await {
+                break r;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await;
+    assert_eq!(alive.result().unwrap().key_expr().as_str(), "re/alive");
+}
+
+/// What `umr bus pub --wait-subscribers` reads: our router's count, or Zenoh's admin space.
+async fn the_tools_see_subscriber_counts(r: Net) {
+    let a = session(&r, "tool").await;
+    let b = session(&r, "b").await;
+    let c = session(&r, "c").await;
+    let key = umr_bus::KeyExpr::new("cnt/a").unwrap();
+    let none = umr_bus::KeyExpr::new("nobody/listens").unwrap();
+    let _s1 = b.declare_subscriber("cnt/a").await.unwrap();
+    let _s2 = c.declare_subscriber("cnt/**").await.unwrap();
+    within("both subscriptions counted", async {
+        while umr_bus::admin::subscriber_count(&a, &key).await.unwrap() < 2 {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await;
+    assert_eq!(umr_bus::admin::subscriber_count(&a, &key).await.unwrap(), 2);
+    assert_eq!(
+        umr_bus::admin::subscriber_count(&a, &none).await.unwrap(),
+        0
+    );
+    drop(_s2);
+    within("the undeclared one no longer counted", async {
+        while umr_bus::admin::subscriber_count(&a, &key).await.unwrap() != 1 {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await;
 }

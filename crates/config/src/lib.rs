@@ -836,6 +836,27 @@ restart = "never"
     }
 
     #[test]
+    fn the_shipped_zenoh_config_loads_where_zenoh_is_built() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/zenoh.toml");
+        match (SystemConfig::load(&path), umr_bus::ZENOH_BUILT) {
+            (Ok(cfg), true) => {
+                assert_eq!(
+                    cfg.bus.endpoint(),
+                    "zenoh:client;connect=tcp/127.0.0.1:7447"
+                );
+                assert!(cfg.bus.zenoh.router);
+                let default =
+                    SystemConfig::load(&path.with_file_name("default.toml")).expect("default");
+                // The same system otherwise.
+                assert_eq!(cfg.robots, default.robots);
+                assert_eq!(cfg.agents, default.agents);
+            }
+            (Err(e), false) => assert!(e.to_string().contains("`zenoh` feature"), "{e}"),
+            (result, built) => panic!("zenoh built: {built}, but loading gave {result:?}"),
+        }
+    }
+
+    #[test]
     fn bad_zenoh_settings_are_named() {
         let dir = tempfile::tempdir().unwrap();
         write_map(dir.path());

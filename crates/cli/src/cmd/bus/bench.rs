@@ -6,6 +6,10 @@
 //! the subscribers receive (blocking congestion control, so nothing is dropped), measured over
 //! a window after a warm-up; a get's round trip runs from the call to the end of its reply
 //! stream (reply and final both received).
+//!
+//! `--backend tcp,zenoh` runs the same measurements through each backend's router in turn: ours,
+//! and a Zenoh router (`umr bus router --backend zenoh`, a Zenoh session in router mode, as
+//! `zenohd` is) with every bench session a Zenoh client of it.
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, ExitCode, Stdio};
@@ -20,9 +24,13 @@ use umr_bus::{open, Config, CongestionControl, Session};
 
 #[derive(Args)]
 pub struct BenchArgs {
-    /// Measure through this router instead of starting one.
+    /// Measure through this router (any endpoint `--connect` takes) instead of starting one.
     #[arg(long)]
     connect: Option<String>,
+    /// The backends to measure, in turn, through a router child process each: `tcp`, `zenoh`
+    /// (needs the `zenoh` feature), or both (`--backend tcp,zenoh`).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "tcp")]
+    backend: Vec<super::Backend>,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
@@ -44,10 +52,21 @@ impl Drop for RouterProcess {
     }
 }
 
-fn start_router() -> anyhow::Result<(RouterProcess, String)> {
+fn start_router(backend: super::Backend) -> anyhow::Result<(RouterProcess, String)> {
     let exe = std::env::current_exe().context("cannot find the umr binary")?;
+    let args: &[&str] = match backend {
+        super::Backend::Tcp => &["bus", "router", "--listen", "127.0.0.1:0"],
+        super::Backend::Zenoh => &[
+            "bus",
+            "router",
+            "--backend",
+            "zenoh",
+            "--listen",
+            "tcp/127.0.0.1:0",
+        ],
+    };
     let mut child = Command::new(exe)
-        .args(["bus", "router", "--listen", "127.0.0.1:0"])
+        .args(args)
         .env("RUST_LOG", "warn")
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -183,51 +202,101 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[i.min(sorted.len() - 1)]
 }
 
+/// One backend's figures.
+struct Figures {
+    backend: &'static str,
+    router: String,
+    t8: f64,
+    t1k: f64,
+    fan: f64,
+    p50: f64,
+    p99: f64,
+    gets: usize,
+}
+
+async fn measure(
+    addr: &str,
+    backend: &'static str,
+    router: String,
+    args: &BenchArgs,
+) -> anyhow::Result<Figures> {
+    let t8 = throughput(addr, 8, 1, args.seconds).await?;
+    let t1k = throughput(addr, 1024, 1, args.seconds).await?;
+    let fan = throughput(addr, 8, 10, args.seconds).await?;
+    let mut rtts = get_rtts(addr, args.gets).await?;
+    rtts.sort_by(|a, b| a.total_cmp(b));
+    Ok(Figures {
+        backend,
+        router,
+        t8,
+        t1k,
+        fan,
+        p50: percentile(&rtts, 0.5),
+        p99: percentile(&rtts, 0.99),
+        gets: rtts.len(),
+    })
+}
+
 pub async fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
     anyhow::ensure!(
         args.seconds.is_finite() && args.seconds > 0.0,
         "--seconds must be positive"
     );
     anyhow::ensure!(args.gets > 0, "--gets must be at least 1");
-    let (_router, addr, router_kind) = match &args.connect {
-        Some(a) => (None, a.clone(), "existing router"),
-        None => {
-            let (guard, addr) = start_router()?;
-            (Some(guard), addr, "child process `umr bus router`")
-        }
-    };
-    let t8 = throughput(&addr, 8, 1, args.seconds).await?;
-    let t1k = throughput(&addr, 1024, 1, args.seconds).await?;
-    let fan = throughput(&addr, 8, 10, args.seconds).await?;
-    let mut rtts = get_rtts(&addr, args.gets).await?;
-    rtts.sort_by(|a, b| a.total_cmp(b));
-    let (p50, p99) = (percentile(&rtts, 0.5), percentile(&rtts, 0.99));
-    if args.json {
-        println!(
-            "{}",
-            json!({
-                "throughput_8b_msg_s": t8.round(),
-                "throughput_1k_msg_s": t1k.round(),
-                "fanout10_msg_s": fan.round(),
-                "fanout10_deliveries_s": (fan * 10.0).round(),
-                "get_rtt_p50_us": (p50 * 10.0).round() / 10.0,
-                "get_rtt_p99_us": (p99 * 10.0).round() / 10.0,
-                "gets": rtts.len(),
-                "seconds": args.seconds,
-                "router": router_kind,
-            })
-        );
+    let mut results = Vec::new();
+    if let Some(a) = &args.connect {
+        let backend = if a.starts_with("zenoh:") {
+            "zenoh"
+        } else {
+            "tcp"
+        };
+        results.push(measure(a, backend, format!("existing router at {a}"), &args).await?);
     } else {
-        println!("umr bus bench — through {router_kind} at {addr}");
-        println!("  8-byte puts, 1 pub -> 1 sub     {:>12.0} msg/s", t8);
-        println!("  1 KiB puts, 1 pub -> 1 sub      {:>12.0} msg/s", t1k);
-        println!(
-            "  8-byte puts, 1 pub -> 10 subs   {:>12.0} msg/s each ({:.0} deliveries/s)",
-            fan,
-            fan * 10.0
-        );
-        println!("  get round trip p50              {:>12.1} µs", p50);
-        println!("  get round trip p99              {:>12.1} µs", p99);
+        let mut backends = args.backend.clone();
+        backends.dedup();
+        for b in backends {
+            let (guard, addr) = start_router(b)?;
+            let (name, kind) = match b {
+                super::Backend::Tcp => ("tcp", "child process `umr bus router`"),
+                super::Backend::Zenoh => (
+                    "zenoh",
+                    "child process `umr bus router --backend zenoh` (Zenoh router mode)",
+                ),
+            };
+            let figures = measure(&addr, name, format!("{kind} at {addr}"), &args).await;
+            drop(guard);
+            results.push(figures?);
+        }
+    }
+    for f in &results {
+        if args.json {
+            println!(
+                "{}",
+                json!({
+                    "backend": f.backend,
+                    "throughput_8b_msg_s": f.t8.round(),
+                    "throughput_1k_msg_s": f.t1k.round(),
+                    "fanout10_msg_s": f.fan.round(),
+                    "fanout10_deliveries_s": (f.fan * 10.0).round(),
+                    "get_rtt_p50_us": (f.p50 * 10.0).round() / 10.0,
+                    "get_rtt_p99_us": (f.p99 * 10.0).round() / 10.0,
+                    "gets": f.gets,
+                    "seconds": args.seconds,
+                    "router": f.router,
+                })
+            );
+        } else {
+            println!("umr bus bench [{}] — through {}", f.backend, f.router);
+            println!("  8-byte puts, 1 pub -> 1 sub     {:>12.0} msg/s", f.t8);
+            println!("  1 KiB puts, 1 pub -> 1 sub      {:>12.0} msg/s", f.t1k);
+            println!(
+                "  8-byte puts, 1 pub -> 10 subs   {:>12.0} msg/s each ({:.0} deliveries/s)",
+                f.fan,
+                f.fan * 10.0
+            );
+            println!("  get round trip p50              {:>12.1} µs", f.p50);
+            println!("  get round trip p99              {:>12.1} µs", f.p99);
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -77,7 +77,8 @@ pub async fn run(args: PubArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Polls the router's subscriber count for `key` (`@router/subscribers?key=...`).
+/// Polls the bus's subscriber count for `key` (our router's `@router/subscribers`, or a Zenoh
+/// router's admin space).
 pub async fn wait_for_subscribers(
     session: &Session,
     key: &KeyExpr,
@@ -85,20 +86,10 @@ pub async fn wait_for_subscribers(
     timeout_s: f64,
 ) -> anyhow::Result<()> {
     let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(timeout_s.max(0.0));
-    let mut last = 0;
     loop {
-        let replies = session
-            .get(&format!("@router/subscribers?key={key}"))
-            .timeout(Duration::from_secs(2))
-            .await?;
-        if let Ok(reply) = replies.recv_async().await {
-            if let Ok(sample) = reply.result() {
-                let v: serde_json::Value = serde_json::from_slice(sample.payload())?;
-                last = v["subscribers"].as_u64().unwrap_or(0);
-                if last >= want {
-                    return Ok(());
-                }
-            }
+        let last = umr_bus::admin::subscriber_count(session, key).await?;
+        if last >= want {
+            return Ok(());
         }
         if tokio::time::Instant::now() >= deadline {
             bail!("only {last} of {want} subscriber(s) on `{key}` after {timeout_s} s");

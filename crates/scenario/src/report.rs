@@ -468,12 +468,7 @@ pub fn build(i: Inputs<'_>) -> Report {
                 .map(|t| t.distance_m)
                 .unwrap_or(0.0),
             min_battery: i.record.min_battery.get(r).copied(),
-            collisions: i
-                .record
-                .collisions
-                .iter()
-                .filter(|c| &c.0 == r)
-                .count(),
+            collisions: i.record.collisions.iter().filter(|c| &c.0 == r).count(),
         })
         .collect();
     let collisions = i

@@ -365,6 +365,9 @@ pub fn from_system(
         .collect();
     sc.check().map_err(|e| anyhow::anyhow!("sim: {e}"))?;
     let mut world = crate::World::new(&building, sc)?;
+    for r in &cfg.robots {
+        world.set_battery(&r.id, r.battery)?;
+    }
     // People wander the floor of the first robot's dock.
     let floor = cfg
         .robots

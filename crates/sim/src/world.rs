@@ -1234,6 +1234,17 @@ impl World {
         points
     }
 
+    /// Sets a robot's battery charge (0..=1), e.g. a robot that starts its day low.
+    pub fn set_battery(&mut self, robot: &str, charge: f64) -> Result<(), SimError> {
+        let r = self
+            .robots
+            .iter_mut()
+            .find(|r| r.id == robot)
+            .ok_or_else(|| SimError::UnknownRobot(robot.to_string()))?;
+        r.battery.charge = charge.clamp(0.0, 1.0);
+        Ok(())
+    }
+
     /// Where a person is: floor level and position.
     pub fn person_position(&self, id: &str) -> Option<(i32, f64, f64)> {
         let p = self.people.iter().find(|p| p.id == id)?;

@@ -14,10 +14,9 @@ use crate::localize::LikelihoodField;
 pub const CAMERA_BAND_M: (f64, f64) = (0.05, 1.5);
 pub const LASER_HEIGHT_M: f64 = 0.3;
 
-/// The planner navigation drives by: the map's defaults with a wider margin (0.15 m instead of
-/// 0.10 m) from walls and furniture. The extra 5 cm absorbs what the path follower and the
-/// localization add on top of the planned line, so a robot turning round a wall's end does not
-/// brush it. Travel-time estimates elsewhere keep the map's default planner.
+/// The planner navigation drives by. Today it is the map's default (0.10 m margin from walls
+/// and furniture): a 0.15 m margin was tried to stop robots brushing wall ends when turning,
+/// but it left a robot stuck in a corridor; the one place to change it is here.
 pub fn driving_planner() -> PlannerConfig {
     PlannerConfig {
         margin_m: 0.10,

@@ -20,6 +20,9 @@ use umr_bus::{
 };
 
 const WAIT: Duration = Duration::from_secs(20);
+/// The longest a test on the Zenoh backend may take.
+#[cfg(feature = "zenoh")]
+const ZENOH_TEST_LIMIT: Duration = Duration::from_secs(90);
 
 async fn router_with(config: RouterConfig) -> RouterHandle {
     Router::bind("127.0.0.1:0", config)
@@ -92,7 +95,13 @@ macro_rules! on_both_backends {
             $(
                 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
                 async fn $name() {
-                    super::$name(super::Net::zenoh().await).await
+                    // A Zenoh session under load has hung once in a while (see docs/bus.md):
+                    // a hang fails the test here instead of holding CI, and CI retries it.
+                    tokio::time::timeout(super::ZENOH_TEST_LIMIT, async {
+                        super::$name(super::Net::zenoh().await).await
+                    })
+                    .await
+                    .expect("the test finishes within its time limit")
                 }
             )*
         }

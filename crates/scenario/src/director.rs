@@ -13,8 +13,13 @@ use crate::file::{Scenario, When};
 pub enum Action {
     /// Make booking `i` of the scenario (through the web API).
     Book(usize),
-    /// Cancel the booking labelled so (through the web API, as its owner).
-    Cancel { label: String },
+    /// Cancel the booking labelled so (through the web API, as its owner `user`);
+    /// `booking_id` is `None` when it was never accepted.
+    Cancel {
+        label: String,
+        user: String,
+        booking_id: Option<u64>,
+    },
     /// A person presses a button on a robot's screen.
     Press { robot: String, press: UiPress },
     /// A command to the sim.
@@ -214,13 +219,34 @@ impl Director {
         })
     }
 
+    /// What booking `index`'s request got: its id when it was accepted.
+    pub fn booked(&mut self, now: SimTime, index: usize, booking_id: Option<u64>) {
+        if let Some(booking_id) = booking_id {
+            self.observe(now, Observation::Booked { index, booking_id });
+        }
+    }
+
     /// What is due at `now`.
     pub fn poll(&mut self, now: SimTime) -> Vec<Action> {
         let mut out = Vec::new();
         while self.next < self.timed.len() && self.timed[self.next].0 <= now {
             match self.timed[self.next].1.clone() {
                 Ev::Book(i) => out.push(Action::Book(i)),
-                Ev::Cancel(label) => out.push(Action::Cancel { label }),
+                Ev::Cancel(label) => {
+                    let user = self
+                        .scenario
+                        .bookings
+                        .iter()
+                        .find(|b| b.label == label)
+                        .map(|b| b.user.clone())
+                        .unwrap_or_default();
+                    let booking_id = self.accepted.get(&label).copied();
+                    out.push(Action::Cancel {
+                        label,
+                        user,
+                        booking_id,
+                    })
+                }
                 Ev::Sim(c) => out.push(Action::Sim(c)),
                 Ev::Process(cs) => out.extend(cs.into_iter().map(Action::Process)),
             }
@@ -324,7 +350,9 @@ ignore = true
         assert_eq!(
             d.poll(t("2026-12-14T18:40:30Z")),
             vec![Action::Cancel {
-                label: "water".into()
+                label: "water".into(),
+                user: "alice".into(),
+                booking_id: Some(7),
             }]
         );
     }

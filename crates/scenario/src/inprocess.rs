@@ -19,7 +19,7 @@ use umr_bus::KeyExpr;
 use umr_msgs::kbase::{KbaseReply, NavLeg};
 use umr_msgs::{keys, CancelReply, CancelRequest, LaunchCommand, QuoteReply, SimTime};
 
-use crate::director::{Action, Director, Observation};
+use crate::director::{Action, Director};
 use crate::file::Scenario;
 use crate::record::{Ending, Watch};
 use crate::report::{self, BookResult, FinalBooking, Report};
@@ -614,15 +614,7 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
                 Action::Book(i) => {
                     let b = &sc.bookings[i];
                     let res = book(&mut sys, b, now, zone, &locations);
-                    if let Some(id) = res.booking_id {
-                        director.observe(
-                            now,
-                            Observation::Booked {
-                                index: i,
-                                booking_id: id,
-                            },
-                        );
-                    }
+                    director.booked(now, i, res.booking_id);
                     let line = format!(
                         "{} book {} by {}: {}{}",
                         fmt(now),
@@ -636,15 +628,13 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
                     booked[i] = Some(res);
                     line
                 }
-                Action::Cancel { label } => match director.accepted.get(&label).copied() {
+                Action::Cancel {
+                    label,
+                    user,
+                    booking_id,
+                } => match booking_id {
                     None => format!("{} cancel {label}: never accepted", fmt(now)),
                     Some(id) => {
-                        let user = sc
-                            .bookings
-                            .iter()
-                            .find(|b| b.label == label)
-                            .map(|b| b.user.clone())
-                            .unwrap_or_default();
                         let req = CancelRequest {
                             booking_id: id,
                             user,

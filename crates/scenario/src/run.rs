@@ -14,7 +14,7 @@ use umr_bus::Session;
 use umr_msgs::kbase::{KbaseReply, NavLeg};
 use umr_msgs::{keys, SimTime};
 
-use crate::director::{Action, Director, Observation};
+use crate::director::{Action, Director};
 use crate::file::Scenario;
 use crate::http;
 use crate::record::{Ending, Recorder, Watch};
@@ -528,15 +528,7 @@ async fn execute(
                     requested_at: at.clone(),
                 },
             };
-            if let Some(id) = res.booking_id {
-                director.observe(
-                    now,
-                    Observation::Booked {
-                        index: i,
-                        booking_id: id,
-                    },
-                );
-            }
+            director.booked(now, i, res.booking_id);
             let line = format!(
                 "{at} book {} ({}) by {}: {}{}{}",
                 b.label,
@@ -558,16 +550,14 @@ async fn execute(
             booked[i] = Some(res);
             line
         }
-        Action::Cancel { label } => {
-            let Some(id) = director.accepted.get(&label).copied() else {
+        Action::Cancel {
+            label,
+            user,
+            booking_id,
+        } => {
+            let Some(id) = booking_id else {
                 return format!("{at} cancel {label}: it was never accepted; nothing to cancel");
             };
-            let user = sc
-                .bookings
-                .iter()
-                .find(|b| b.label == label)
-                .map(|b| b.user.clone())
-                .unwrap_or_default();
             match client
                 .call(
                     &user,

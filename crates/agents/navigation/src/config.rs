@@ -181,6 +181,9 @@ pub struct BlockedConfig {
     pub path_corridor_m: f64,
     /// Look this far along the path for what blocks it, metres.
     pub path_ahead_m: f64,
+    /// With no progress along the path for this long — whatever replanning found — the goal
+    /// ends `Blocked`, seconds (a robot that keeps replanning the same way it cannot drive).
+    pub stuck_s: f64,
 }
 
 impl Default for BlockedConfig {
@@ -192,6 +195,7 @@ impl Default for BlockedConfig {
             obstacle_ttl_s: 120.0,
             path_corridor_m: 1.0,
             path_ahead_m: 4.0,
+            stuck_s: 90.0,
         }
     }
 }
@@ -299,6 +303,7 @@ impl NavConfig {
             ("blocked.stall_s", k.stall_s),
             ("blocked.give_up_s", k.give_up_s),
             ("blocked.retry_s", k.retry_s),
+            ("blocked.stuck_s", k.stuck_s),
             ("blocked.obstacle_ttl_s", k.obstacle_ttl_s),
             ("blocked.path_corridor_m", k.path_corridor_m),
             ("blocked.path_ahead_m", k.path_ahead_m),

@@ -52,7 +52,16 @@ struct Run {
     max_speed: f64,
     follower: PathFollower,
     best_left_m: f64,
+    /// The stall timer: the last progress, or the last replan or look.
     progress_at: SimTime,
+    /// The last real progress along the path (for `blocked.stuck_s`).
+    moved_at: SimTime,
+    /// Backing off to look again at what is too near to be measured.
+    look: Option<LookAgain>,
+    /// How many looks this goal has had.
+    looks: u32,
+    /// What a look found still there (odometry frame): not looked at again.
+    confirmed: Vec<Point>,
     /// The first time a replan found no way through.
     no_way_since: Option<SimTime>,
     /// Why the last replan found no way.
@@ -65,6 +74,25 @@ enum Mode {
     Goal(Box<Run>),
     Teleop { twist: Twist, until: SimTime },
 }
+
+/// The robot backs away from remembered points too near for the camera to measure (which
+/// it therefore can neither confirm nor see gone), facing them, until they are far enough
+/// to be seen again: a person who stood there and walked on is then seen gone.
+struct LookAgain {
+    /// The points' centre, odometry frame.
+    at: Point,
+    until: SimTime,
+}
+
+/// How long one look may take, and how many a goal may have.
+const LOOK_S: f64 = 8.0;
+const LOOKS_PER_GOAL: u32 = 3;
+/// What is still seen within `CONFIRM_AROUND_M` of a look's spot after it is real: points
+/// within `CONFIRM_M` of it are not looked at again.
+const CONFIRM_AROUND_M: f64 = 1.5;
+const CONFIRM_M: f64 = 0.1;
+/// Backing-off speed (the safety layer caps it further in directions the camera misses).
+const LOOK_SPEED_M_S: f64 = 0.1;
 
 /// A temporary obstacle of the planner.
 struct TempObstacle {
@@ -99,6 +127,9 @@ pub struct NavCore {
     mode: Mode,
     temp: Vec<TempObstacle>,
     info: StepInfo,
+    /// Remembered points nearer than this cannot be measured again (the camera's minimum
+    /// range and a margin, from the last scan).
+    blind_m: f64,
 }
 
 impl NavCore {
@@ -132,6 +163,7 @@ impl NavCore {
             mode: Mode::Idle,
             temp: Vec::new(),
             info: StepInfo::default(),
+            blind_m: 0.6,
         }
     }
 
@@ -334,6 +366,10 @@ impl NavCore {
             best_left_m: follower.length_m(),
             follower,
             progress_at: now,
+            moved_at: now,
+            look: None,
+            looks: 0,
+            confirmed: Vec::new(),
             no_way_since: None,
             no_way: None,
             last_report: Some(now),
@@ -420,6 +456,7 @@ impl NavCore {
             .unwrap_or(0.1)
             .clamp(0.02, 0.3);
         self.last_scan = Some(now);
+        self.blind_m = scan.range_min_m + 0.1;
         let Some(odom) = self.odom.clone() else {
             return;
         };
@@ -455,6 +492,19 @@ impl NavCore {
                 }
             })
             .collect();
+        // The map's outline around the robot, placed by the pose estimate: the walls and
+        // furniture beside and behind it, and those too near for the camera.
+        let mut local = local;
+        if let Some(o) = site.outline(floor) {
+            o.near(point(est.pose), OUTLINE_RANGE_M, |m| {
+                let l = to_local(est.pose, m);
+                local.push(LocalPoint {
+                    x: l.x,
+                    y: l.y,
+                    mapped: true,
+                });
+            });
+        }
         self.temp.retain(|t| t.until > now);
 
         let (wanted, max_speed) = match &mut self.mode {
@@ -560,6 +610,7 @@ impl NavCore {
         if t.distance_left_m < run.best_left_m - 0.15 {
             run.best_left_m = t.distance_left_m;
             run.progress_at = now;
+            run.moved_at = now;
             run.no_way_since = None;
             run.no_way = None;
         }
@@ -583,6 +634,84 @@ impl NavCore {
         let Mode::Goal(run) = &mut self.mode else {
             return None;
         };
+        if let Some(look) = &run.look {
+            let odom = self.odom.as_ref()?.pose;
+            let l = to_local(odom, look.at);
+            let (d, bearing) = (l.x.hypot(l.y), l.y.atan2(l.x));
+            let seen = d > self.blind_m + 0.05
+                && bearing.abs() < self.cfg.safety.seen_half_angle_rad * 0.8;
+            if seen || now >= look.until {
+                // Seen again (or as far as it would go): back to the path. What is really
+                // there is measured now and the stall handling deals with it.
+                out.log(
+                    tracing::Level::INFO,
+                    format!(
+                        "goal {}: looked again from {d:.2} m ({})",
+                        run.goal_id,
+                        if seen {
+                            "in view"
+                        } else {
+                            "could not back off further"
+                        }
+                    ),
+                );
+                // Whatever is still seen around the spot is real: it is not looked at again.
+                let at = look.at;
+                let still: Vec<Point> = self
+                    .memory
+                    .points()
+                    .iter()
+                    .filter(|p| !p.mapped && p.at.dist(at) < CONFIRM_AROUND_M)
+                    .map(|p| p.at)
+                    .collect();
+                run.confirmed.extend(still);
+                run.look = None;
+                run.progress_at = now;
+            } else {
+                let away = if d > 1e-6 {
+                    (-l.x / d * LOOK_SPEED_M_S, -l.y / d * LOOK_SPEED_M_S)
+                } else {
+                    (0.0, 0.0)
+                };
+                // Only back off once facing the points, so that the camera sees them go.
+                let (vx, vy) = if bearing.abs() < self.cfg.safety.seen_half_angle_rad * 0.8 {
+                    away
+                } else {
+                    (0.0, 0.0)
+                };
+                return Some((
+                    Twist {
+                        vx,
+                        vy,
+                        omega: 2.0 * bearing,
+                    },
+                    LOOK_SPEED_M_S,
+                ));
+            }
+        }
+        if to_goal > self.cfg.arrive_tolerance_m
+            && now.secs_since(run.moved_at) > self.cfg.blocked.stuck_s
+        {
+            let id = run.goal_id;
+            let detail = format!(
+                "no progress for {:.0} s although a way was planned",
+                now.secs_since(run.moved_at)
+            );
+            out.log(tracing::Level::WARN, format!("goal {id}: {detail}"));
+            self.mode = Mode::Idle;
+            self.status(
+                out,
+                id,
+                now,
+                NavState::Blocked {
+                    floor,
+                    x: here.x,
+                    y: here.y,
+                    detail,
+                },
+            );
+            return None;
+        }
         if to_goal > self.cfg.arrive_tolerance_m
             && now.secs_since(run.progress_at) > self.cfg.blocked.stall_s
         {
@@ -657,6 +786,27 @@ impl NavCore {
                 pts.push(m);
             }
         }
+        // What blocks the way but is too near to be measured may be gone already (a person
+        // who stood there and walked on): before giving up, look again. Only what lies ahead,
+        // along the way the path leaves, and not what a look found still there.
+        let odom_here = Point::new(odom.pose.x, odom.pose.y);
+        let next = ahead
+            .iter()
+            .find(|p| p.dist(here) > 0.3)
+            .copied()
+            .unwrap_or(point(run.goal));
+        let blind: Vec<Point> = self
+            .memory
+            .points()
+            .iter()
+            .filter(|p| !p.mapped && p.at.dist(odom_here) < self.blind_m)
+            .filter(|p| run.confirmed.iter().all(|c| c.dist(p.at) >= CONFIRM_M))
+            .filter(|p| {
+                let m = to_parent(map_from_odom, p.at);
+                (m.x - here.x) * (next.x - here.x) + (m.y - here.y) * (next.y - here.y) > 0.0
+            })
+            .map(|p| p.at)
+            .collect();
         // A chain of small overlapping discs along what was seen: it follows the obstacle's
         // outline without closing gaps that are really there.
         let clusters = cluster(&pts, BLOCKER_SPACING_M);
@@ -723,6 +873,22 @@ impl NavCore {
                 run.no_way = Some(why.clone());
                 let since = *run.no_way_since.get_or_insert(now);
                 if now.secs_since(since) >= give_up_s {
+                    if !blind.is_empty() && run.looks < LOOKS_PER_GOAL {
+                        let at = centre(&blind);
+                        run.looks += 1;
+                        run.look = Some(LookAgain {
+                            at,
+                            until: now.plus_secs(LOOK_S),
+                        });
+                        out.log(
+                            tracing::Level::INFO,
+                            format!(
+                                "goal {id}: {} point(s) too near to measure block the way, backing off to look again",
+                                blind.len()
+                            ),
+                        );
+                        return Some((Twist::default(), LOOK_SPEED_M_S));
+                    }
                     let what = clusters
                         .first()
                         .map(|(c, _)| format!(" by an obstacle at ({:.2}, {:.2})", c.x, c.y))
@@ -754,6 +920,8 @@ impl NavCore {
     }
 }
 
+/// The map's outline within this distance of the robot goes to the safety layer, metres.
+const OUTLINE_RANGE_M: f64 = 1.5;
 /// Obstacle points seen on the path become discs this far apart, of this radius.
 /// Temporary obstacles this near the robot may be its own misreading (see `plan_points`).
 const NEAR_SELF_M: f64 = 0.8;

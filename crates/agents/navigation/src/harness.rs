@@ -23,6 +23,8 @@ pub struct Score {
     pub collisions: u64,
     /// What was hit, first of each.
     pub hit: Vec<String>,
+    /// Every collision: sim seconds, contact point (map frame), what was hit.
+    pub hit_at: Vec<(f64, f64, f64, String)>,
     /// Smallest true distance from the robot's rim to anything (map obstacles at its height,
     /// placed obstacles, people), metres.
     pub min_clearance_m: f64,
@@ -105,6 +107,7 @@ pub struct Trial {
     /// e.g. a table the map does not have), for the true clearance.
     truth: Arc<Site>,
     placed: Vec<Placed>,
+    placed_ids: Vec<String>,
     people: Vec<String>,
     radius_m: f64,
     pub score: Score,
@@ -157,6 +160,7 @@ impl Trial {
             robot: robot.to_string(),
             truth,
             placed: Vec::new(),
+            placed_ids: Vec::new(),
             people: Vec::new(),
             radius_m,
             score: Score {
@@ -191,6 +195,7 @@ impl Trial {
             },
             height_m: 1.0,
         })?;
+        self.placed_ids.push(id.to_string());
         self.placed.push(Placed {
             floor,
             shape: Shape::Rect(umr_map::Rect::from_corners(
@@ -198,6 +203,17 @@ impl Trial {
                 Point::new(max.0, max.1),
             )),
         });
+        Ok(())
+    }
+
+    /// Takes a placed obstacle away again.
+    pub fn remove(&mut self, id: &str) -> Result<(), SimError> {
+        self.world
+            .command(&SimCommand::RemoveObstacle { id: id.to_string() })?;
+        if let Some(k) = self.placed_ids.iter().position(|p| p == id) {
+            self.placed_ids.remove(k);
+            self.placed.remove(k);
+        }
         Ok(())
     }
 
@@ -337,6 +353,12 @@ impl Trial {
                 }
                 SimOutput::Collision { robot, collision } if robot == self.robot => {
                     self.score.collisions += 1;
+                    self.score.hit_at.push((
+                        self.world.elapsed_s(),
+                        collision.x,
+                        collision.y,
+                        collision.with.clone(),
+                    ));
                     if !self.score.hit.contains(&collision.with) {
                         self.score.hit.push(collision.with);
                     }
@@ -382,6 +404,12 @@ impl Trial {
     pub fn drive_to(&mut self, goal_id: u64, target: NavTarget, limit_s: f64) -> Ending {
         let from = self.score.statuses.len();
         self.send_goal(goal_id, target, None);
+        self.wait_for(goal_id, from, limit_s)
+    }
+
+    /// Runs until goal `goal_id` ends (a status after the first `from` recorded ones) or
+    /// `limit_s` of simulated time passed.
+    pub fn wait_for(&mut self, goal_id: u64, from: usize, limit_s: f64) -> Ending {
         let end = self.world.now().plus_secs(limit_s);
         loop {
             if let Some(s) = self.score.statuses[from..]

@@ -29,6 +29,89 @@ pub struct Site {
     pub building: Building,
     pub nav: NavMap,
     fields: HashMap<i32, LikelihoodField>,
+    outlines: HashMap<i32, Outline>,
+}
+
+/// The outline of everything on a floor the robot's body can touch (walls, and the parts of
+/// furniture within its height), as points every few centimetres, bucketed for a query
+/// around the robot. The safety layer adds them (placed by the pose estimate) to what the
+/// camera sees, so that it knows the walls beside and behind the robot — a wall end it turns
+/// round, a door jamb — which the camera's 57° never showed it or which are nearer than its
+/// 0.5 m minimum range.
+#[derive(Debug, Default)]
+pub struct Outline {
+    cells: HashMap<(i64, i64), Vec<Point>>,
+}
+
+/// Spacing of the outline's points, and the side of its buckets, metres.
+const OUTLINE_STEP_M: f64 = 0.04;
+const OUTLINE_CELL_M: f64 = 0.5;
+
+impl Outline {
+    fn cell(p: Point) -> (i64, i64) {
+        (
+            (p.x / OUTLINE_CELL_M).floor() as i64,
+            (p.y / OUTLINE_CELL_M).floor() as i64,
+        )
+    }
+
+    fn add_segment(&mut self, a: Point, b: Point) {
+        let n = (a.dist(b) / OUTLINE_STEP_M).ceil().max(1.0) as usize;
+        for k in 0..=n {
+            let t = k as f64 / n as f64;
+            let p = Point::new(a.x + (b.x - a.x) * t, a.y + (b.y - a.y) * t);
+            self.cells.entry(Self::cell(p)).or_default().push(p);
+        }
+    }
+
+    fn add_shape(&mut self, s: &Shape) {
+        match s {
+            Shape::Segment { a, b } => self.add_segment(*a, *b),
+            Shape::Rect(r) => {
+                let c = [
+                    r.min,
+                    Point::new(r.max.x, r.min.y),
+                    r.max,
+                    Point::new(r.min.x, r.max.y),
+                ];
+                for k in 0..4 {
+                    self.add_segment(c[k], c[(k + 1) % 4]);
+                }
+            }
+            Shape::Polygon(v) => {
+                for k in 0..v.len() {
+                    self.add_segment(v[k], v[(k + 1) % v.len()]);
+                }
+            }
+            Shape::Circle { center, radius } => {
+                let n = ((std::f64::consts::TAU * radius) / OUTLINE_STEP_M)
+                    .ceil()
+                    .max(8.0) as usize;
+                for k in 0..n {
+                    let a = std::f64::consts::TAU * k as f64 / n as f64;
+                    let p = Point::new(center.x + radius * a.cos(), center.y + radius * a.sin());
+                    self.cells.entry(Self::cell(p)).or_default().push(p);
+                }
+            }
+        }
+    }
+
+    /// Calls `f` with every outline point within `r_m` of `at`.
+    pub fn near(&self, at: Point, r_m: f64, mut f: impl FnMut(Point)) {
+        let lo = Self::cell(Point::new(at.x - r_m, at.y - r_m));
+        let hi = Self::cell(Point::new(at.x + r_m, at.y + r_m));
+        for i in lo.0..=hi.0 {
+            for j in lo.1..=hi.1 {
+                if let Some(ps) = self.cells.get(&(i, j)) {
+                    for p in ps {
+                        if p.dist(at) <= r_m {
+                            f(*p);
+                        }
+                    }
+                }
+            }
+        }
+    }
 }
 
 impl Site {
@@ -37,7 +120,20 @@ impl Site {
     pub fn build(building: Building, planner: &PlannerConfig, cfg: &NavConfig) -> Site {
         let nav = NavMap::build(&building, planner);
         let mut fields = HashMap::new();
+        let mut outlines = HashMap::new();
         for f in &building.floors {
+            let mut o = Outline::default();
+            for w in &f.walls {
+                o.add_segment(w.a, w.b);
+            }
+            for fu in &f.furniture {
+                for p in &fu.parts {
+                    if p.band.overlaps(0.0, planner.robot_height_m) {
+                        o.add_shape(&p.shape);
+                    }
+                }
+            }
+            outlines.insert(f.level, o);
             let shapes: Vec<Shape> = match cfg.sensor {
                 SensorChoice::Scan => {
                     let mut s: Vec<Shape> = f
@@ -73,11 +169,17 @@ impl Site {
             building,
             nav,
             fields,
+            outlines,
         }
     }
 
     pub fn field(&self, floor: i32) -> Option<&LikelihoodField> {
         self.fields.get(&floor)
+    }
+
+    /// What the robot's body can touch on `floor`, as outline points.
+    pub fn outline(&self, floor: i32) -> Option<&Outline> {
+        self.outlines.get(&floor)
     }
 
     /// The elevator whose shaft holds `p` on floor `floor`, if it serves that floor.

@@ -147,6 +147,9 @@ fn a_blocked_dead_end_is_reported_within_the_configured_time() {
         .unwrap();
     let end = t.drive_to(1, go("alcove-7"), 200.0);
     let waited = since_near(&t, 41.0, 21.5, 1.6).expect("the robot reached the trolley");
+    for (t, l) in &t.score.logs {
+        eprintln!("{t:7.1} {l}");
+    }
     eprintln!(
         "ending {end:?}; waited {waited:.1} s; replans {}",
         t.score.replans
@@ -168,13 +171,163 @@ fn a_blocked_dead_end_is_reported_within_the_configured_time() {
     );
     assert!(detail.contains("no way through"), "{detail}");
     // From reaching the trolley: slowing and stopping in front of it, `stall_s` without
-    // progress, replanning finds no way, then `give_up_s` of retries every `retry_s`.
+    // progress, one look again from farther (the trolley is too near for the camera once the
+    // robot stands in front of it: at most `LOOK_S`, 8 s) and back, `stall_s` again,
+    // replanning finds no way, then `give_up_s` of retries every `retry_s`.
     assert!(
-        waited <= stall + give_up + retry + 5.0,
+        waited <= 2.0 * stall + 8.0 + give_up + retry + 5.0,
         "took {waited:.1} s after reaching the trolley"
     );
     assert!(waited >= give_up, "gave up after only {waited:.1} s");
     assert_eq!(t.score.collisions, 0, "hit {:?}", t.score.hit);
+}
+
+/// Something stood in the only doorway and went while the robot, stopped in front of it, was
+/// too near for the camera to see it go (the camera measures nothing nearer than 0.5 m). The
+/// robot must not take the remembered point for an obstacle for ever: it backs off, looks
+/// again, sees the doorway clear and drives through (it used to report the path blocked, and
+/// every later goal from there too).
+#[test]
+fn what_went_while_too_near_to_see_is_looked_at_again() {
+    let b = office_floor_7();
+    let cfg = NavConfig::default();
+    let s = site(&b, &cfg);
+    let mut t = Trial::new(&b, s, SimConfig::default(), cfg, "cobot1", "7005").unwrap();
+    // 7005's door is the opening y = 6.0, x 20.6–21.6; a person-sized box stands in it.
+    t.place_box("person", 7, (20.95, 6.05), (21.25, 6.35))
+        .unwrap();
+    let from = t.score.statuses.len();
+    t.send_goal(1, go("7010"), None);
+    // Wait until the robot has stopped in front of it.
+    let mut near_for = 0.0;
+    for _ in 0..600 {
+        t.run_for(0.1);
+        let (_, p) = t.truth();
+        if p.dist(umr_map::Point::new(21.1, 6.2)) < 0.75 {
+            near_for += 0.1;
+        }
+        if near_for >= 1.0 {
+            break;
+        }
+    }
+    assert!(
+        near_for >= 1.0,
+        "the robot never came up to the box: at {:?}",
+        t.truth()
+    );
+    let (_, stopped_at) = t.truth();
+    t.remove("person").unwrap();
+    let end = t.wait_for(1, from, 200.0);
+    for (t, l) in &t.score.logs {
+        eprintln!("{t:7.1} {l}");
+    }
+    eprintln!(
+        "stopped at ({:.2}, {:.2}); ending {end:?}; collisions {}",
+        stopped_at.x, stopped_at.y, t.score.collisions
+    );
+    assert_eq!(end, Ending::Status(NavState::Arrived));
+    if let Some(h) = t.score.hit_at.first() {
+        let near: Vec<_> = t
+            .score
+            .trail
+            .iter()
+            .filter(|p| (p.0 - h.0).abs() < 1.5)
+            .map(|p| format!("{:.1}:({:.2},{:.2})", p.0, p.1, p.2))
+            .collect();
+        eprintln!("trail around the first hit: {}", near.join(" "));
+    }
+    assert_eq!(t.score.collisions, 0, "hit {:?}", t.score.hit_at);
+}
+
+/// A robot held where it is (wheels slipping, or a person holding it) while its way looks
+/// free: replanning finds the same path every time, so after `blocked.stuck_s` without
+/// progress the goal ends blocked instead of replanning until the behaviour planner's leg
+/// timeout.
+#[test]
+fn a_robot_that_cannot_move_gives_up_after_stuck_s() {
+    use umr_agent::{Core, Input, Outputs};
+    use umr_msgs::{encode, keys, NavStatus, Odometry, Scan, SimTime};
+    let b = office_floor_7();
+    let mut cfg = NavConfig::default();
+    cfg.blocked.stuck_s = 30.0;
+    let s = site(&b, &cfg);
+    let at = b.location("7001").unwrap().pose;
+    let mut core = umr_navigation::NavCore::new("cobot1", s, cfg);
+    let mut out = Outputs::new();
+    let t0 = SimTime(1_000_000);
+    core.handle(t0, Input::Start, &mut out);
+    let odom = |now: SimTime| Odometry {
+        stamp: now,
+        floor: 7,
+        pose: Pose {
+            x: at.x,
+            y: at.y,
+            theta: at.theta,
+        },
+        velocity: Twist::default(),
+    };
+    let msg = |key: String, payload: Vec<u8>| Input::Message { key, payload };
+    core.handle(
+        t0,
+        msg(keys::robot_odom("cobot1"), encode(&odom(t0))),
+        &mut out,
+    );
+    core.handle(
+        t0,
+        msg(
+            keys::robot_nav_goal("cobot1"),
+            encode(&umr_msgs::NavCommand::Go {
+                goal_id: 1,
+                target: go("7010"),
+                max_speed: None,
+            }),
+        ),
+        &mut out,
+    );
+    let mut ended: Option<(f64, NavState)> = None;
+    let mut moving_cmds = 0;
+    for k in 1..=1200 {
+        let now = t0.plus_secs(k as f64 * 0.1);
+        let mut out = Outputs::new();
+        core.handle(
+            now,
+            msg(keys::robot_odom("cobot1"), encode(&odom(now))),
+            &mut out,
+        );
+        let scan = Scan {
+            stamp: now,
+            angle_min: -0.5,
+            angle_step: 1.0 / 63.0,
+            range_min_m: 0.5,
+            range_max_m: 4.0,
+            ranges: vec![None; 64],
+        };
+        core.handle(
+            now,
+            msg(keys::robot_scan("cobot1"), encode(&scan)),
+            &mut out,
+        );
+        moving_cmds += out
+            .published::<umr_msgs::CmdVel>(&keys::robot_cmd_vel("cobot1"))
+            .iter()
+            .filter(|c| c.twist.vx.hypot(c.twist.vy) > 0.01)
+            .count();
+        if let Some(st) = out
+            .published::<NavStatus>(&keys::robot_nav_status("cobot1"))
+            .into_iter()
+            .find(|st| !matches!(st.state, NavState::Progress { .. }))
+        {
+            ended = Some((now.secs_since(t0), st.state));
+            break;
+        }
+    }
+    let (after, state) = ended.expect("the goal never ended");
+    assert!(moving_cmds > 50, "the robot never tried to drive");
+    let NavState::Blocked { detail, .. } = &state else {
+        panic!("expected blocked, got {state:?}");
+    };
+    assert!(detail.contains("no progress"), "{detail}");
+    assert!((30.0..36.0).contains(&after), "ended after {after:.1} s");
 }
 
 fn table_room() -> (Building, Building) {

@@ -9,6 +9,8 @@ pub const CLOCK: &str = "umr/clock";
 pub const ALL_ROBOT_STATES: &str = "umr/robot/*/state";
 /// Every task event of every robot.
 pub const ALL_TASK_EVENTS: &str = "umr/robot/*/task/event";
+/// Every robot's localization (navigation of the other robots follows it).
+pub const ALL_LOCALIZATIONS: &str = "umr/robot/*/localization";
 /// Every robot's plan.
 pub const ALL_SCHEDULES: &str = "umr/schedule/*";
 /// Every liveliness token of every agent.

@@ -85,6 +85,9 @@ struct FloorWorld {
     doors: Vec<DoorState>,
     /// Named locations of this floor: name and pose.
     locations: Vec<(String, Pose)>,
+    /// The locations people wander between when not told which: all but the robots' docks
+    /// (people do not walk up to a charging station, where a robot stands most of the day).
+    wander: Vec<usize>,
     /// Robots and people on this floor (a floor without any is not stepped).
     movers: usize,
 }
@@ -305,6 +308,13 @@ impl World {
                         (l.name.clone(), p)
                     })
                     .collect(),
+                wander: floor
+                    .locations
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, l)| l.kind != umr_map::LocationKind::Dock)
+                    .map(|(k, _)| k)
+                    .collect(),
                 movers: 0,
             });
         }
@@ -496,7 +506,19 @@ impl World {
                 });
             w.advance(now_s, dt, blocked);
             // Squeezing past a robot, a person steps round it: in this flat world they pass
-            // without touching (a kinematic body would shove the robot into the wall).
+            // without touching (a kinematic body would shove the robot into the wall). They
+            // are past only once clear of every robot.
+            if now_s < w.squeeze_until_s && w.squeeze_until_s <= now_s + dt {
+                let touch = self.cfg.people.radius_m + self.cfg.robot.radius_m + 0.05;
+                let overlapping = self.robots.iter().any(|r| {
+                    r.body.is_some()
+                        && r.floor == person.floor
+                        && (r.pose.x - w.x).hypot(r.pose.y - w.y) < touch
+                });
+                if overlapping {
+                    w.squeeze_until_s = now_s + dt * 2.0;
+                }
+            }
             let squeezing = now_s < w.squeeze_until_s;
             let phys = &mut self.floors[person.floor].phys;
             if let Some(co) = phys.colliders.get_mut(person.collider) {
@@ -1031,7 +1053,7 @@ impl World {
                 let fi = self.floor_index(*floor)?;
                 let all = &self.floors[fi].locations;
                 let picked: Vec<usize> = if locations.is_empty() {
-                    (0..all.len()).collect()
+                    self.floors[fi].wander.clone()
                 } else {
                     locations
                         .iter()

@@ -559,6 +559,67 @@ fn wanderers_walk_between_locations() {
 }
 
 #[test]
+fn wanderers_told_no_locations_keep_away_from_the_docks() {
+    let mut c = config(&[]);
+    c.people.pause_min_s = 0.2;
+    c.people.pause_max_s = 0.5;
+    let mut w = World::new(&building(), c).unwrap();
+    w.command(&SimCommand::AddWanderer {
+        id: "w".into(),
+        floor: 1,
+        locations: vec![],
+    })
+    .unwrap();
+    let mut nearest = f64::INFINITY;
+    for _ in 0..600 {
+        w.step(0.5);
+        let (_, x, y) = w.person_position("w").unwrap();
+        nearest = nearest.min((x - 1.0).hypot(y - 1.0));
+    }
+    // dock-1 is at (1, 1), in a corner away from every other location's way.
+    assert!(
+        nearest > 0.5,
+        "a wanderer came {nearest:.2} m from the dock"
+    );
+}
+
+#[test]
+fn a_person_squeezing_past_stays_clear_of_the_robot_until_past_it() {
+    let mut w = World::new(&building(), config(&[("r1", "by-table")])).unwrap();
+    // Walks straight at the robot standing at (3.5, 2.7) and stops right where it stands
+    // for a while (a wanderer's pause at a location the robot stands on).
+    w.command(&SimCommand::AddPerson {
+        id: "walker".into(),
+        floor: 1,
+        route: vec![
+            WalkPoint {
+                x: 3.5,
+                y: 5.5,
+                pause_s: 0.0,
+            },
+            WalkPoint {
+                x: 3.5,
+                y: 2.7,
+                pause_s: 8.0,
+            },
+            WalkPoint {
+                x: 3.5,
+                y: 0.5,
+                pause_s: 0.0,
+            },
+        ],
+        looped: false,
+        speed_m_s: Some(1.0),
+    })
+    .unwrap();
+    w.step(30.0);
+    let (_, _, y) = w.person_position("walker").unwrap();
+    assert!((y - 0.5).abs() < 1e-6, "the person got to the end: y {y}");
+    let out = w.drain_outputs();
+    assert!(collisions(&out).is_empty(), "{:?}", collisions(&out));
+}
+
+#[test]
 fn obstacles_and_doors_block_and_unblock() {
     let mut c = config(&[("r1", "by-table")]);
     c.depth_camera.rays = 65;

@@ -40,6 +40,18 @@ struct Keys {
     cmd_vel: String,
     status: String,
     localization: String,
+    /// Every robot's localization (the fleet's own positions: other robots are obstacles
+    /// the camera may not see, beside or behind).
+    fleet: String,
+}
+
+/// Another robot of the fleet, from its localization.
+struct OtherRobot {
+    floor: i32,
+    at: Point,
+    stamp: SimTime,
+    /// Velocity from its last two poses, m/s (map frame).
+    vel: (f64, f64),
 }
 
 /// A goal being driven to.
@@ -130,6 +142,7 @@ pub struct NavCore {
     /// Remembered points nearer than this cannot be measured again (the camera's minimum
     /// range and a margin, from the last scan).
     blind_m: f64,
+    others: std::collections::HashMap<String, OtherRobot>,
 }
 
 impl NavCore {
@@ -149,6 +162,7 @@ impl NavCore {
                 cmd_vel: keys::robot_cmd_vel(robot),
                 status: keys::robot_nav_status(robot),
                 localization: keys::robot_localization(robot),
+                fleet: keys::ALL_LOCALIZATIONS.to_string(),
             },
             safety: SafetyLayer::new(&cfg.base, &cfg.safety),
             cfg,
@@ -164,6 +178,7 @@ impl NavCore {
             temp: Vec::new(),
             info: StepInfo::default(),
             blind_m: 0.6,
+            others: std::collections::HashMap::new(),
         }
     }
 
@@ -437,6 +452,33 @@ impl NavCore {
         Ok(pts)
     }
 
+    fn on_other(&mut self, robot: String, l: Localization) {
+        let at = point(l.pose);
+        let vel = match self.others.get(&robot) {
+            Some(o) if o.floor == l.floor && l.stamp > o.stamp => {
+                let dt = l.stamp.secs_since(o.stamp);
+                if dt < 1.0 {
+                    let v = ((at.x - o.at.x) / dt, (at.y - o.at.y) / dt);
+                    // Smoothed: poses are estimates and come at the scan rate.
+                    (0.5 * o.vel.0 + 0.5 * v.0, 0.5 * o.vel.1 + 0.5 * v.1)
+                } else {
+                    (0.0, 0.0)
+                }
+            }
+            Some(o) if l.stamp <= o.stamp && o.floor == l.floor => return,
+            _ => (0.0, 0.0),
+        };
+        self.others.insert(
+            robot,
+            OtherRobot {
+                floor: l.floor,
+                at,
+                stamp: l.stamp,
+                vel,
+            },
+        );
+    }
+
     fn on_teleop(&mut self, now: SimTime, d: TeleopDrive, out: &mut Outputs) {
         if let Mode::Goal(run) = &self.mode {
             let id = run.goal_id;
@@ -505,6 +547,45 @@ impl NavCore {
                 });
             });
         }
+        // The other robots of the fleet on this floor, where they are and where they will be
+        // in a moment: their rims, as obstacles the map does not have.
+        let here = point(est.pose);
+        for o in self.others.values() {
+            let age = now.secs_since(o.stamp);
+            if o.floor != floor || !(0.0..=FLEET_FRESH_S).contains(&age) {
+                continue;
+            }
+            let (vx, vy) = o.vel;
+            for dt in [age, age + FLEET_AHEAD_S] {
+                let c = Point::new(o.at.x + vx * dt, o.at.y + vy * dt);
+                if c.dist(here) > OUTLINE_RANGE_M + 1.0 {
+                    continue;
+                }
+                let r = self.cfg.base.radius_m + FLEET_MARGIN_M;
+                for k in 0..16 {
+                    let a = std::f64::consts::TAU * k as f64 / 16.0;
+                    let l = to_local(est.pose, Point::new(c.x + r * a.cos(), c.y + r * a.sin()));
+                    local.push(LocalPoint {
+                        x: l.x,
+                        y: l.y,
+                        mapped: false,
+                    });
+                }
+            }
+        }
+        // What the robot knows is as of the scan; the base has gone on at the last command
+        // since (the bus and a loaded machine delay a scan by tens or hundreds of
+        // milliseconds of simulated time at a high real-time factor): move it all back by
+        // that much. Sensing older than `MAX_LAG_S` is not driven on at all.
+        let lag = now.secs_since(scan.stamp).clamp(0.0, 1.0);
+        if lag > 0.0 {
+            let (dx, dy) = (self.last_cmd.vx * lag, self.last_cmd.vy * lag);
+            for p in &mut local {
+                p.x -= dx;
+                p.y -= dy;
+            }
+        }
+        let stale = lag > MAX_LAG_S;
         self.temp.retain(|t| t.until > now);
 
         let (wanted, max_speed) = match &mut self.mode {
@@ -522,6 +603,7 @@ impl NavCore {
                 None => (Twist::default(), self.cfg.base.max_speed_m_s),
             },
         };
+        let wanted = if stale { Twist::default() } else { wanted };
         let safe: SafeCommand = self
             .safety
             .choose(&local, self.last_cmd, wanted, dt, max_speed);
@@ -920,6 +1002,13 @@ impl NavCore {
     }
 }
 
+/// Another robot's localization is used this long, seconds; its rim is also placed where it
+/// will be this much later; and kept this far, metres.
+const FLEET_FRESH_S: f64 = 2.0;
+const FLEET_AHEAD_S: f64 = 0.6;
+const FLEET_MARGIN_M: f64 = 0.05;
+/// A scan older than this when it is handled is not driven on (the robot brakes), seconds.
+const MAX_LAG_S: f64 = 0.5;
 /// The map's outline within this distance of the robot goes to the safety layer, metres.
 const OUTLINE_RANGE_M: f64 = 1.5;
 /// Obstacle points seen on the path become discs this far apart, of this radius.
@@ -971,6 +1060,7 @@ impl Core for NavCore {
                 self.keys.sensor.clone(),
                 self.keys.goal.clone(),
                 self.keys.teleop.clone(),
+                self.keys.fleet.clone(),
             ],
             ..Declarations::default()
         }
@@ -989,6 +1079,17 @@ impl Core for NavCore {
             decode::<NavCommand>(&key, &payload).map(|m| self.on_goal(now, m, out))
         } else if key == k.teleop {
             decode::<TeleopDrive>(&key, &payload).map(|m| self.on_teleop(now, m, out))
+        } else if key != k.localization {
+            match key
+                .strip_prefix("umr/robot/")
+                .and_then(|r| r.strip_suffix("/localization"))
+            {
+                Some(other) if !other.contains('/') => {
+                    let other = other.to_string();
+                    decode::<Localization>(&key, &payload).map(|m| self.on_other(other, m))
+                }
+                _ => Ok(()),
+            }
         } else {
             Ok(())
         };

@@ -330,6 +330,144 @@ fn a_robot_that_cannot_move_gives_up_after_stuck_s() {
     assert!((30.0..36.0).contains(&after), "ended after {after:.1} s");
 }
 
+/// The velocities a core at 7001, sent toward 7010, commands over `secs` of empty scans,
+/// with another robot of the fleet reported (on `umr/robot/cobot2/localization`) 0.55 m
+/// along its path if `other` — beside or behind it the camera would not see it. Returns the
+/// commands (map frame, the robot does not move) and the path's first direction. The robot
+/// faces `theta` (default: the location's heading).
+fn drive_with_other_robot(
+    other: bool,
+    theta: Option<f64>,
+    secs: f64,
+) -> (Vec<(f64, f64)>, (f64, f64)) {
+    use umr_agent::{Core, Input, Outputs};
+    use umr_msgs::{encode, keys, Localization, Odometry, Scan, SimTime};
+    let b = office_floor_7();
+    let cfg = NavConfig::default();
+    let s = site(&b, &cfg);
+    let at = b.location("7001").unwrap().pose;
+    let pose = Pose {
+        x: at.x,
+        y: at.y,
+        theta: theta.unwrap_or(at.theta),
+    };
+    let mut core = umr_navigation::NavCore::new("cobot1", s, cfg);
+    let t0 = SimTime(1_000_000);
+    let msg = |key: String, payload: Vec<u8>| Input::Message { key, payload };
+    let mut out = Outputs::new();
+    core.handle(t0, Input::Start, &mut out);
+    let odom = |now: SimTime| Odometry {
+        stamp: now,
+        floor: 7,
+        pose,
+        velocity: Twist::default(),
+    };
+    let scan = |now: SimTime| Scan {
+        stamp: now,
+        angle_min: -0.5,
+        angle_step: 1.0 / 63.0,
+        range_min_m: 0.5,
+        range_max_m: 4.0,
+        ranges: vec![None; 64],
+    };
+    core.handle(
+        t0,
+        msg(keys::robot_odom("cobot1"), encode(&odom(t0))),
+        &mut out,
+    );
+    let goal = umr_msgs::NavCommand::Go {
+        goal_id: 1,
+        target: go("7010"),
+        max_speed: None,
+    };
+    core.handle(
+        t0,
+        msg(keys::robot_nav_goal("cobot1"), encode(&goal)),
+        &mut out,
+    );
+    let mut out = Outputs::new();
+    core.handle(
+        t0,
+        msg(keys::robot_scan("cobot1"), encode(&scan(t0))),
+        &mut out,
+    );
+    let loc = out
+        .published::<Localization>(&keys::robot_localization("cobot1"))
+        .pop()
+        .expect("a localization");
+    let next = loc
+        .path
+        .iter()
+        .find(|p| (p[0] - pose.x).hypot(p[1] - pose.y) > 0.3)
+        .expect("a path");
+    let d = (next[0] - pose.x).hypot(next[1] - pose.y);
+    let u = ((next[0] - pose.x) / d, (next[1] - pose.y) / d);
+    let mut cmds = Vec::new();
+    let steps = (secs * 10.0) as u64;
+    for k in 1..=steps {
+        let now = t0.plus_secs(k as f64 * 0.1);
+        let mut out = Outputs::new();
+        if other {
+            let l = Localization {
+                stamp: now,
+                floor: 7,
+                pose: Pose {
+                    x: pose.x + 0.55 * u.0,
+                    y: pose.y + 0.55 * u.1,
+                    theta: 0.0,
+                },
+                std_xy_m: 0.03,
+                std_theta_rad: 0.01,
+                path: Vec::new(),
+            };
+            core.handle(
+                now,
+                msg(keys::robot_localization("cobot2"), encode(&l)),
+                &mut out,
+            );
+        }
+        core.handle(
+            now,
+            msg(keys::robot_odom("cobot1"), encode(&odom(now))),
+            &mut out,
+        );
+        core.handle(
+            now,
+            msg(keys::robot_scan("cobot1"), encode(&scan(now))),
+            &mut out,
+        );
+        for c in out.published::<umr_msgs::CmdVel>(&keys::robot_cmd_vel("cobot1")) {
+            let (s, c2) = pose.theta.sin_cos();
+            cmds.push((
+                c2 * c.twist.vx - s * c.twist.vy,
+                s * c.twist.vx + c2 * c.twist.vy,
+            ));
+        }
+    }
+    (cmds, u)
+}
+
+/// Another robot the camera does not see (the robots know each other's positions from the
+/// bus): the safety layer never drives toward it.
+#[test]
+fn another_robot_of_the_fleet_is_kept_clear_of_unseen() {
+    let toward = |(cmds, u): (Vec<(f64, f64)>, (f64, f64))| {
+        cmds.iter()
+            .map(|c| c.0 * u.0 + c.1 * u.1)
+            .fold(f64::MIN, f64::max)
+    };
+    // Facing the way its path leaves (the robot is held there: odometry does not move).
+    let (_, u) = drive_with_other_robot(false, None, 0.1);
+    let facing = Some(u.1.atan2(u.0));
+    let alone = toward(drive_with_other_robot(false, facing, 2.0));
+    assert!(alone > 0.1, "alone it drives off: {alone:.3} m/s");
+    let with = toward(drive_with_other_robot(true, facing, 2.0));
+    assert!(
+        with <= 0.01,
+        "drove toward the other robot at {with:.3} m/s"
+    );
+}
+
 fn table_room() -> (Building, Building) {
     let text = include_str!("fixtures/table_room.toml");
     let with_table = Building::from_toml_str(text, "table_room.toml").unwrap();

@@ -71,8 +71,10 @@ pub struct BenchReport {
     pub legs: usize,
     pub arrived: usize,
     pub collisions: u64,
-    /// Smallest true gap between the robot's rim and anything, metres.
+    /// Smallest true gap between the robot's rim and anything, metres, and where it was:
+    /// (x, y, what: "map", "obstacle" or "person").
     pub min_clearance_m: f64,
+    pub min_clearance_at: (f64, f64, String),
     pub loc_error_mean_m: f64,
     pub loc_error_max_m: f64,
     pub control_p50_ms: f64,
@@ -173,6 +175,11 @@ pub fn run(building: &Building, opts: &BenchOptions) -> Result<BenchReport, Benc
         arrived: legs.iter().filter(|l| l.outcome == "arrived").count(),
         collisions: sc.collisions,
         min_clearance_m: sc.min_clearance_m,
+        min_clearance_at: (
+            sc.min_clearance_at.0,
+            sc.min_clearance_at.1,
+            sc.min_clearance_at.2.to_string(),
+        ),
         loc_error_mean_m: sc.loc_error_mean_m(),
         loc_error_max_m: sc.loc_error_max_m(),
         control_p50_ms: sc.control_quantile_ms(0.5),

@@ -80,8 +80,16 @@ fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
             );
         }
         println!(
-            "  arrived {}/{}, collisions {}, min clearance {:.3} m, drove {:.0} m, {} replans",
-            r.arrived, r.legs, r.collisions, r.min_clearance_m, r.distance_m, r.replans
+            "  arrived {}/{}, collisions {}, min clearance {:.3} m ({} at {:.1}, {:.1}), drove {:.0} m, {} replans",
+            r.arrived,
+            r.legs,
+            r.collisions,
+            r.min_clearance_m,
+            r.min_clearance_at.2,
+            r.min_clearance_at.0,
+            r.min_clearance_at.1,
+            r.distance_m,
+            r.replans
         );
         println!(
             "  localization error vs ground truth: mean {:.3} m, max {:.3} m",

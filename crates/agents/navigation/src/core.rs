@@ -604,6 +604,7 @@ impl NavCore {
             },
         };
         let wanted = if stale { Twist::default() } else { wanted };
+        self.safety.delay_s = lag;
         let safe: SafeCommand = self
             .safety
             .choose(&local, self.last_cmd, wanted, dt, max_speed);

@@ -167,6 +167,9 @@ pub struct SafeCommand {
 pub struct SafetyLayer {
     pub base: BaseLimits,
     pub cfg: SafetyConfig,
+    /// How late what the layer knows is, seconds (the scan's age when it is handled): a
+    /// command takes about as long again to reach the base, so it adds to `reaction_s`.
+    pub delay_s: f64,
 }
 
 impl SafetyLayer {
@@ -174,6 +177,7 @@ impl SafetyLayer {
         Self {
             base: base.clone(),
             cfg: cfg.clone(),
+            delay_s: 0.0,
         }
     }
 
@@ -185,7 +189,8 @@ impl SafetyLayer {
             return true;
         }
         let (ux, uy) = (vx / v, vy / v);
-        let travel = v * self.cfg.reaction_s + v * v / (2.0 * self.base.brake_decel_m_s2);
+        let reaction = self.cfg.reaction_s + self.delay_s.clamp(0.0, 1.0);
+        let travel = v * reaction + v * v / (2.0 * self.base.brake_decel_m_s2);
         for p in pts {
             let s = p.x * ux + p.y * uy;
             let lat2 = p.x * p.x + p.y * p.y - s * s;

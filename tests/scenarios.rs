@@ -99,14 +99,44 @@ fn check_alice_water(r: &serde_json::Value) {
     assert!(r["summary"]["km_driven"].as_f64().unwrap() > 0.05);
 }
 
+/// The expectation that Alice followed the robot live.
+fn followed(r: &serde_json::Value) -> &serde_json::Value {
+    r["expectations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["what"].as_str().unwrap().contains("followed"))
+        .expect("alice-water expects Alice to follow the robot live")
+}
+
 #[test]
 fn alice_water_processes() {
-    check_alice_water(&run("alice-water", Mode::Processes));
+    let r = run("alice-water", Mode::Processes);
+    check_alice_water(&r);
+    // She followed it on the Monitor feed: checked, and what she saw is in the report.
+    let e = followed(&r);
+    assert_eq!(
+        (e["ok"].as_bool(), e["checked"].as_bool()),
+        (Some(true), Some(true))
+    );
+    let f = &r["follows"][0];
+    assert_eq!(f["user"], "alice");
+    assert_eq!(f["robot"], "cobot1");
+    assert!(f["updates"].as_u64().unwrap() > 20, "{f}");
+    assert!(f["task_text_seen"].as_bool().unwrap(), "{f}");
+    assert!(f["seen_path_m"].as_f64().unwrap() > 20.0, "{f}");
 }
 
 #[test]
 fn alice_water_in_process() {
-    check_alice_water(&run("alice-water", Mode::InProcess));
+    let r = run("alice-water", Mode::InProcess);
+    check_alice_water(&r);
+    let e = followed(&r);
+    assert_eq!(
+        (e["ok"].as_bool(), e["checked"].as_bool()),
+        (Some(true), Some(false))
+    );
+    assert_eq!(e["detail"], "not checked in process (no web interface)");
 }
 
 #[test]
@@ -125,6 +155,37 @@ fn in_process_runs_are_deterministic() {
 fn cancel_during_execution_in_process() {
     let r = run("cancel-executing", Mode::InProcess);
     assert_eq!(r["bookings"][0]["final"]["status"], "cancelled");
+}
+
+#[test]
+fn a_worn_battery_aborts_the_task_for_low_battery_and_the_robot_charges() {
+    let r = run("low-battery", Mode::InProcess);
+    let b = &r["bookings"][0];
+    assert_eq!(b["final"]["status"], "failed");
+    assert!(
+        b["final"]["outcome"]
+            .as_str()
+            .unwrap()
+            .starts_with("low battery"),
+        "{b}"
+    );
+    // It was under way when the charge gave out, then went to its dock and charged.
+    let ended = b["final"]["actual_end"].as_str().unwrap();
+    let cobot1 = &r["robots"][0];
+    assert_eq!(cobot1["robot"], "cobot1");
+    assert!(cobot1["min_battery"].as_f64().unwrap() < 0.15, "{cobot1}");
+    let charged_after: Vec<&str> = cobot1["charging_from"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_str().unwrap())
+        .filter(|t| *t > ended)
+        .collect();
+    assert!(
+        !charged_after.is_empty(),
+        "cobot1 charged after the abort at {ended}: {cobot1}"
+    );
+    assert!(r["summary"]["km_driven"].as_f64().unwrap() > 0.05);
 }
 
 #[test]

@@ -221,6 +221,26 @@ pub struct RobotConfig {
     /// Initial battery charge, 0..=1.
     #[serde(default = "one")]
     pub battery: f64,
+    /// The share of a new battery's capacity the robot's battery still holds (a worn one: 0.2
+    /// holds a fifth, so, as a fraction of its charge, it drains and charges five times as
+    /// fast as the sim's battery model and the scheduler's expect). Within 0.01..=1; default 1.
+    #[serde(default = "one")]
+    pub battery_capacity: f64,
+}
+
+/// The smallest `battery_capacity` allowed (a battery holding 1 % of a new one's charge).
+pub const MIN_BATTERY_CAPACITY: f64 = 0.01;
+
+/// Checks a robot's `battery_capacity`; the error names the key.
+pub fn check_battery_capacity(c: f64) -> Result<(), String> {
+    if c.is_finite() && (MIN_BATTERY_CAPACITY..=1.0).contains(&c) {
+        Ok(())
+    } else {
+        Err(format!(
+            "battery_capacity must be within {MIN_BATTERY_CAPACITY}..=1 (the share of a new \
+             battery's capacity the robot's battery holds), got {c}"
+        ))
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize, Default)]
@@ -391,6 +411,9 @@ impl SystemConfig {
                     "{at}: battery must be within 0..=1, got {}",
                     r.battery
                 ));
+            }
+            if let Err(e) = check_battery_capacity(r.battery_capacity) {
+                p.push(format!("{at}: {e}"));
             }
         }
         for name in self.users.demo.iter().chain(self.users.admin.iter()) {
@@ -698,6 +721,10 @@ blocked_timeout_s = 60
         let path = dir.path().join("c.toml");
         let cfg = SystemConfig::parse(GOOD, &path).unwrap();
         assert_eq!(cfg.robots.len(), 2);
+        assert_eq!(
+            cfg.robots[0].battery_capacity, 1.0,
+            "a new battery by default"
+        );
         assert_eq!(cfg.bus.address, "127.0.0.1:7450");
         assert_eq!(cfg.web.listen, "127.0.0.1:8080");
         assert_eq!(cfg.agent("sim").restart, RestartPolicy::Always);
@@ -728,6 +755,7 @@ dock = ""
 [[robot]]
 id = "a/b"
 dock = "d"
+battery_capacity = 0
 [agents.teleporter]
 restart = "never"
 "#;
@@ -740,6 +768,7 @@ restart = "never"
             "id must be",
             "duplicate robot id",
             "has no dock",
+            "battery_capacity must be within 0.01..=1",
             "agents.teleporter: unknown agent",
         ] {
             assert!(text.contains(needle), "missing {needle:?} in:\n{text}");

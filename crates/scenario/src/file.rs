@@ -75,6 +75,9 @@ struct Raw {
 struct RawRobot {
     #[serde(default)]
     battery: Option<f64>,
+    /// A worn battery: the share of a new battery's capacity it still holds.
+    #[serde(default)]
+    battery_capacity: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -191,6 +194,9 @@ struct RawExpect {
     end_before: Option<String>,
     #[serde(default)]
     start_after: Option<String>,
+    /// The booking's owner follows the robot live on the web's Monitor feed while it executes.
+    #[serde(default)]
+    followed_live: bool,
 }
 
 /// Expectations on the whole run.
@@ -214,6 +220,10 @@ pub struct ExpectAll {
     /// At least this fraction of the accepted bookings completed.
     #[serde(default)]
     pub min_success_rate: Option<f64>,
+    /// At least this many bookings ended without success for each reason named (matched in
+    /// the outcome's reason, case-insensitive): `{ "low battery" = 1 }`.
+    #[serde(default)]
+    pub min_outcomes: BTreeMap<String, u32>,
 }
 
 impl Default for ExpectAll {
@@ -224,6 +234,7 @@ impl Default for ExpectAll {
             all_final: true,
             min_completed: None,
             min_success_rate: None,
+            min_outcomes: BTreeMap::new(),
         }
     }
 }
@@ -303,6 +314,11 @@ pub struct Expect {
     pub start_before: Option<SimTime>,
     pub end_before: Option<SimTime>,
     pub start_after: Option<SimTime>,
+    /// While the booking was executing, its owner saw the robot live on the web's Monitor feed
+    /// (`/api/events`): updates every few simulated seconds, on the robot's true trajectory,
+    /// with the task's own text (see [`crate::follow`]). Checked in process mode only as "not
+    /// checked" (there is no web interface there).
+    pub followed_live: bool,
 }
 
 /// A loaded, checked scenario; every time is resolved to the sim clock.
@@ -320,6 +336,9 @@ pub struct Scenario {
     pub people: Option<u32>,
     pub settle_s: f64,
     pub robot_battery: BTreeMap<String, f64>,
+    /// Robots with a worn battery: the share of a new battery's capacity each holds (the
+    /// config's `[[robot]] battery_capacity`).
+    pub robot_battery_capacity: BTreeMap<String, f64>,
     pub bookings: Vec<Booking>,
     pub cancels: Vec<Cancel>,
     pub answers: Vec<AnswerRule>,
@@ -457,6 +476,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
     let robots: Vec<String> = cfg.robots.iter().map(|r| r.id.clone()).collect();
 
     let mut robot_battery = BTreeMap::new();
+    let mut robot_battery_capacity = BTreeMap::new();
     for (id, r) in &raw.robots {
         if !robots.contains(id) {
             p.push(format!(
@@ -469,6 +489,12 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
                 p.push(format!("robots.{id}.battery must be within 0..=1, got {b}"));
             }
             robot_battery.insert(id.clone(), b);
+        }
+        if let Some(c) = r.battery_capacity {
+            if let Err(e) = umr_config::check_battery_capacity(c) {
+                p.push(format!("robots.{id}.{e}"));
+            }
+            robot_battery_capacity.insert(id.clone(), c);
         }
     }
 
@@ -764,6 +790,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         let start_before = t("start_before", &x.start_before);
         let end_before = t("end_before", &x.end_before);
         let start_after = t("start_after", &x.start_after);
+        if x.followed_live && x.booking == "*" {
+            p.push(format!(
+                "{what}.followed_live: name one booking's label (its owner follows it), not `*`"
+            ));
+        }
         expects.push(Expect {
             booking: x.booking.clone(),
             status,
@@ -772,6 +803,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
             start_before,
             end_before,
             start_after,
+            followed_live: x.followed_live,
         });
     }
     if let Some(r) = raw.expect_all.min_success_rate {
@@ -805,6 +837,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         people: raw.people,
         settle_s: raw.settle_s,
         robot_battery,
+        robot_battery_capacity,
         bookings,
         cancels,
         answers,
@@ -851,4 +884,45 @@ fn parse_status(s: &str) -> Result<umr_msgs::BookingStatus, String> {
              failed, cancelled, aborted)"
         )
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse_body(body: &str) -> Result<Scenario, ScenarioError> {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        let text = format!(
+            "name = \"t\"\nconfig = \"../config/default.toml\"\nstart = \"2026-12-14T18:35:00Z\"\n\
+             end = \"19:30\"\n{body}"
+        );
+        parse(&text, &dir.join("t.toml"))
+    }
+
+    const VISIT: &str = "[[book]]\nlabel = \"v\"\nat = \"18:36\"\nuser = \"bob\"\n\
+                         request = { kind = \"goto\", room = \"7024\", when = { asap = true } }\n";
+
+    #[test]
+    fn a_worn_battery_and_a_followed_booking_are_read_and_checked() {
+        let sc = parse_body(&format!(
+            "[robots.cobot2]\nbattery = 0.6\nbattery_capacity = 0.2\n{VISIT}\
+             [[expect]]\nbooking = \"v\"\nfollowed_live = true\n"
+        ))
+        .unwrap();
+        assert_eq!(sc.robot_battery_capacity.get("cobot2"), Some(&0.2));
+        assert!(sc.expects[0].followed_live);
+        let err = parse_body(&format!(
+            "[robots.cobot2]\nbattery_capacity = 0\n[robots.cobot1]\nbattery_capacity = 1.5\n\
+             {VISIT}[[expect]]\nbooking = \"*\"\nfollowed_live = true\n"
+        ))
+        .unwrap_err()
+        .to_string();
+        for want in [
+            "robots.cobot2.battery_capacity must be within 0.01..=1",
+            "robots.cobot1.battery_capacity must be within 0.01..=1",
+            "expect[0] (*).followed_live: name one booking's label",
+        ] {
+            assert!(err.contains(want), "{want:?} missing from {err}");
+        }
+    }
 }

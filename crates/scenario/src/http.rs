@@ -64,6 +64,68 @@ async fn request_inner(
     Ok(Response { status, body })
 }
 
+/// Opens `GET http://{addr}{path}` with the Bearer token, as a stream (the live feed
+/// `/api/events`), and sends each piece of its body, as text, into `tx` as it arrives. Returns
+/// once the stream ends (`Ok`) or breaks; an answer other than 200 is an error with its status.
+pub async fn stream(
+    addr: &str,
+    path: &str,
+    token: &str,
+    tx: &tokio::sync::mpsc::Sender<String>,
+) -> anyhow::Result<()> {
+    let stream = tokio::time::timeout(
+        Duration::from_secs(10),
+        tokio::net::TcpStream::connect(addr),
+    )
+    .await
+    .map_err(|_| anyhow::anyhow!("GET {path}: cannot connect within 10 s"))??;
+    let (mut sender, conn) = hyper::client::conn::http1::handshake(TokioIo::new(stream)).await?;
+    tokio::spawn(async move {
+        let _ = conn.await;
+    });
+    let req = hyper::Request::builder()
+        .method("GET")
+        .uri(path)
+        .header("host", addr)
+        .header("accept", "text/event-stream")
+        .header("authorization", format!("Bearer {token}"))
+        .body(Full::new(Bytes::new()))?;
+    let resp = tokio::time::timeout(Duration::from_secs(10), sender.send_request(req))
+        .await
+        .map_err(|_| anyhow::anyhow!("GET {path}: no answer within 10 s"))??;
+    let status = resp.status().as_u16();
+    let mut body = resp.into_body();
+    if status != 200 {
+        let text = body
+            .collect()
+            .await
+            .map(|b| b.to_bytes())
+            .unwrap_or_default();
+        anyhow::bail!(
+            "GET {path}: HTTP {status} {}",
+            String::from_utf8_lossy(&text)
+        );
+    }
+    // UTF-8 may be cut between two pieces: keep an incomplete tail for the next one.
+    let mut pending: Vec<u8> = Vec::new();
+    while let Some(frame) = body.frame().await {
+        let Ok(data) = frame?.into_data() else {
+            continue;
+        };
+        pending.extend_from_slice(&data);
+        let valid = match std::str::from_utf8(&pending) {
+            Ok(_) => pending.len(),
+            Err(e) => e.valid_up_to(),
+        };
+        let text = String::from_utf8_lossy(&pending[..valid]).into_owned();
+        pending.drain(..valid);
+        if tx.send(text).await.is_err() {
+            return Ok(());
+        }
+    }
+    Ok(())
+}
+
 /// The web API as the scenario's users: each logs in with their demo password, and logs in
 /// again when the interface has forgotten the session (it was restarted).
 pub struct Client {
@@ -139,6 +201,11 @@ impl Client {
                 Err(e) => return Err(e),
             }
         }
+    }
+
+    /// The session token `user` logged in with.
+    pub fn token(&self, user: &str) -> Option<&str> {
+        self.tokens.get(user).map(String::as_str)
     }
 
     pub fn users(&self) -> Vec<String> {

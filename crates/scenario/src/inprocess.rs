@@ -732,6 +732,9 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
         record: &watch.record,
         prompts_seen: director.prompts_seen,
         prompts_answered: director.prompts_answered,
+        // No web interface in process: a `followed_live` is reported as not checked.
+        follows: None,
+        truth: None,
     });
     report.ended = ended_why;
     report.rtf = 0.0;

@@ -5,12 +5,14 @@
 //! processes, drives the timeline through the web API and the bus, and writes a report.
 //!
 //! The decisions live in cores with no I/O: [`file`] (load and check a scenario),
-//! [`director`] (what to do when), [`record`] (what happened) and [`report`] (expectations,
-//! the JSON report and its figures). [`run`] is the thin runtime.
+//! [`director`] (what to do when), [`record`] (what happened), [`follow`] (what a user saw
+//! following a robot on the web's live feed, and its check) and [`report`] (expectations, the
+//! JSON report and its figures). [`run`] is the thin runtime.
 
 pub mod director;
 pub mod figures;
 pub mod file;
+pub mod follow;
 pub mod http;
 pub mod inprocess;
 pub mod record;

@@ -56,6 +56,10 @@ pub struct Recorder {
     /// Per robot: the last true position and velocity (map frame).
     motion: BTreeMap<String, (f64, f64, f64, f64)>,
     pub min_battery: BTreeMap<String, f64>,
+    /// Per robot: when it began charging, each time (its state turned to charging).
+    pub charging_from: BTreeMap<String, Vec<SimTime>>,
+    /// Per robot: whether its last state said charging.
+    charging: BTreeMap<String, bool>,
     /// Each booking's changes, in order (booking id → (status, stamp, detail)).
     pub booking_history: BTreeMap<u64, Vec<(BookingStatus, SimTime, Option<String>)>>,
     pub first: Option<SimTime>,
@@ -103,6 +107,17 @@ impl Recorder {
     pub fn battery(&mut self, robot: &str, charge: f64) {
         let e = self.min_battery.entry(robot.to_string()).or_insert(charge);
         *e = e.min(charge);
+    }
+
+    /// A robot's state said it is (or is not) charging, at `now`.
+    pub fn charging(&mut self, robot: &str, charging: bool, now: SimTime) {
+        let was = self.charging.insert(robot.to_string(), charging);
+        if charging && was != Some(true) {
+            self.charging_from
+                .entry(robot.to_string())
+                .or_default()
+                .push(now);
+        }
     }
 
     pub fn booking(&mut self, ev: &BookingEvent) {
@@ -195,6 +210,13 @@ mod tests {
         r.booking(&ev(BookingStatus::Scheduled));
         r.booking(&ev(BookingStatus::Executing));
         assert_eq!(r.booking_history[&1].len(), 2);
+        // Charging: each start once.
+        r.charging("c", false, SimTime(1));
+        r.charging("c", true, SimTime(2));
+        r.charging("c", true, SimTime(3));
+        r.charging("c", false, SimTime(4));
+        r.charging("c", true, SimTime(5));
+        assert_eq!(r.charging_from["c"], vec![SimTime(2), SimTime(5)]);
         assert_eq!(r.last_status(1), Some(BookingStatus::Executing));
     }
 }
@@ -208,6 +230,9 @@ pub struct Watch {
     pub log: String,
     /// Per robot: whether its last state said it was at rest, and when that state came.
     rest: BTreeMap<String, (bool, SimTime)>,
+    /// The robots' true trajectories with times, when something is checked against them
+    /// (a booking followed live); `None` keeps nothing.
+    pub truth: Option<crate::follow::Truth>,
 }
 
 /// A robot whose state stopped this long ago counts as at rest (it is offline).
@@ -269,6 +294,17 @@ impl Watch {
         if key.ends_with("/ground_truth") {
             if let Ok(o) = decode::<Odometry>(key, payload) {
                 self.record.ground_truth(&robot, &o);
+                if let Some(truth) = &mut self.truth {
+                    truth.add(
+                        &robot,
+                        crate::follow::TruthPoint {
+                            t: o.stamp,
+                            floor: o.floor,
+                            x: o.pose.x,
+                            y: o.pose.y,
+                        },
+                    );
+                }
                 director.observe(
                     now,
                     Observation::Pose {
@@ -293,6 +329,8 @@ impl Watch {
         } else if key.ends_with("/state") {
             if let Ok(st) = decode::<umr_msgs::RobotState>(key, payload) {
                 self.record.battery(&st.robot, st.battery);
+                self.record
+                    .charging(&st.robot, st.status == RobotStatus::Charging, now);
                 let rest = match st.status {
                     RobotStatus::Executing => false,
                     RobotStatus::Idle => st.step.is_none(),

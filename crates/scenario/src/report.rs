@@ -10,6 +10,7 @@ use umr_msgs::kbase::NavLeg;
 use umr_msgs::{BookingStatus, SimTime};
 
 use crate::file::{BookExpect, Scenario};
+use crate::follow::{FollowLog, FollowReport, Followed, Truth};
 use crate::record::Recorder;
 
 /// What a scenario booking got from `POST /api/bookings`.
@@ -65,6 +66,8 @@ pub struct RobotReport {
     pub distance_m: f64,
     pub min_battery: Option<f64>,
     pub collisions: usize,
+    /// When it began charging, each time.
+    pub charging_from: Vec<String>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -85,6 +88,8 @@ pub struct CollisionReport {
 pub struct ExpectResult {
     pub what: String,
     pub ok: bool,
+    /// False when the run could not check it (`ok` is then true: it does not fail the run).
+    pub checked: bool,
     pub detail: String,
 }
 
@@ -131,6 +136,8 @@ pub struct Report {
     pub robots: Vec<RobotReport>,
     pub collisions: Vec<CollisionReport>,
     pub legs: Vec<NavLeg>,
+    /// What the owners of the bookings followed live saw (`followed_live`).
+    pub follows: Vec<FollowReport>,
     pub figures: Vec<String>,
     /// Why the run ended.
     pub ended: String,
@@ -153,6 +160,11 @@ pub struct Inputs<'a> {
     pub record: &'a Recorder,
     pub prompts_seen: u32,
     pub prompts_answered: u32,
+    /// What each user's live feed carried, by user; `None` when the run has no web interface
+    /// to follow (in process).
+    pub follows: Option<&'a BTreeMap<String, FollowLog>>,
+    /// The robots' true trajectories with times (for `followed_live`).
+    pub truth: Option<&'a Truth>,
 }
 
 fn status_name(s: BookingStatus) -> String {
@@ -219,6 +231,7 @@ pub fn build(i: Inputs<'_>) -> Report {
         };
         if let Some(want) = want {
             exps.push(ExpectResult {
+                checked: true,
                 what: format!("booking {:?} is answered {want}", b.label),
                 ok: got == want,
                 detail: match &booked {
@@ -275,6 +288,7 @@ pub fn build(i: Inputs<'_>) -> Report {
     summary.collisions_own = i.record.own_collisions();
 
     // Per-booking expectations.
+    let mut follows = Vec::new();
     for x in &sc.expects {
         let targets: Vec<&BookingReport> = bookings
             .iter()
@@ -289,6 +303,7 @@ pub fn build(i: Inputs<'_>) -> Report {
             if !x.status.is_empty() {
                 let want: Vec<String> = x.status.iter().map(|s| status_name(*s)).collect();
                 exps.push(ExpectResult {
+                    checked: true,
                     what: format!("booking {:?} ends {}", b.label, want.join(" or ")),
                     ok: status.as_ref().is_some_and(|s| want.contains(s)),
                     detail: format!(
@@ -305,6 +320,7 @@ pub fn build(i: Inputs<'_>) -> Report {
             if let Some(r) = &x.robot {
                 let got = f.and_then(|f| f.robot.clone());
                 exps.push(ExpectResult {
+                    checked: true,
                     what: format!("booking {:?} is done by {r}", b.label),
                     ok: got.as_deref() == Some(r.as_str()),
                     detail: format!("robot {}", got.as_deref().unwrap_or("none")),
@@ -313,6 +329,7 @@ pub fn build(i: Inputs<'_>) -> Report {
             if let Some(c) = &x.outcome_contains {
                 let got = f.and_then(|f| f.outcome.clone()).unwrap_or_default();
                 exps.push(ExpectResult {
+                    checked: true,
                     what: format!("booking {:?}'s outcome mentions {c:?}", b.label),
                     ok: got.to_lowercase().contains(&c.to_lowercase()),
                     detail: format!("outcome {got:?}"),
@@ -327,12 +344,64 @@ pub fn build(i: Inputs<'_>) -> Report {
             ] {
                 let Some(bound) = bound else { continue };
                 exps.push(ExpectResult {
+                    checked: true,
                     what: format!("booking {:?} {what} {}", b.label, fmt(bound)),
                     ok: got.is_some_and(|g| if before { g <= bound } else { g >= bound }),
                     detail: match got {
                         Some(g) => format!("actually {}", fmt(g)),
                         None => "it has no such time".into(),
                     },
+                });
+            }
+            if x.followed_live {
+                let what = format!(
+                    "{} followed booking {:?}'s robot live on the Monitor feed",
+                    b.user, b.label
+                );
+                let Some(logs) = i.follows else {
+                    exps.push(ExpectResult {
+                        what,
+                        ok: true,
+                        checked: false,
+                        detail: "not checked in process (no web interface)".into(),
+                    });
+                    continue;
+                };
+                let id = b.booked.as_ref().and_then(|r| r.booking_id);
+                let robot = f.and_then(|f| f.robot.clone());
+                let (ok, detail) = match (id, robot, actual_start, actual_end) {
+                    (Some(id), Some(robot), Some(start), Some(end)) => {
+                        let empty = FollowLog::new(&b.user);
+                        let log = logs.get(&b.user).unwrap_or(&empty);
+                        let text = crate::follow::task_text(&b.request);
+                        let fr = crate::follow::check(
+                            log,
+                            i.truth.unwrap_or(&Truth::default()),
+                            &Followed {
+                                label: &b.label,
+                                booking_id: id,
+                                robot: &robot,
+                                start,
+                                end,
+                                task_text: &text,
+                            },
+                            &crate::follow::Limits::default(),
+                        );
+                        let r = (fr.problems.is_empty(), fr.summary());
+                        follows.push(fr);
+                        r
+                    }
+                    _ => (
+                        false,
+                        "the booking was never carried out by a robot (no actual start and end)"
+                            .into(),
+                    ),
+                };
+                exps.push(ExpectResult {
+                    what,
+                    ok,
+                    checked: true,
+                    detail,
                 });
             }
         }
@@ -342,6 +411,7 @@ pub fn build(i: Inputs<'_>) -> Report {
     let ea = &sc.expect_all;
     let own = i.record.own_collisions();
     exps.push(ExpectResult {
+        checked: true,
         what: format!(
             "at most {} collisions of a robot driving into something",
             ea.max_collisions
@@ -400,6 +470,7 @@ pub fn build(i: Inputs<'_>) -> Report {
             }
         }
         exps.push(ExpectResult {
+            checked: true,
             what: "nothing confirmed is lost".into(),
             ok: i.finals_read && lost.is_empty(),
             detail: if !i.finals_read {
@@ -427,6 +498,7 @@ pub fn build(i: Inputs<'_>) -> Report {
             })
             .collect();
         exps.push(ExpectResult {
+            checked: true,
             what: "every accepted booking is over by the end".into(),
             ok: open.is_empty(),
             detail: if open.is_empty() {
@@ -438,13 +510,41 @@ pub fn build(i: Inputs<'_>) -> Report {
     }
     if let Some(n) = ea.min_completed {
         exps.push(ExpectResult {
+            checked: true,
             what: format!("at least {n} bookings completed"),
             ok: summary.completed >= n as usize,
             detail: format!("{} completed", summary.completed),
         });
     }
+    for (what, n) in &ea.min_outcomes {
+        let got: usize = summary
+            .outcomes
+            .iter()
+            .filter(|(k, _)| k.to_lowercase().contains(&what.to_lowercase()))
+            .map(|(_, v)| *v)
+            .sum();
+        exps.push(ExpectResult {
+            checked: true,
+            what: format!("at least {n} bookings not completed because of {what:?}"),
+            ok: got >= *n as usize,
+            detail: format!(
+                "{got}; not completed: {}",
+                if summary.outcomes.is_empty() {
+                    "none".to_string()
+                } else {
+                    summary
+                        .outcomes
+                        .iter()
+                        .map(|(k, v)| format!("{k}: {v}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                }
+            ),
+        });
+    }
     if let Some(r) = ea.min_success_rate {
         exps.push(ExpectResult {
+            checked: true,
             what: format!("at least {:.0}% of accepted bookings completed", r * 100.0),
             ok: summary.success_rate + 1e-9 >= r,
             detail: format!(
@@ -469,6 +569,12 @@ pub fn build(i: Inputs<'_>) -> Report {
                 .unwrap_or(0.0),
             min_battery: i.record.min_battery.get(r).copied(),
             collisions: i.record.collisions.iter().filter(|c| &c.0 == r).count(),
+            charging_from: i
+                .record
+                .charging_from
+                .get(r)
+                .map(|v| v.iter().map(|t| fmt(*t)).collect())
+                .unwrap_or_default(),
         })
         .collect();
     let collisions = i
@@ -507,6 +613,7 @@ pub fn build(i: Inputs<'_>) -> Report {
         robots,
         collisions,
         legs: i.legs.to_vec(),
+        follows,
         figures: Vec::new(),
         ended: String::new(),
         trajectory_data: Vec::new(),
@@ -566,11 +673,209 @@ impl Report {
         for e in &self.expectations {
             o += &format!(
                 "  [{}] {} — {}\n",
-                if e.ok { "ok" } else { "FAIL" },
+                if !e.checked {
+                    "--"
+                } else if e.ok {
+                    "ok"
+                } else {
+                    "FAIL"
+                },
                 e.what,
                 e.detail
             );
         }
         o
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn scenario(body: &str) -> Scenario {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        let text = format!(
+            "name = \"t\"\nconfig = \"../config/default.toml\"\nstart = \"2026-12-14T18:35:00Z\"\n\
+             end = \"19:30\"\n{body}"
+        );
+        crate::file::parse(&text, &dir.join("t.toml")).unwrap()
+    }
+
+    const WATER: &str = r#"
+[[book]]
+label = "water"
+at = "18:36"
+user = "alice"
+request = { kind = "transport", from = "7705", to = "7005", object = "a bottle of water", when = { asap = true } }
+
+[[expect]]
+booking = "water"
+status = ["completed"]
+followed_live = true
+"#;
+
+    fn t(s: &str) -> SimTime {
+        timefmt::parse_rfc3339(s).unwrap()
+    }
+
+    /// The booking made and completed by cobot1 from 18:40 to 18:41.
+    fn inputs_for<'a>(
+        sc: &'a Scenario,
+        booked: &'a [Option<BookResult>],
+        finals: &'a BTreeMap<u64, FinalBooking>,
+        record: &'a Recorder,
+        follows: Option<&'a BTreeMap<String, FollowLog>>,
+        truth: Option<&'a Truth>,
+    ) -> Inputs<'a> {
+        Inputs {
+            scenario: sc,
+            mode: "test",
+            wall_s: 1.0,
+            booked,
+            finals,
+            finals_read: true,
+            legs: &[],
+            record,
+            prompts_seen: 0,
+            prompts_answered: 0,
+            follows,
+            truth,
+        }
+    }
+
+    fn made() -> (Vec<Option<BookResult>>, BTreeMap<u64, FinalBooking>) {
+        let booked = vec![Some(BookResult {
+            result: "fits".into(),
+            http_status: 201,
+            booking_id: Some(12),
+            detail: None,
+            planned_robot: Some("cobot1".into()),
+            planned_start: None,
+            planned_end: None,
+            requested_at: "2026-12-14T18:36:00Z".into(),
+        })];
+        let finals = BTreeMap::from([(
+            12,
+            FinalBooking {
+                id: 12,
+                user: "alice".into(),
+                status: "completed".into(),
+                outcome: Some("success".into()),
+                robot: Some("cobot1".into()),
+                actual_start: Some("2026-12-14T18:40:00Z".into()),
+                actual_end: Some("2026-12-14T18:41:00Z".into()),
+                ..FinalBooking::default()
+            },
+        )]);
+        (booked, finals)
+    }
+
+    #[test]
+    fn followed_live_is_not_checked_in_process_and_does_not_fail_the_run() {
+        let sc = scenario(WATER);
+        let (booked, finals) = made();
+        let record = Recorder::default();
+        let r = build(inputs_for(&sc, &booked, &finals, &record, None, None));
+        let e = r
+            .expectations
+            .iter()
+            .find(|e| e.what.contains("followed"))
+            .expect("the expectation is listed");
+        assert!(e.ok && !e.checked, "{e:?}");
+        assert_eq!(e.detail, "not checked in process (no web interface)");
+        assert!(r.passed, "{:?}", r.expectations);
+        assert!(r.text().contains("[--] alice followed"));
+    }
+
+    #[test]
+    fn followed_live_fails_when_she_saw_nothing_and_passes_on_a_live_feed() {
+        let sc = scenario(WATER);
+        let (booked, finals) = made();
+        let record = Recorder::default();
+        let mut truth = Truth::default();
+        let mut log = FollowLog::new("alice");
+        let t0 = t("2026-12-14T18:40:00Z");
+        for i in 0..=600 {
+            let at = t0.plus_secs(i as f64 * 0.1);
+            let x = 20.0 + 0.05 * i as f64;
+            truth.add(
+                "cobot1",
+                crate::follow::TruthPoint {
+                    t: at,
+                    floor: 7,
+                    x,
+                    y: 44.0,
+                },
+            );
+            if i % 5 == 0 {
+                let data = serde_json::json!({"state": {
+                    "robot": "cobot1", "stamp": at.0, "floor": 7,
+                    "pose": {"x": x, "y": 44.0, "theta": 0.0}, "battery": 0.9,
+                    "status": "executing", "booking_id": 12, "step": null,
+                    "progress": "Going to 7705 to pick up a bottle of water", "path": []}});
+                log.event(at, "robot", &data.to_string());
+            }
+        }
+        let empty = BTreeMap::from([("alice".to_string(), FollowLog::new("alice"))]);
+        let r = build(inputs_for(
+            &sc,
+            &booked,
+            &finals,
+            &record,
+            Some(&empty),
+            Some(&truth),
+        ));
+        let e = r
+            .expectations
+            .iter()
+            .find(|e| e.what.contains("followed"))
+            .unwrap();
+        assert!(!e.ok && e.checked, "{e:?}");
+        assert!(
+            e.detail.contains("no update of cobot1 reached alice"),
+            "{e:?}"
+        );
+        assert!(!r.passed);
+
+        let logs = BTreeMap::from([("alice".to_string(), log)]);
+        let r = build(inputs_for(
+            &sc,
+            &booked,
+            &finals,
+            &record,
+            Some(&logs),
+            Some(&truth),
+        ));
+        assert!(r.passed, "{:?}", r.expectations);
+        assert_eq!(r.follows.len(), 1);
+        assert_eq!(r.follows[0].updates, 121);
+        assert!(r.follows[0].task_text_seen);
+    }
+
+    #[test]
+    fn min_outcomes_counts_the_reasons_of_failures() {
+        let sc = scenario(
+            "[[book]]\nlabel = \"v\"\nat = \"18:36\"\nuser = \"bob\"\n\
+             request = { kind = \"goto\", room = \"7024\", when = { asap = true } }\n\
+             [expect_all]\nmin_outcomes = { \"low battery\" = 1 }\n",
+        );
+        let (booked, mut finals) = made();
+        let record = Recorder::default();
+        let ok = |finals: &BTreeMap<u64, FinalBooking>| {
+            let r = build(inputs_for(&sc, &booked, finals, &record, None, None));
+            let e = r
+                .expectations
+                .iter()
+                .find(|e| e.what.contains("low battery"))
+                .unwrap()
+                .clone();
+            e.ok
+        };
+        assert!(!ok(&finals), "a completed booking is no low battery");
+        let f = finals.get_mut(&12).unwrap();
+        f.status = "failed".into();
+        f.outcome = Some("low battery: battery at 14% is below the 15% reserve".into());
+        assert!(ok(&finals));
     }
 }

@@ -16,6 +16,7 @@ use umr_msgs::{keys, SimTime};
 
 use crate::director::{Action, Director};
 use crate::file::Scenario;
+use crate::follow::{FollowLog, SseParser};
 use crate::http;
 use crate::record::{Ending, Recorder, Watch};
 use crate::report::{self, BookResult, FinalBooking, Report};
@@ -121,6 +122,9 @@ pub fn derived_config(
                     .to_string();
                 if let Some(b) = sc.robot_battery.get(&id) {
                     r.insert("battery".into(), (*b).into());
+                }
+                if let Some(c) = sc.robot_battery_capacity.get(&id) {
+                    r.insert("battery_capacity".into(), (*c).into());
                 }
             }
         }
@@ -324,7 +328,33 @@ async fn drive(
         client.login(u).await?;
     }
 
+    // The owners of the bookings followed live open the Monitor page's feed, each with a login
+    // of their own (as a second browser tab would).
+    let followers: std::collections::BTreeSet<String> = sc
+        .expects
+        .iter()
+        .filter(|x| x.followed_live)
+        .filter_map(|x| sc.bookings.iter().find(|b| b.label == x.booking))
+        .map(|b| b.user.clone())
+        .collect();
+    let (follow_tx, mut follow_rx) = tokio::sync::mpsc::channel::<Followed>(16_384);
+    let mut follow_logs: BTreeMap<String, FollowLog> = BTreeMap::new();
+    let mut follow_tasks = Vec::new();
+    for u in &followers {
+        follow_logs.insert(u.clone(), FollowLog::new(u));
+        follow_tasks.push(tokio::spawn(follow(
+            addr.web.clone(),
+            u.clone(),
+            follow_tx.clone(),
+        )));
+    }
+    drop(follow_tx);
+    let mut following = !followers.is_empty();
+    // When the bus brought each robot state (to tell how late the feed brought it).
+    let mut bus_states: std::collections::HashMap<(String, SimTime), Instant> = Default::default();
+
     let mut watch = Watch::default();
+    watch.truth = following.then(Default::default);
     let set_rtf = umr_msgs::SimCommand::SetRtf { rtf };
     match ask(&session, keys::SIM_CONTROL, umr_msgs::encode(&set_rtf)).await {
         Ok(r) => watch.log += &format!("start: rtf {rtf}: {r}\n"),
@@ -344,12 +374,44 @@ async fn drive(
         tokio::select! {
             item = samples.recv() => {
                 if let Some((key, payload)) = item {
+                    if following && key.ends_with("/state") {
+                        if let Ok(st) = umr_msgs::decode::<umr_msgs::RobotState>(&key, &payload) {
+                            if bus_states.len() > 50_000 {
+                                bus_states.retain(|_, at| at.elapsed() < Duration::from_secs(60));
+                            }
+                            bus_states.insert((st.robot, st.stamp), Instant::now());
+                        }
+                    }
                     if let Some(t) = watch.sample(now, &key, &payload, &mut director) {
                         now = t;
                         last_clock_wall = Instant::now();
                     }
                 }
             }
+            m = follow_rx.recv(), if following => match m {
+                Some(Followed::Connected { user }) => {
+                    if let Some(l) = follow_logs.get_mut(&user) {
+                        l.connects += 1;
+                    }
+                    watch.log += &format!("{} {user} opens the Monitor feed\n", fmt(now));
+                }
+                Some(Followed::Event { user, event, data }) => {
+                    let seen = follow_logs.get_mut(&user).and_then(|l| l.event(now, &event, &data));
+                    if let Some(s) = seen {
+                        // How long after the bus carried it, in simulated seconds.
+                        if let Some(at) = bus_states.get(&(s.robot.clone(), s.stamp)) {
+                            s.late_s = Some(at.elapsed().as_secs_f64() * rtf);
+                        }
+                    }
+                }
+                Some(Followed::Broke { user, why }) => {
+                    watch.log += &format!("{} {user}'s Monitor feed: {why}\n", fmt(now));
+                    if let Some(l) = follow_logs.get_mut(&user) {
+                        l.errors.push(format!("{}: {why}", fmt(now)));
+                    }
+                }
+                None => following = false,
+            },
             st = launcher.child.wait() => {
                 bail!("the launcher exited ({st:?}) during the run; its log ends:\n{}",
                     tail(&out.join("launch.log"), 20));
@@ -393,6 +455,15 @@ async fn drive(
     watch.log += &format!("{} end: {ended_why}\n", fmt(now));
     for s in subscribers {
         s.abort();
+    }
+    for t in follow_tasks {
+        t.abort();
+    }
+    for (u, l) in &follow_logs {
+        std::fs::write(
+            out.join(format!("followed-{u}.json")),
+            serde_json::to_vec_pretty(l)?,
+        )?;
     }
 
     // The final state of every booking, as their owners see it.
@@ -443,6 +514,8 @@ async fn drive(
         record: &watch.record,
         prompts_seen: director.prompts_seen,
         prompts_answered: director.prompts_answered,
+        follows: Some(&follow_logs),
+        truth: watch.truth.as_ref(),
     });
     report.ended = ended_why;
     report.rtf = rtf;
@@ -454,6 +527,76 @@ async fn drive(
 
 fn fmt(t: SimTime) -> String {
     umr_interface::timefmt::format_rfc3339(t)
+}
+
+/// What a user's Monitor feed brought.
+enum Followed {
+    Connected {
+        user: String,
+    },
+    Event {
+        user: String,
+        event: String,
+        data: String,
+    },
+    Broke {
+        user: String,
+        why: String,
+    },
+}
+
+/// A user with the Monitor page open: logs in, reads `/api/events` and passes on each event;
+/// opens it again (logging in again) when it breaks, as the page's `EventSource` does.
+async fn follow(web: String, user: String, tx: tokio::sync::mpsc::Sender<Followed>) {
+    loop {
+        let mut client = http::Client::new(&web);
+        let why = match client.login(&user).await {
+            Err(e) => e.to_string(),
+            Ok(()) => {
+                let token = client.token(&user).unwrap_or_default().to_string();
+                let (chunks_tx, mut chunks) = tokio::sync::mpsc::channel::<String>(1024);
+                let web2 = web.clone();
+                let reader = tokio::spawn(async move {
+                    http::stream(&web2, "/api/events", &token, &chunks_tx).await
+                });
+                let mut parser = SseParser::default();
+                let mut connected = false;
+                while let Some(chunk) = chunks.recv().await {
+                    if !connected {
+                        connected = true;
+                        let _ = tx.send(Followed::Connected { user: user.clone() }).await;
+                    }
+                    for (event, data) in parser.push(&chunk) {
+                        let ev = Followed::Event {
+                            user: user.clone(),
+                            event,
+                            data,
+                        };
+                        if tx.send(ev).await.is_err() {
+                            reader.abort();
+                            return;
+                        }
+                    }
+                }
+                match reader.await {
+                    Ok(Ok(())) => "the stream ended".to_string(),
+                    Ok(Err(e)) => e.to_string(),
+                    Err(e) => e.to_string(),
+                }
+            }
+        };
+        if tx
+            .send(Followed::Broke {
+                user: user.clone(),
+                why,
+            })
+            .await
+            .is_err()
+        {
+            return;
+        }
+        tokio::time::sleep(Duration::from_millis(500)).await;
+    }
 }
 
 async fn read_legs(session: &Session) -> anyhow::Result<Vec<NavLeg>> {

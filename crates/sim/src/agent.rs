@@ -367,6 +367,7 @@ pub fn from_system(
     let mut world = crate::World::new(&building, sc)?;
     for r in &cfg.robots {
         world.set_battery(&r.id, r.battery)?;
+        world.set_battery_capacity(&r.id, r.battery_capacity)?;
     }
     // People wander the floor of the first robot's dock.
     let floor = cfg

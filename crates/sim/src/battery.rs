@@ -1,6 +1,11 @@
 //! The battery: drains with the distance driven and with time, charges on a dock. An empty
 //! battery stops the base (the world ignores its commands until it charges, which only a
 //! dock — or a person pushing it there — can give it).
+//!
+//! A worn battery holds only a share of a new one's capacity (`capacity`, 1 when new). The
+//! same driving and electronics take the same energy, and the dock gives the same energy, so
+//! as a fraction of what the worn battery holds every drain and the charging go 1/capacity
+//! times as fast.
 
 use crate::config::BatteryConfig;
 
@@ -10,6 +15,8 @@ pub struct Battery {
     pub charge: f64,
     /// Whether it charged during the last step.
     pub charging: bool,
+    /// The share of a new battery's capacity it holds, within (0, 1].
+    pub capacity: f64,
 }
 
 impl Battery {
@@ -17,6 +24,7 @@ impl Battery {
         Self {
             charge: cfg.initial.clamp(0.0, 1.0),
             charging: false,
+            capacity: 1.0,
         }
     }
 
@@ -28,7 +36,7 @@ impl Battery {
         } else {
             0.0
         };
-        self.charge = (self.charge - drain + gain).clamp(0.0, 1.0);
+        self.charge = (self.charge + (gain - drain) / self.capacity).clamp(0.0, 1.0);
         self.charging = on_dock;
     }
 
@@ -69,5 +77,33 @@ mod tests {
         assert_eq!(b.charge, 1.0);
         b.step(&cfg, 0.0, 1e9, false);
         assert!(b.is_empty());
+    }
+
+    #[test]
+    fn a_worn_battery_drains_and_charges_faster_by_its_lost_capacity() {
+        let cfg = BatteryConfig::default();
+        let mut new = Battery::new(&cfg);
+        let mut worn = Battery {
+            capacity: 0.25,
+            ..Battery::new(&cfg)
+        };
+        // 500 m in ten minutes.
+        for _ in 0..600 {
+            new.step(&cfg, 1.0, 500.0 / 600.0, false);
+            worn.step(&cfg, 1.0, 500.0 / 600.0, false);
+        }
+        let used = 1.0 - new.charge;
+        assert!(
+            (used - (0.05 + cfg.drain_per_hour / 6.0)).abs() < 1e-9,
+            "{used}"
+        );
+        assert!(((1.0 - worn.charge) - 4.0 * used).abs() < 1e-9, "{worn:?}");
+        // Ten minutes on the dock give it four times the fraction too.
+        let (n0, w0) = (new.charge, worn.charge);
+        for _ in 0..600 {
+            new.step(&cfg, 1.0, 0.0, true);
+            worn.step(&cfg, 1.0, 0.0, true);
+        }
+        assert!(((worn.charge - w0) - 4.0 * (new.charge - n0)).abs() < 1e-9);
     }
 }

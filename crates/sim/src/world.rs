@@ -1245,6 +1245,20 @@ impl World {
         Ok(())
     }
 
+    /// Gives a robot a worn battery holding `capacity` (0.01..=1) of a new one's charge: as a
+    /// fraction of its charge it drains and charges 1/capacity times as fast.
+    pub fn set_battery_capacity(&mut self, robot: &str, capacity: f64) -> Result<(), SimError> {
+        umr_config::check_battery_capacity(capacity)
+            .map_err(|e| SimError::Config(format!("robot {robot}: {e}")))?;
+        let r = self
+            .robots
+            .iter_mut()
+            .find(|r| r.id == robot)
+            .ok_or_else(|| SimError::UnknownRobot(robot.to_string()))?;
+        r.battery.capacity = capacity;
+        Ok(())
+    }
+
     /// Where a person is: floor level and position.
     pub fn person_position(&self, id: &str) -> Option<(i32, f64, f64)> {
         let p = self.people.iter().find(|p| p.id == id)?;

@@ -304,6 +304,41 @@ fn the_battery_drains_with_distance_and_time_and_charges_on_the_dock() {
 }
 
 #[test]
+fn a_worn_battery_drains_faster_than_a_new_one_driving_the_same() {
+    let mut c = config(&[("r1", "east"), ("r2", "start")]);
+    c.battery.drain_per_m = 0.01;
+    let mut w = World::new(&building(), c).unwrap();
+    w.set_battery_capacity("r2", 0.5).unwrap();
+    for r in ["r1", "r2"] {
+        w.set_battery(r, 0.8).unwrap();
+    }
+    // Both have about 1.75 m free ahead; drive 2 s at 0.5 m/s.
+    for _ in 0..20 {
+        for r in ["r1", "r2"] {
+            w.set_cmd_vel(r, &forward(0.5)).unwrap();
+        }
+        w.step(0.1);
+    }
+    let used = |r: &str| 0.8 - w.battery(r).unwrap().charge;
+    let (d1, d2) = (w.distance_m("r1").unwrap(), w.distance_m("r2").unwrap());
+    assert!(d1 > 0.8 && (d1 - d2).abs() < 0.05, "drove {d1} and {d2}");
+    assert!(
+        (used("r2") - 2.0 * used("r1")).abs() < 1e-3,
+        "{} vs {}",
+        used("r2"),
+        used("r1")
+    );
+    // A capacity the battery cannot have, and an unknown robot, are refused by name.
+    let err = w.set_battery_capacity("r1", 0.0).unwrap_err().to_string();
+    assert!(err.contains("battery_capacity"), "{err}");
+    assert!(w.set_battery_capacity("r1", f64::NAN).is_err());
+    assert!(matches!(
+        w.set_battery_capacity("r9", 0.5),
+        Err(SimError::UnknownRobot(_))
+    ));
+}
+
+#[test]
 fn an_empty_battery_stops_the_base() {
     let mut c = config(&[("r1", "east")]);
     c.battery.initial = 0.0;

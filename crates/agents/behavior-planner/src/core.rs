@@ -409,7 +409,7 @@ impl BehaviorPlanner {
             if b.charge < self.cfg.min_start_battery {
                 let detail = format!(
                     "battery at {:.0}% is below the {:.0}% needed to start a task",
-                    b.charge * 100.0,
+                    (b.charge * 100.0).floor(),
                     self.cfg.min_start_battery * 100.0
                 );
                 self.refuse(now, booking_id, detail, out);
@@ -509,7 +509,7 @@ impl BehaviorPlanner {
         {
             let detail = format!(
                 "battery at {:.0}% is below the {:.0}% needed to start a task",
-                b.charge * 100.0,
+                (b.charge * 100.0).floor(),
                 self.cfg.min_start_battery * 100.0
             );
             let failed = TaskEvent::Failed {
@@ -1041,7 +1041,8 @@ impl BehaviorPlanner {
         let why = "My battery is low, so I am stopping and going to charge.";
         let detail = format!(
             "battery at {:.0}% is below the {:.0}% reserve",
-            charge * 100.0,
+            // Rounded down: 14.97 % is "14 %", never "15 % is below the 15 %".
+            (charge * 100.0).floor(),
             self.cfg.low_battery * 100.0
         );
         match &self.phase {

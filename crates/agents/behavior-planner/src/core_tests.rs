@@ -770,9 +770,11 @@ fn low_battery_abandons_the_task_and_charges() {
     w.battery(0.8, false);
     w.start(10, transport("7705", "7005"), "alice");
     let goal = w.goal().0;
-    w.battery(0.14, false);
-    let (b, reason, _) = w.failure().unwrap();
+    // Just under the 15 % reserve: said as 14 %, not as "15 % is below the 15 %".
+    w.battery(0.1497, false);
+    let (b, reason, detail) = w.failure().unwrap();
     assert_eq!((b, reason), (10, FailureReason::LowBattery));
+    assert_eq!(detail, "battery at 14% is below the 15% reserve");
     assert!(w.nav().contains(&NavCommand::Cancel { goal_id: goal }));
     assert_eq!(w.goal_name(), "dock-7");
     assert_eq!(w.status().mode, PlanMode::Charging);

@@ -53,14 +53,32 @@ pub fn reason_text(r: &FailureReason) -> &'static str {
     }
 }
 
+/// The outcome text of a failure: the reason, then the detail (`blocked path: near 7010`). A
+/// detail that already says the reason is shown alone, so a cancel reads "cancelled by the
+/// user", not "cancelled by the user: cancelled by the user", and an administrator's cancel
+/// reads "cancelled by the administrator admin".
+pub fn outcome_of(reason: Option<&FailureReason>, detail: Option<&str>) -> Option<String> {
+    let detail = detail.map(str::trim).filter(|d| !d.is_empty());
+    match (reason, detail) {
+        (Some(r), Some(d)) => {
+            let says_it = d.to_lowercase().starts_with(reason_text(r))
+                || (*r == FailureReason::CancelledByUser
+                    && d.to_lowercase().starts_with("cancelled"));
+            Some(if says_it {
+                d.to_string()
+            } else {
+                format!("{}: {d}", reason_text(r))
+            })
+        }
+        (Some(r), None) => Some(reason_text(r).to_string()),
+        (None, Some(d)) => Some(d.to_string()),
+        (None, None) => None,
+    }
+}
+
 /// The web's view of a stored booking.
 pub fn record_from_kbase(b: kb::Booking) -> BookingRecord {
-    let outcome = match (&b.failure_reason, b.failure_detail.as_deref()) {
-        (Some(r), Some(d)) if !d.trim().is_empty() => Some(format!("{}: {d}", reason_text(r))),
-        (Some(r), _) => Some(reason_text(r).to_string()),
-        (None, Some(d)) if !d.trim().is_empty() => Some(d.to_string()),
-        _ => None,
-    };
+    let outcome = outcome_of(b.failure_reason.as_ref(), b.failure_detail.as_deref());
     BookingRecord {
         id: b.id,
         user: b.user,
@@ -455,6 +473,46 @@ mod tests {
         let r = record_from_kbase(booking(Some(FailureReason::BlockedPath), Some("near 7010")));
         assert_eq!(r.outcome.as_deref(), Some("blocked path: near 7010"));
         assert_eq!(record_from_kbase(booking(None, None)).outcome, None);
+    }
+
+    #[test]
+    fn an_outcome_does_not_say_its_reason_twice() {
+        let cancelled = |detail| {
+            let mut b = booking(Some(FailureReason::CancelledByUser), Some(detail));
+            b.status = BookingStatus::Cancelled;
+            record_from_kbase(b).outcome
+        };
+        // What the scheduling agent stores for a user's cancel and an administrator's.
+        assert_eq!(
+            cancelled("cancelled by the user").as_deref(),
+            Some("cancelled by the user")
+        );
+        assert_eq!(
+            cancelled("Cancelled by the administrator admin").as_deref(),
+            Some("Cancelled by the administrator admin")
+        );
+        // A detail that adds something keeps the reason in front.
+        assert_eq!(
+            cancelled("while it was driving").as_deref(),
+            Some("cancelled by the user: while it was driving")
+        );
+        let r = record_from_kbase(booking(
+            Some(FailureReason::LowBattery),
+            Some("low battery at 12%"),
+        ));
+        assert_eq!(r.outcome.as_deref(), Some("low battery at 12%"));
+        let r = record_from_kbase(booking(
+            Some(FailureReason::LowBattery),
+            Some("battery at 14% is below the 15% reserve"),
+        ));
+        assert_eq!(
+            r.outcome.as_deref(),
+            Some("low battery: battery at 14% is below the 15% reserve")
+        );
+        assert_eq!(
+            outcome_of(Some(&FailureReason::NoResponse), Some("  ")).as_deref(),
+            Some("no response")
+        );
     }
 
     #[test]

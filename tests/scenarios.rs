@@ -169,21 +169,26 @@ fn a_worn_battery_aborts_the_task_for_low_battery_and_the_robot_charges() {
             .starts_with("low battery"),
         "{b}"
     );
-    // It was under way when the charge gave out, then went to its dock and charged.
-    let ended = b["final"]["actual_end"].as_str().unwrap();
+    // It was under way when the charge gave out, then went to its dock and charged there.
+    let t = |v: &serde_json::Value| {
+        umr_interface::timefmt::parse_rfc3339(v.as_str().expect("a time")).expect("RFC 3339")
+    };
+    let ended = t(&b["final"]["actual_end"]);
     let cobot1 = &r["robots"][0];
     assert_eq!(cobot1["robot"], "cobot1");
-    assert!(cobot1["min_battery"].as_f64().unwrap() < 0.15, "{cobot1}");
-    let charged_after: Vec<&str> = cobot1["charging_from"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|t| t.as_str().unwrap())
-        .filter(|t| *t > ended)
-        .collect();
+    let low = cobot1["min_battery"].as_f64().unwrap();
+    assert!(low < 0.15, "{cobot1}");
     assert!(
-        !charged_after.is_empty(),
-        "cobot1 charged after the abort at {ended}: {cobot1}"
+        cobot1["charging_from"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|c| t(c) >= ended),
+        "cobot1 went to charge once the task was aborted at {ended:?}: {cobot1}"
+    );
+    assert!(
+        cobot1["last_battery"].as_f64().unwrap() > low + 0.05,
+        "cobot1 charged on its dock: {cobot1}"
     );
     assert!(r["summary"]["km_driven"].as_f64().unwrap() > 0.05);
 }

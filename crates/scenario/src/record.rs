@@ -56,6 +56,8 @@ pub struct Recorder {
     /// Per robot: the last true position and velocity (map frame).
     motion: BTreeMap<String, (f64, f64, f64, f64)>,
     pub min_battery: BTreeMap<String, f64>,
+    /// Per robot: the last charge its state reported.
+    pub last_battery: BTreeMap<String, f64>,
     /// Per robot: when it began charging, each time (its state turned to charging).
     pub charging_from: BTreeMap<String, Vec<SimTime>>,
     /// Per robot: whether its last state said charging.
@@ -107,6 +109,7 @@ impl Recorder {
     pub fn battery(&mut self, robot: &str, charge: f64) {
         let e = self.min_battery.entry(robot.to_string()).or_insert(charge);
         *e = e.min(charge);
+        self.last_battery.insert(robot.to_string(), charge);
     }
 
     /// A robot's state said it is (or is not) charging, at `now`.

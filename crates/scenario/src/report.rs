@@ -65,8 +65,10 @@ pub struct RobotReport {
     pub robot: String,
     pub distance_m: f64,
     pub min_battery: Option<f64>,
+    /// The charge it last reported.
+    pub last_battery: Option<f64>,
     pub collisions: usize,
-    /// When it began charging, each time.
+    /// When it began charging (or going to charge), each time.
     pub charging_from: Vec<String>,
 }
 
@@ -568,6 +570,7 @@ pub fn build(i: Inputs<'_>) -> Report {
                 .map(|t| t.distance_m)
                 .unwrap_or(0.0),
             min_battery: i.record.min_battery.get(r).copied(),
+            last_battery: i.record.last_battery.get(r).copied(),
             collisions: i.record.collisions.iter().filter(|c| &c.0 == r).count(),
             charging_from: i
                 .record

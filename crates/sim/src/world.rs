@@ -22,6 +22,10 @@ use crate::battery::Battery;
 use crate::camera::{self, View};
 use crate::config::SimConfig;
 use crate::people::{Person, Walk, Walker};
+
+/// A person squeezing past a robot is solid (and seen) again only this far from every robot,
+/// rim to rim, metres.
+const SQUEEZE_CLEAR_M: f64 = 0.5;
 use crate::robot::{self, Odometer, Ride, Robot};
 use crate::sensors::{self, Fan, Heights};
 use crate::tag::{Kind, Tag};
@@ -507,9 +511,10 @@ impl World {
             w.advance(now_s, dt, blocked);
             // Squeezing past a robot, a person steps round it: in this flat world they pass
             // without touching (a kinematic body would shove the robot into the wall). They
-            // are past only once clear of every robot.
+            // are past only once well clear of every robot (reappearing right beside a robot
+            // that is driving on, which could not see them, would be a collision).
             if now_s < w.squeeze_until_s && w.squeeze_until_s <= now_s + dt {
-                let touch = self.cfg.people.radius_m + self.cfg.robot.radius_m + 0.05;
+                let touch = self.cfg.people.radius_m + self.cfg.robot.radius_m + SQUEEZE_CLEAR_M;
                 let overlapping = self.robots.iter().any(|r| {
                     r.body.is_some()
                         && r.floor == person.floor

@@ -21,6 +21,9 @@ fn root() -> PathBuf {
 #[derive(Clone, Copy)]
 enum Mode {
     Processes,
+    /// As processes, on the Zenoh bus backend (umr-cli's feature `zenoh`).
+    #[cfg(feature = "zenoh")]
+    ProcessesOnZenoh,
     InProcess,
 }
 
@@ -43,6 +46,8 @@ fn run(name: &str, mode: Mode) -> serde_json::Value {
         .arg(&report);
     match mode {
         Mode::Processes => cmd.args(["--rtf", &RTF.to_string()]),
+        #[cfg(feature = "zenoh")]
+        Mode::ProcessesOnZenoh => cmd.args(["--rtf", &RTF.to_string(), "--backend", "zenoh"]),
         Mode::InProcess => cmd.arg("--in-process"),
     };
     let res = cmd.output().expect("umr runs");
@@ -77,13 +82,14 @@ fn run(name: &str, mode: Mode) -> serde_json::Value {
             .expect("the report is JSON");
     assert_eq!(r["passed"], true);
     assert_eq!(r["scenario"], name);
-    assert_eq!(
-        r["mode"],
-        match mode {
-            Mode::Processes => "processes",
-            Mode::InProcess => "in-process",
-        }
-    );
+    let (mode_name, bus) = match mode {
+        Mode::Processes => ("processes", "tcp"),
+        #[cfg(feature = "zenoh")]
+        Mode::ProcessesOnZenoh => ("processes", "zenoh"),
+        Mode::InProcess => ("in-process", "in-memory"),
+    };
+    assert_eq!(r["mode"], mode_name);
+    assert_eq!(r["bus"], bus);
     for f in r["figures"].as_array().expect("figures") {
         let svg = std::fs::read_to_string(f.as_str().unwrap()).expect("a figure file");
         assert!(svg.contains("<svg"), "{f} is an SVG");
@@ -102,6 +108,34 @@ fn check_alice_water(r: &serde_json::Value) {
 #[test]
 fn alice_water_processes() {
     check_alice_water(&run("alice-water", Mode::Processes));
+}
+
+/// The same run on the Zenoh backend: the launcher runs a Zenoh router in its process on a free
+/// port, every agent and the runner are Zenoh clients of it.
+#[cfg(feature = "zenoh")]
+#[test]
+fn alice_water_processes_on_zenoh() {
+    check_alice_water(&run("alice-water", Mode::ProcessesOnZenoh));
+}
+
+/// Without the feature, `--backend zenoh` is refused before anything starts, naming the feature.
+#[cfg(not(feature = "zenoh"))]
+#[test]
+fn the_zenoh_backend_is_refused_where_it_is_not_built() {
+    let dir = tempfile::tempdir().unwrap();
+    let res = Command::new(env!("CARGO_BIN_EXE_umr"))
+        .args(["scenario", "run"])
+        .arg(root().join("scenarios/alice-water.toml"))
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .args(["--backend", "zenoh"])
+        .output()
+        .unwrap();
+    assert!(!res.status.success());
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(err.contains("`zenoh` feature"), "{err}");
+    assert!(err.contains("--features zenoh"), "{err}");
+    assert!(!dir.path().join("out").exists(), "nothing was started");
 }
 
 #[test]

@@ -583,6 +583,7 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
     }
     let addr = crate::run::Addresses {
         // Never listened on in process; the config only needs valid addresses.
+        backend: crate::run::Backend::Tcp,
         bus: "127.0.0.1:1".into(),
         web: "127.0.0.1:2".into(),
         onboard_base: 3,
@@ -735,6 +736,7 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
     });
     report.ended = ended_why;
     report.rtf = 0.0;
+    report.bus = "in-memory".into();
     report.trajectory_data = std::mem::take(&mut watch.record.trajectories)
         .into_iter()
         .collect();

@@ -118,6 +118,8 @@ pub struct Report {
     pub scenario: String,
     pub description: String,
     pub mode: String,
+    /// The bus: "tcp" or "zenoh" (processes), "in-memory" (in process).
+    pub bus: String,
     pub seed: Option<u64>,
     pub rtf: f64,
     pub start: String,
@@ -494,6 +496,7 @@ pub fn build(i: Inputs<'_>) -> Report {
         scenario: sc.name.clone(),
         description: sc.description.clone(),
         mode: i.mode.to_string(),
+        bus: String::new(),
         seed: sc.seed,
         rtf: sc.rtf,
         start: fmt(sc.start),
@@ -518,9 +521,10 @@ impl Report {
     pub fn text(&self) -> String {
         let s = &self.summary;
         let mut o = format!(
-            "scenario {} ({}): {} in {:.0} s wall, {:.1} simulated minutes at rtf {}\n",
+            "scenario {} ({}, {} bus): {} in {:.0} s wall, {:.1} simulated minutes at rtf {}\n",
             self.scenario,
             self.mode,
+            self.bus,
             if self.passed { "PASSED" } else { "FAILED" },
             self.wall_s,
             self.sim_minutes,

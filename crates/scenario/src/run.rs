@@ -20,6 +20,46 @@ use crate::http;
 use crate::record::{Ending, Recorder, Watch};
 use crate::report::{self, BookResult, FinalBooking, Report};
 
+/// The bus the run's system uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backend {
+    /// Our router (`umr bus router`), as a child process of the launcher.
+    Tcp,
+    /// Zenoh: a Zenoh router inside the launcher's process, every agent (and the runner) a
+    /// Zenoh client of it. Needs `umr` built with the `zenoh` feature.
+    Zenoh,
+}
+
+impl Backend {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Backend::Tcp => "tcp",
+            Backend::Zenoh => "zenoh",
+        }
+    }
+
+    /// The one a config names (`bus.backend`).
+    pub fn of(cfg: &umr_config::SystemConfig) -> Backend {
+        if cfg.bus.is_zenoh() {
+            Backend::Zenoh
+        } else {
+            Backend::Tcp
+        }
+    }
+
+    /// Refuses the Zenoh backend in a binary built without it, saying how to build it.
+    pub fn check_built(self) -> anyhow::Result<()> {
+        if self == Backend::Zenoh && !umr_bus::ZENOH_BUILT {
+            bail!(
+                "the Zenoh backend was asked for, but this umr was built without the `zenoh` \
+                 feature (build it with `cargo build -p umr-cli --features zenoh`, or run on \
+                 the TCP backend: --backend tcp)"
+            );
+        }
+        Ok(())
+    }
+}
+
 /// How to run.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
@@ -31,6 +71,8 @@ pub struct RunOptions {
     pub rtf: Option<f64>,
     /// Give up after this long (wall); default: the scenario's span at its rtf, × 3, + 3 min.
     pub wall_timeout: Option<Duration>,
+    /// The bus backend; default: the scenario config's `bus.backend`.
+    pub backend: Option<Backend>,
 }
 
 fn free_port() -> anyhow::Result<u16> {
@@ -55,13 +97,31 @@ fn free_ports(n: usize) -> anyhow::Result<u16> {
 /// The system's addresses for this run.
 #[derive(Debug, Clone)]
 pub struct Addresses {
+    /// The bus's backend.
+    pub backend: Backend,
+    /// Where the bus router listens, `HOST:PORT`: our router (`bus.address`), or the Zenoh
+    /// router the launcher runs (`bus.zenoh.router_listen = ["tcp/HOST:PORT"]`).
     pub bus: String,
     pub web: String,
     pub onboard_base: u16,
 }
 
+impl Addresses {
+    /// The endpoint the agents' sessions (and the runner's) open, as `umr_bus::Config::connect`
+    /// reads it.
+    pub fn bus_endpoint(&self) -> String {
+        match self.backend {
+            Backend::Tcp => self.bus.clone(),
+            Backend::Zenoh => format!("zenoh:tcp/{}", self.bus),
+        }
+    }
+}
+
 /// Writes the run's config: the scenario's config with its map path made absolute, and the
-/// run's data folder, ports, start time, rtf, seed, people and batteries.
+/// run's data folder, ports, start time, rtf, seed, people and batteries. The bus is the one of
+/// `addr`: on TCP, our router at `addr.bus`; on Zenoh, the launcher's in-process Zenoh router
+/// listening at `tcp/{addr.bus}` with every agent a client of it (whatever `[bus.zenoh]` the
+/// scenario's config had: a run is one machine, on its own free port).
 pub fn derived_config(
     sc: &Scenario,
     rtf: f64,
@@ -94,7 +154,23 @@ pub fn derived_config(
     system.insert("rtf".into(), rtf.into());
     t.insert("system".into(), system.into());
     let mut bus = section(&mut t, "bus")?;
-    bus.insert("address".into(), addr.bus.clone().into());
+    bus.insert("backend".into(), addr.backend.as_str().into());
+    match addr.backend {
+        Backend::Tcp => {
+            bus.insert("address".into(), addr.bus.clone().into());
+        }
+        Backend::Zenoh => {
+            let ep = toml::Value::Array(vec![format!("tcp/{}", addr.bus).into()]);
+            let mut z = toml::Table::new();
+            z.insert("mode".into(), "client".into());
+            z.insert("connect".into(), ep.clone());
+            z.insert("listen".into(), toml::Value::Array(Vec::new()));
+            z.insert("router".into(), true.into());
+            z.insert("router_listen".into(), ep);
+            z.insert("router_connect".into(), toml::Value::Array(Vec::new()));
+            bus.insert("zenoh".into(), z.into());
+        }
+    }
     t.insert("bus".into(), bus.into());
     let mut web = section(&mut t, "web")?;
     web.insert("listen".into(), addr.web.clone().into());
@@ -166,6 +242,10 @@ fn tail(path: &Path, lines: usize) -> String {
 pub async fn run(sc: Scenario, opts: RunOptions) -> anyhow::Result<Report> {
     let wall0 = Instant::now();
     let rtf = opts.rtf.unwrap_or(sc.rtf);
+    let cfg = umr_config::SystemConfig::load(&sc.config).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let backend = opts.backend.unwrap_or_else(|| Backend::of(&cfg));
+    // Before anything is touched.
+    backend.check_built()?;
     let out = &opts.out;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let out = out.canonicalize()?;
@@ -174,13 +254,9 @@ pub async fn run(sc: Scenario, opts: RunOptions) -> anyhow::Result<Report> {
         std::fs::remove_dir_all(&data)
             .with_context(|| format!("cannot empty the old data folder {}", data.display()))?;
     }
-    let building = umr_map::load(
-        umr_config::SystemConfig::load(&sc.config)
-            .map_err(|e| anyhow::anyhow!("{e}"))?
-            .map_path(),
-    )
-    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let building = umr_map::load(cfg.map_path()).map_err(|e| anyhow::anyhow!("{e}"))?;
     let addr = Addresses {
+        backend,
         bus: format!("127.0.0.1:{}", free_port()?),
         web: format!("127.0.0.1:{}", free_port()?),
         onboard_base: free_ports(sc.robots.len().max(1))?,
@@ -217,7 +293,7 @@ pub async fn run(sc: Scenario, opts: RunOptions) -> anyhow::Result<Report> {
         "scenario {}: launching the system (web http://{}/, bus {}, logs {})",
         sc.name,
         addr.web,
-        addr.bus,
+        addr.bus_endpoint(),
         data.join("logs").display()
     );
     // Up once the launcher has written its status (after every process came up).
@@ -298,9 +374,10 @@ async fn drive(
     wall0: Instant,
 ) -> anyhow::Result<Report> {
     let _ = building;
-    let session = umr_bus::open(umr_bus::Config::connect(addr.bus.clone()).name("scenario"))
+    let endpoint = addr.bus_endpoint();
+    let session = umr_bus::open(umr_bus::Config::connect(endpoint.clone()).name("scenario"))
         .await
-        .context("cannot connect to the system's bus")?;
+        .with_context(|| format!("cannot connect to the system's bus at {endpoint}"))?;
     // Every watched key, merged into one stream (each subscriber forwards into the channel).
     let (tx, mut samples) = tokio::sync::mpsc::channel::<(String, Vec<u8>)>(16_384);
     let mut subscribers = Vec::new();
@@ -446,6 +523,7 @@ async fn drive(
     });
     report.ended = ended_why;
     report.rtf = rtf;
+    report.bus = addr.backend.as_str().into();
     report.trajectory_data = std::mem::take(&mut watch.record.trajectories)
         .into_iter()
         .collect();
@@ -617,4 +695,86 @@ async fn ask(session: &Session, key: &str, payload: Vec<u8>) -> anyhow::Result<S
         }
     }
     out.ok_or_else(|| anyhow::anyhow!("no answer on {key}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn alice_water() -> Scenario {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        crate::load(&root.join("scenarios/alice-water.toml")).expect("alice-water loads")
+    }
+
+    fn addresses(backend: Backend) -> Addresses {
+        Addresses {
+            backend,
+            bus: "127.0.0.1:17001".into(),
+            web: "127.0.0.1:17002".into(),
+            onboard_base: 17010,
+        }
+    }
+
+    #[test]
+    fn the_derived_config_puts_the_bus_on_the_run_s_port() {
+        let sc = alice_water();
+        let data = Path::new("/tmp/umr-run-test-data");
+        let text = derived_config(&sc, 1.0, data, &addresses(Backend::Tcp)).unwrap();
+        let cfg = umr_config::SystemConfig::parse(&text, &sc.config).unwrap();
+        assert!(!cfg.bus.is_zenoh());
+        assert_eq!(cfg.bus.endpoint(), "127.0.0.1:17001");
+        assert_eq!(addresses(Backend::Tcp).bus_endpoint(), "127.0.0.1:17001");
+        assert_eq!(cfg.web.listen, "127.0.0.1:17002");
+        assert_eq!(cfg.web.onboard_base_port, 17010);
+    }
+
+    #[test]
+    fn on_zenoh_every_agent_is_a_client_of_the_launcher_s_router_on_the_run_s_port() {
+        let sc = alice_water();
+        let data = Path::new("/tmp/umr-run-test-data");
+        let addr = addresses(Backend::Zenoh);
+        let text = derived_config(&sc, 1.0, data, &addr).unwrap();
+        let t: toml::Table = toml::from_str(&text).unwrap();
+        let bus = t["bus"].as_table().unwrap();
+        assert_eq!(bus["backend"].as_str(), Some("zenoh"));
+        let z = bus["zenoh"].as_table().unwrap();
+        assert_eq!(z["mode"].as_str(), Some("client"));
+        assert_eq!(z["router"].as_bool(), Some(true));
+        for key in ["connect", "router_listen"] {
+            assert_eq!(
+                z[key].as_array().unwrap(),
+                &vec![toml::Value::from("tcp/127.0.0.1:17001")],
+                "{key}"
+            );
+        }
+        assert_eq!(addr.bus_endpoint(), "zenoh:tcp/127.0.0.1:17001");
+        match (
+            umr_config::SystemConfig::parse(&text, &sc.config),
+            umr_bus::ZENOH_BUILT,
+        ) {
+            (Ok(cfg), true) => {
+                assert_eq!(
+                    cfg.bus.endpoint(),
+                    "zenoh:client;connect=tcp/127.0.0.1:17001"
+                );
+                assert_eq!(cfg.bus.zenoh.router_listen, ["tcp/127.0.0.1:17001"]);
+            }
+            (Err(e), false) => assert!(e.to_string().contains("`zenoh` feature"), "{e}"),
+            (result, built) => panic!("zenoh built: {built}, but parsing gave {result:?}"),
+        }
+    }
+
+    #[test]
+    fn the_zenoh_backend_is_refused_clearly_where_it_is_not_built() {
+        assert!(Backend::Tcp.check_built().is_ok());
+        match Backend::Zenoh.check_built() {
+            Ok(()) => assert!(umr_bus::ZENOH_BUILT),
+            Err(e) => {
+                assert!(!umr_bus::ZENOH_BUILT);
+                let text = e.to_string();
+                assert!(text.contains("`zenoh` feature"), "{text}");
+                assert!(text.contains("--features zenoh"), "{text}");
+            }
+        }
+    }
 }

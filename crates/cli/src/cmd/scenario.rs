@@ -1,5 +1,6 @@
-//! `umr scenario run FILE [--report OUT.json] [--out DIR]`: run a scenario against the whole
-//! system as separate processes; `umr scenario check FILE`: load and check it only.
+//! `umr scenario run FILE [--report OUT.json] [--out DIR] [--backend tcp|zenoh]`: run a
+//! scenario against the whole system as separate processes; `umr scenario check FILE`: load and
+//! check it only.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -38,6 +39,11 @@ pub enum ScenarioCommand {
         /// scenario's seed, as fast as the machine allows (no router, no HTTP, no processes).
         #[arg(long)]
         in_process: bool,
+        /// The bus of a process run: `tcp` (our router) or `zenoh` (a Zenoh router in the
+        /// launcher, every agent a Zenoh client of it; needs umr built with the `zenoh`
+        /// feature). Default: the scenario config's `bus.backend`.
+        #[arg(long, value_enum, conflicts_with = "in_process")]
+        backend: Option<super::bus::Backend>,
     },
     /// Load and check a scenario (with its config and map) without running it.
     Check { file: PathBuf },
@@ -71,7 +77,15 @@ pub async fn run(args: ScenarioArgs) -> anyhow::Result<ExitCode> {
             rtf,
             wall_timeout,
             in_process,
+            backend,
         } => {
+            let backend = backend.map(|b| match b {
+                super::bus::Backend::Tcp => umr_scenario::run::Backend::Tcp,
+                super::bus::Backend::Zenoh => umr_scenario::run::Backend::Zenoh,
+            });
+            if let Some(b) = backend {
+                b.check_built()?;
+            }
             let sc = umr_scenario::load(&file)?;
             if let Some(r) = rtf {
                 anyhow::ensure!(
@@ -85,7 +99,7 @@ pub async fn run(args: ScenarioArgs) -> anyhow::Result<ExitCode> {
                 tokio::task::spawn_blocking(move || umr_scenario::inprocess::run(sc, &out))
                     .await??
             } else {
-                run_processes(sc, &out, rtf, wall_timeout).await?
+                run_processes(sc, &out, rtf, wall_timeout, backend).await?
             };
             print!("{}", rep.text());
             println!("report and pictures in {}", out.display());
@@ -107,12 +121,14 @@ async fn run_processes(
     out: &std::path::Path,
     rtf: Option<f64>,
     wall_timeout: Option<f64>,
+    backend: Option<umr_scenario::run::Backend>,
 ) -> anyhow::Result<umr_scenario::report::Report> {
     let opts = umr_scenario::run::RunOptions {
         umr: std::env::current_exe().context("cannot find the umr binary")?,
         out: out.to_path_buf(),
         rtf,
         wall_timeout: wall_timeout.map(Duration::from_secs_f64),
+        backend,
     };
     umr_scenario::run::run(sc, opts).await
 }

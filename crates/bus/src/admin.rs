@@ -5,6 +5,12 @@
 //! subscribed key expression with its sources (the sessions and routers subscribing), which
 //! [`subscriber_count`] reads. Zenoh keeps no per-key message statistics without its `stats`
 //! feature, so `umr bus list` samples the traffic itself there (see the CLI).
+//!
+//! Known Zenoh bug (1.10.2, and upstream's main as of zenoh pull request #2619, still open):
+//! a router answers `@/*/router/subscriber/**` holding its routing tables' read lock and takes
+//! it again to send each reply; a declaration (a writer) arriving in between deadlocks that
+//! router for good. Reading Zenoh subscriber counts while sessions declare or undeclare can
+//! therefore wedge the router (docs/bus.md, "Known problems on Zenoh").
 
 use std::time::Duration;
 

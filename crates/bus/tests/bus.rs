@@ -79,6 +79,40 @@ impl Endpoint for Net {
     }
 }
 
+/// Runs a test on the Zenoh backend on a multi-thread runtime of its own (two workers), watched
+/// from a plain thread: if the test has not finished within [`ZENOH_TEST_LIMIT`] — its body, or
+/// the runtime's shutdown, which ends what is left of its Zenoh sessions — the watchdog names
+/// it and aborts the process. A Zenoh test has hung once in a CI run (see docs/bus.md, "Known
+/// problems"); nextest runs each test in its own process, reports the abort as a failure and
+/// retries it once in CI. A tokio timeout alone fires neither during the runtime's shutdown nor
+/// while the runtime's threads are blocked; `abort`, unlike `exit`, runs no exit handler (Zenoh
+/// has one, which could wait on the very thing that hangs).
+#[cfg(feature = "zenoh")]
+fn zenoh_test(name: &str, test: impl std::future::Future<Output = ()>) {
+    let (done, finished) = std::sync::mpsc::channel::<()>();
+    let name = name.to_string();
+    std::thread::spawn(move || {
+        // A panicking test drops `done`: Disconnected, and the panic is the failure.
+        if let Err(std::sync::mpsc::RecvTimeoutError::Timeout) =
+            finished.recv_timeout(ZENOH_TEST_LIMIT)
+        {
+            eprintln!(
+                "{name} did not finish within {ZENOH_TEST_LIMIT:?} (including closing \
+                 its Zenoh sessions): aborting the test process"
+            );
+            std::process::abort();
+        }
+    });
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("a tokio runtime");
+    runtime.block_on(test);
+    drop(runtime);
+    let _ = done.send(());
+}
+
 /// Runs each listed test once per backend (Zenoh's half under the `zenoh` feature).
 macro_rules! on_both_backends {
     ($($name:ident),* $(,)?) => {
@@ -93,15 +127,11 @@ macro_rules! on_both_backends {
         #[cfg(feature = "zenoh")]
         mod zenoh {
             $(
-                #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-                async fn $name() {
-                    // A Zenoh session under load has hung once in a while (see docs/bus.md):
-                    // a hang fails the test here instead of holding CI, and CI retries it.
-                    tokio::time::timeout(super::ZENOH_TEST_LIMIT, async {
+                #[test]
+                fn $name() {
+                    super::zenoh_test(concat!("zenoh::", stringify!($name)), async {
                         super::$name(super::Net::zenoh().await).await
                     })
-                    .await
-                    .expect("the test finishes within its time limit")
                 }
             )*
         }
@@ -970,8 +1000,16 @@ async fn zenoh_refuses_a_current_thread_runtime() {
 /// Zenoh's half of `sessions_reconnect_and_redeclare_after_the_router_restarts`: Zenoh clients
 /// reconnect by themselves, and their subscribers, queryables and tokens come back.
 #[cfg(feature = "zenoh")]
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn zenoh_sessions_reconnect_and_redeclare_after_the_router_restarts() {
+#[test]
+fn zenoh_sessions_reconnect_and_redeclare_after_the_router_restarts() {
+    zenoh_test(
+        "zenoh_sessions_reconnect_and_redeclare_after_the_router_restarts",
+        zenoh_reconnect(),
+    )
+}
+
+#[cfg(feature = "zenoh")]
+async fn zenoh_reconnect() {
     let r = Net::zenoh().await;
     let Net::Zenoh(router) = r else {
         unreachable!()
@@ -1049,26 +1087,38 @@ async fn zenoh_sessions_reconnect_and_redeclare_after_the_router_restarts() {
 }
 
 /// What `umr bus pub --wait-subscribers` reads: our router's count, or Zenoh's admin space.
+///
+/// The admin space is read only while no declaration is on its way to the router: Zenoh 1.10.2's
+/// router answers `@/*/router/subscriber/**` holding its routing tables' read lock and, under
+/// it, takes the same read lock again to send each reply; a declaration arriving in between
+/// (a writer waiting on that `std` RwLock, which makes later readers wait) deadlocks the router
+/// for good (see docs/bus.md, "Known problems on Zenoh"). This is what hung this test in CI. So
+/// each (un)declaration is first proved processed with a put (declarations and puts of one
+/// session reach the router in order), and only then is the count asked.
 async fn the_tools_see_subscriber_counts(r: Net) {
     let a = session(&r, "tool").await;
     let b = session(&r, "b").await;
     let c = session(&r, "c").await;
     let key = umr_bus::KeyExpr::new("cnt/a").unwrap();
     let none = umr_bus::KeyExpr::new("nobody/listens").unwrap();
-    let _s1 = b.declare_subscriber("cnt/a").await.unwrap();
-    let _s2 = c.declare_subscriber("cnt/**").await.unwrap();
+    let s1 = b.declare_subscriber("cnt/a").await.unwrap();
+    let s2 = c.declare_subscriber("cnt/**").await.unwrap();
+    until_routed(&a, "cnt/a", &s1).await;
+    until_routed(&a, "cnt/a", &s2).await;
     within("both subscriptions counted", async {
         while umr_bus::admin::subscriber_count(&a, &key).await.unwrap() < 2 {
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
     })
     .await;
-    assert_eq!(umr_bus::admin::subscriber_count(&a, &key).await.unwrap(), 2);
-    assert_eq!(
-        umr_bus::admin::subscriber_count(&a, &none).await.unwrap(),
-        0
-    );
-    drop(_s2);
+    let count = within("a count", umr_bus::admin::subscriber_count(&a, &key)).await;
+    assert_eq!(count.unwrap(), 2);
+    let count = within("a count", umr_bus::admin::subscriber_count(&a, &none)).await;
+    assert_eq!(count.unwrap(), 0);
+    drop(s2);
+    // c's next declaration reaches the router after the undeclare.
+    let fence = c.declare_subscriber("cnt-fence/x").await.unwrap();
+    until_routed(&a, "cnt-fence/x", &fence).await;
     within("the undeclared one no longer counted", async {
         while umr_bus::admin::subscriber_count(&a, &key).await.unwrap() != 1 {
             tokio::time::sleep(Duration::from_millis(20)).await;

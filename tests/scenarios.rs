@@ -8,6 +8,10 @@
 //! fall behind a faster sim, and a robot that reacts late can touch a wall (the in-process runs
 //! cannot lag, by construction).
 //!
+//! With umr-cli's feature `zenoh`, `alice_water_processes_on_zenoh` runs alice-water as
+//! processes on the Zenoh bus backend (`--backend zenoh`; scripts/ci-zenoh runs it); without
+//! it, a test checks that `--backend zenoh` is refused, naming the feature.
+//!
 //! Built as a test of the `umr-cli` package so that Cargo builds the `umr` binary first.
 //! `.config/nextest.toml` runs these one at a time (two would starve each other on 2 cores).
 

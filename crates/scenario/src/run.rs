@@ -767,14 +767,14 @@ mod tests {
     #[test]
     fn the_zenoh_backend_is_refused_clearly_where_it_is_not_built() {
         assert!(Backend::Tcp.check_built().is_ok());
-        match Backend::Zenoh.check_built() {
-            Ok(()) => assert!(umr_bus::ZENOH_BUILT),
-            Err(e) => {
-                assert!(!umr_bus::ZENOH_BUILT);
+        match (Backend::Zenoh.check_built(), umr_bus::ZENOH_BUILT) {
+            (Ok(()), true) => {}
+            (Err(e), false) => {
                 let text = e.to_string();
                 assert!(text.contains("`zenoh` feature"), "{text}");
                 assert!(text.contains("--features zenoh"), "{text}");
             }
+            (result, built) => panic!("zenoh built: {built}, but the check gave {result:?}"),
         }
     }
 }

@@ -109,9 +109,32 @@ fn check_alice_water(r: &serde_json::Value) {
     assert!(r["summary"]["km_driven"].as_f64().unwrap() > 0.05);
 }
 
+/// The expectation that Alice followed the robot live.
+fn followed(r: &serde_json::Value) -> &serde_json::Value {
+    r["expectations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["what"].as_str().unwrap().contains("followed"))
+        .expect("alice-water expects Alice to follow the robot live")
+}
+
 #[test]
 fn alice_water_processes() {
-    check_alice_water(&run("alice-water", Mode::Processes));
+    let r = run("alice-water", Mode::Processes);
+    check_alice_water(&r);
+    // She followed it on the Monitor feed: checked, and what she saw is in the report.
+    let e = followed(&r);
+    assert_eq!(
+        (e["ok"].as_bool(), e["checked"].as_bool()),
+        (Some(true), Some(true))
+    );
+    let f = &r["follows"][0];
+    assert_eq!(f["user"], "alice");
+    assert_eq!(f["robot"], "cobot1");
+    assert!(f["updates"].as_u64().unwrap() > 20, "{f}");
+    assert!(f["task_text_seen"].as_bool().unwrap(), "{f}");
+    assert!(f["seen_path_m"].as_f64().unwrap() > 20.0, "{f}");
 }
 
 /// The same run on the Zenoh backend: the launcher runs a Zenoh router in its process on a free
@@ -144,7 +167,14 @@ fn the_zenoh_backend_is_refused_where_it_is_not_built() {
 
 #[test]
 fn alice_water_in_process() {
-    check_alice_water(&run("alice-water", Mode::InProcess));
+    let r = run("alice-water", Mode::InProcess);
+    check_alice_water(&r);
+    let e = followed(&r);
+    assert_eq!(
+        (e["ok"].as_bool(), e["checked"].as_bool()),
+        (Some(true), Some(false))
+    );
+    assert_eq!(e["detail"], "not checked in process (no web interface)");
 }
 
 #[test]
@@ -163,6 +193,42 @@ fn in_process_runs_are_deterministic() {
 fn cancel_during_execution_in_process() {
     let r = run("cancel-executing", Mode::InProcess);
     assert_eq!(r["bookings"][0]["final"]["status"], "cancelled");
+}
+
+#[test]
+fn a_worn_battery_aborts_the_task_for_low_battery_and_the_robot_charges() {
+    let r = run("low-battery", Mode::InProcess);
+    let b = &r["bookings"][0];
+    assert_eq!(b["final"]["status"], "failed");
+    assert!(
+        b["final"]["outcome"]
+            .as_str()
+            .unwrap()
+            .starts_with("low battery"),
+        "{b}"
+    );
+    // It was under way when the charge gave out, then went to its dock and charged there.
+    let t = |v: &serde_json::Value| {
+        umr_interface::timefmt::parse_rfc3339(v.as_str().expect("a time")).expect("RFC 3339")
+    };
+    let ended = t(&b["final"]["actual_end"]);
+    let cobot1 = &r["robots"][0];
+    assert_eq!(cobot1["robot"], "cobot1");
+    let low = cobot1["min_battery"].as_f64().unwrap();
+    assert!(low < 0.15, "{cobot1}");
+    assert!(
+        cobot1["charging_from"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|c| t(c) >= ended),
+        "cobot1 went to charge once the task was aborted at {ended:?}: {cobot1}"
+    );
+    assert!(
+        cobot1["last_battery"].as_f64().unwrap() > low + 0.05,
+        "cobot1 charged on its dock: {cobot1}"
+    );
+    assert!(r["summary"]["km_driven"].as_f64().unwrap() > 0.05);
 }
 
 #[test]

@@ -16,6 +16,7 @@ use umr_msgs::{keys, SimTime};
 
 use crate::director::{Action, Director};
 use crate::file::Scenario;
+use crate::follow::{FollowLog, SseParser};
 use crate::http;
 use crate::record::{Ending, Recorder, Watch};
 use crate::report::{self, BookResult, FinalBooking, Report};
@@ -75,23 +76,47 @@ pub struct RunOptions {
     pub backend: Option<Backend>,
 }
 
-fn free_port() -> anyhow::Result<u16> {
-    Ok(TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
+/// Ports the kernel does not hand out for outgoing connections. A port picked from the
+/// ephemeral range (what binding port 0 gives) is free when picked but may be taken by one of
+/// the dozen agents' outgoing connections before the process meant to listen on it starts.
+fn unassigned_range() -> (u16, u16) {
+    let ephemeral = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range")
+        .ok()
+        .and_then(|s| {
+            let mut it = s.split_whitespace().map(|v| v.parse::<u16>().ok());
+            Some((it.next()??, it.next()??))
+        })
+        .unwrap_or((32768, 60999));
+    if ephemeral.0 > 12000 {
+        (10000, ephemeral.0 - 1)
+    } else {
+        (ephemeral.1.saturating_add(1).max(1024), 65535)
+    }
 }
 
-/// A port p such that p..p+n are all free now.
+/// A port p such that p..p+n are all free now, outside the ephemeral range.
 fn free_ports(n: usize) -> anyhow::Result<u16> {
-    for _ in 0..50 {
-        let base = free_port()?;
-        if base as usize + n >= 65535 {
-            continue;
-        }
+    let (lo, hi) = unassigned_range();
+    let span = (hi as u64).saturating_sub(lo as u64 + n as u64).max(1);
+    // Spread runs side by side over the range: the process id and the clock pick the start.
+    let seed = std::process::id() as u64 * 7919
+        + std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.subsec_nanos() as u64)
+            .unwrap_or(0);
+    for k in 0..200u64 {
+        let base = lo as u64 + (seed + k * 104_729) % span;
+        let base = base as u16;
         let ok = (0..n).all(|i| TcpListener::bind(("127.0.0.1", base + i as u16)).is_ok());
         if ok {
             return Ok(base);
         }
     }
-    bail!("could not find {n} consecutive free ports on 127.0.0.1")
+    bail!("could not find {n} consecutive free ports on 127.0.0.1 in {lo}..{hi}")
+}
+
+fn free_port() -> anyhow::Result<u16> {
+    free_ports(1)
 }
 
 /// The system's addresses for this run.
@@ -197,6 +222,9 @@ pub fn derived_config(
                     .to_string();
                 if let Some(b) = sc.robot_battery.get(&id) {
                     r.insert("battery".into(), (*b).into());
+                }
+                if let Some(c) = sc.robot_battery_capacity.get(&id) {
+                    r.insert("battery_capacity".into(), (*c).into());
                 }
             }
         }
@@ -401,7 +429,33 @@ async fn drive(
         client.login(u).await?;
     }
 
+    // The owners of the bookings followed live open the Monitor page's feed, each with a login
+    // of their own (as a second browser tab would).
+    let followers: std::collections::BTreeSet<String> = sc
+        .expects
+        .iter()
+        .filter(|x| x.followed_live)
+        .filter_map(|x| sc.bookings.iter().find(|b| b.label == x.booking))
+        .map(|b| b.user.clone())
+        .collect();
+    let (follow_tx, mut follow_rx) = tokio::sync::mpsc::channel::<Followed>(16_384);
+    let mut follow_logs: BTreeMap<String, FollowLog> = BTreeMap::new();
+    let mut follow_tasks = Vec::new();
+    for u in &followers {
+        follow_logs.insert(u.clone(), FollowLog::new(u));
+        follow_tasks.push(tokio::spawn(follow(
+            addr.web.clone(),
+            u.clone(),
+            follow_tx.clone(),
+        )));
+    }
+    drop(follow_tx);
+    let mut following = !followers.is_empty();
+    // When the bus brought each robot state (to tell how late the feed brought it).
+    let mut bus_states: std::collections::HashMap<(String, SimTime), Instant> = Default::default();
+
     let mut watch = Watch::default();
+    watch.truth = following.then(Default::default);
     let set_rtf = umr_msgs::SimCommand::SetRtf { rtf };
     match ask(&session, keys::SIM_CONTROL, umr_msgs::encode(&set_rtf)).await {
         Ok(r) => watch.log += &format!("start: rtf {rtf}: {r}\n"),
@@ -421,12 +475,44 @@ async fn drive(
         tokio::select! {
             item = samples.recv() => {
                 if let Some((key, payload)) = item {
+                    if following && key.ends_with("/state") {
+                        if let Ok(st) = umr_msgs::decode::<umr_msgs::RobotState>(&key, &payload) {
+                            if bus_states.len() > 50_000 {
+                                bus_states.retain(|_, at| at.elapsed() < Duration::from_secs(60));
+                            }
+                            bus_states.insert((st.robot, st.stamp), Instant::now());
+                        }
+                    }
                     if let Some(t) = watch.sample(now, &key, &payload, &mut director) {
                         now = t;
                         last_clock_wall = Instant::now();
                     }
                 }
             }
+            m = follow_rx.recv(), if following => match m {
+                Some(Followed::Connected { user }) => {
+                    if let Some(l) = follow_logs.get_mut(&user) {
+                        l.connects += 1;
+                    }
+                    watch.log += &format!("{} {user} opens the Monitor feed\n", fmt(now));
+                }
+                Some(Followed::Event { user, event, data }) => {
+                    let seen = follow_logs.get_mut(&user).and_then(|l| l.event(now, &event, &data));
+                    if let Some(s) = seen {
+                        // How long after the bus carried it, in simulated seconds.
+                        if let Some(at) = bus_states.get(&(s.robot.clone(), s.stamp)) {
+                            s.late_s = Some(at.elapsed().as_secs_f64() * rtf);
+                        }
+                    }
+                }
+                Some(Followed::Broke { user, why }) => {
+                    watch.log += &format!("{} {user}'s Monitor feed: {why}\n", fmt(now));
+                    if let Some(l) = follow_logs.get_mut(&user) {
+                        l.errors.push(format!("{}: {why}", fmt(now)));
+                    }
+                }
+                None => following = false,
+            },
             st = launcher.child.wait() => {
                 bail!("the launcher exited ({st:?}) during the run; its log ends:\n{}",
                     tail(&out.join("launch.log"), 20));
@@ -470,6 +556,15 @@ async fn drive(
     watch.log += &format!("{} end: {ended_why}\n", fmt(now));
     for s in subscribers {
         s.abort();
+    }
+    for t in follow_tasks {
+        t.abort();
+    }
+    for (u, l) in &follow_logs {
+        std::fs::write(
+            out.join(format!("followed-{u}.json")),
+            serde_json::to_vec_pretty(l)?,
+        )?;
     }
 
     // The final state of every booking, as their owners see it.
@@ -520,6 +615,8 @@ async fn drive(
         record: &watch.record,
         prompts_seen: director.prompts_seen,
         prompts_answered: director.prompts_answered,
+        follows: Some(&follow_logs),
+        truth: watch.truth.as_ref(),
     });
     report.ended = ended_why;
     report.rtf = rtf;
@@ -532,6 +629,76 @@ async fn drive(
 
 fn fmt(t: SimTime) -> String {
     umr_interface::timefmt::format_rfc3339(t)
+}
+
+/// What a user's Monitor feed brought.
+enum Followed {
+    Connected {
+        user: String,
+    },
+    Event {
+        user: String,
+        event: String,
+        data: String,
+    },
+    Broke {
+        user: String,
+        why: String,
+    },
+}
+
+/// A user with the Monitor page open: logs in, reads `/api/events` and passes on each event;
+/// opens it again (logging in again) when it breaks, as the page's `EventSource` does.
+async fn follow(web: String, user: String, tx: tokio::sync::mpsc::Sender<Followed>) {
+    loop {
+        let mut client = http::Client::new(&web);
+        let why = match client.login(&user).await {
+            Err(e) => e.to_string(),
+            Ok(()) => {
+                let token = client.token(&user).unwrap_or_default().to_string();
+                let (chunks_tx, mut chunks) = tokio::sync::mpsc::channel::<String>(1024);
+                let web2 = web.clone();
+                let reader = tokio::spawn(async move {
+                    http::stream(&web2, "/api/events", &token, &chunks_tx).await
+                });
+                let mut parser = SseParser::default();
+                let mut connected = false;
+                while let Some(chunk) = chunks.recv().await {
+                    if !connected {
+                        connected = true;
+                        let _ = tx.send(Followed::Connected { user: user.clone() }).await;
+                    }
+                    for (event, data) in parser.push(&chunk) {
+                        let ev = Followed::Event {
+                            user: user.clone(),
+                            event,
+                            data,
+                        };
+                        if tx.send(ev).await.is_err() {
+                            reader.abort();
+                            return;
+                        }
+                    }
+                }
+                match reader.await {
+                    Ok(Ok(())) => "the stream ended".to_string(),
+                    Ok(Err(e)) => e.to_string(),
+                    Err(e) => e.to_string(),
+                }
+            }
+        };
+        if tx
+            .send(Followed::Broke {
+                user: user.clone(),
+                why,
+            })
+            .await
+            .is_err()
+        {
+            return;
+        }
+        tokio::time::sleep(Duration::from_millis(500)).await;
+    }
 }
 
 async fn read_legs(session: &Session) -> anyhow::Result<Vec<NavLeg>> {
@@ -775,6 +942,24 @@ mod tests {
                 assert!(text.contains("--features zenoh"), "{text}");
             }
             (result, built) => panic!("zenoh built: {built}, but the check gave {result:?}"),
+        }
+    }
+
+    #[test]
+    fn ports_are_picked_free_and_outside_the_ephemeral_range() {
+        let (lo, hi) = unassigned_range();
+        assert!(lo >= 1024 && lo < hi, "{lo}..{hi}");
+        let base = free_ports(3).unwrap();
+        assert!((lo..=hi).contains(&base), "{base} outside {lo}..{hi}");
+        for i in 0..3 {
+            TcpListener::bind(("127.0.0.1", base + i)).expect("still free");
+        }
+        if let Ok(s) = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range") {
+            let v: Vec<u16> = s.split_whitespace().map(|x| x.parse().unwrap()).collect();
+            assert!(
+                base + 2 < v[0] || base > v[1],
+                "{base} in the ephemeral {v:?}"
+            );
         }
     }
 }

@@ -304,6 +304,41 @@ fn the_battery_drains_with_distance_and_time_and_charges_on_the_dock() {
 }
 
 #[test]
+fn a_worn_battery_drains_faster_than_a_new_one_driving_the_same() {
+    let mut c = config(&[("r1", "east"), ("r2", "start")]);
+    c.battery.drain_per_m = 0.01;
+    let mut w = World::new(&building(), c).unwrap();
+    w.set_battery_capacity("r2", 0.5).unwrap();
+    for r in ["r1", "r2"] {
+        w.set_battery(r, 0.8).unwrap();
+    }
+    // Both have about 1.75 m free ahead; drive 2 s at 0.5 m/s.
+    for _ in 0..20 {
+        for r in ["r1", "r2"] {
+            w.set_cmd_vel(r, &forward(0.5)).unwrap();
+        }
+        w.step(0.1);
+    }
+    let used = |r: &str| 0.8 - w.battery(r).unwrap().charge;
+    let (d1, d2) = (w.distance_m("r1").unwrap(), w.distance_m("r2").unwrap());
+    assert!(d1 > 0.8 && (d1 - d2).abs() < 0.05, "drove {d1} and {d2}");
+    assert!(
+        (used("r2") - 2.0 * used("r1")).abs() < 1e-3,
+        "{} vs {}",
+        used("r2"),
+        used("r1")
+    );
+    // A capacity the battery cannot have, and an unknown robot, are refused by name.
+    let err = w.set_battery_capacity("r1", 0.0).unwrap_err().to_string();
+    assert!(err.contains("battery_capacity"), "{err}");
+    assert!(w.set_battery_capacity("r1", f64::NAN).is_err());
+    assert!(matches!(
+        w.set_battery_capacity("r9", 0.5),
+        Err(SimError::UnknownRobot(_))
+    ));
+}
+
+#[test]
 fn an_empty_battery_stops_the_base() {
     let mut c = config(&[("r1", "east")]);
     c.battery.initial = 0.0;
@@ -556,6 +591,67 @@ fn wanderers_walk_between_locations() {
             locations: vec!["nowhere".into()],
         })
         .is_err());
+}
+
+#[test]
+fn wanderers_told_no_locations_keep_away_from_the_docks() {
+    let mut c = config(&[]);
+    c.people.pause_min_s = 0.2;
+    c.people.pause_max_s = 0.5;
+    let mut w = World::new(&building(), c).unwrap();
+    w.command(&SimCommand::AddWanderer {
+        id: "w".into(),
+        floor: 1,
+        locations: vec![],
+    })
+    .unwrap();
+    let mut nearest = f64::INFINITY;
+    for _ in 0..600 {
+        w.step(0.5);
+        let (_, x, y) = w.person_position("w").unwrap();
+        nearest = nearest.min((x - 1.0).hypot(y - 1.0));
+    }
+    // dock-1 is at (1, 1), in a corner away from every other location's way.
+    assert!(
+        nearest > 0.5,
+        "a wanderer came {nearest:.2} m from the dock"
+    );
+}
+
+#[test]
+fn a_person_squeezing_past_stays_clear_of_the_robot_until_past_it() {
+    let mut w = World::new(&building(), config(&[("r1", "by-table")])).unwrap();
+    // Walks straight at the robot standing at (3.5, 2.7) and stops right where it stands
+    // for a while (a wanderer's pause at a location the robot stands on).
+    w.command(&SimCommand::AddPerson {
+        id: "walker".into(),
+        floor: 1,
+        route: vec![
+            WalkPoint {
+                x: 3.5,
+                y: 5.5,
+                pause_s: 0.0,
+            },
+            WalkPoint {
+                x: 3.5,
+                y: 2.7,
+                pause_s: 8.0,
+            },
+            WalkPoint {
+                x: 3.5,
+                y: 0.5,
+                pause_s: 0.0,
+            },
+        ],
+        looped: false,
+        speed_m_s: Some(1.0),
+    })
+    .unwrap();
+    w.step(30.0);
+    let (_, _, y) = w.person_position("walker").unwrap();
+    assert!((y - 0.5).abs() < 1e-6, "the person got to the end: y {y}");
+    let out = w.drain_outputs();
+    assert!(collisions(&out).is_empty(), "{:?}", collisions(&out));
 }
 
 #[test]

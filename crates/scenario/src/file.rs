@@ -886,6 +886,18 @@ fn parse_status(s: &str) -> Result<umr_msgs::BookingStatus, String> {
     })
 }
 
+/// A scenario of `body` (entries after the header: start 18:35, end 19:30 on 2026-12-14, the
+/// default config), for the crate's unit tests.
+#[cfg(test)]
+pub(crate) fn test_scenario(body: &str) -> Scenario {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    let text = format!(
+        "name = \"t\"\nconfig = \"../config/default.toml\"\nstart = \"2026-12-14T18:35:00Z\"\n\
+         end = \"19:30\"\n{body}"
+    );
+    parse(&text, &dir.join("t.toml")).unwrap()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

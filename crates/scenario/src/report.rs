@@ -698,16 +698,8 @@ impl Report {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::path::Path;
 
-    fn scenario(body: &str) -> Scenario {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
-        let text = format!(
-            "name = \"t\"\nconfig = \"../config/default.toml\"\nstart = \"2026-12-14T18:35:00Z\"\n\
-             end = \"19:30\"\n{body}"
-        );
-        crate::file::parse(&text, &dir.join("t.toml")).unwrap()
-    }
+    use crate::file::test_scenario as scenario;
 
     const WATER: &str = r#"
 [[book]]

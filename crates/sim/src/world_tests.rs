@@ -467,29 +467,26 @@ fn bad_commands_are_refused_and_counted_and_the_world_goes_on() {
     assert!(w.robots[0].velocity.1.abs() < 1e-6);
 }
 
-#[test]
-fn people_walk_their_route_and_wait_for_a_robot_in_their_way() {
-    let mut w = World::new(&building(), config(&[("r1", "by-table")])).unwrap();
-    // Walks south along x = 3.5, straight at the robot standing at (3.5, 2.7).
+/// Adds a person walking `route` ((x, y, pause_s) on floor 1) once, at 1 m/s.
+fn add_walker(w: &mut World, id: &str, route: &[(f64, f64, f64)]) {
     w.command(&SimCommand::AddPerson {
-        id: "walker".into(),
+        id: id.into(),
         floor: 1,
-        route: vec![
-            WalkPoint {
-                x: 3.5,
-                y: 5.5,
-                pause_s: 0.0,
-            },
-            WalkPoint {
-                x: 3.5,
-                y: 0.5,
-                pause_s: 0.0,
-            },
-        ],
+        route: route
+            .iter()
+            .map(|&(x, y, pause_s)| WalkPoint { x, y, pause_s })
+            .collect(),
         looped: false,
         speed_m_s: Some(1.0),
     })
     .unwrap();
+}
+
+#[test]
+fn people_walk_their_route_and_wait_for_a_robot_in_their_way() {
+    let mut w = World::new(&building(), config(&[("r1", "by-table")])).unwrap();
+    // Walks south along x = 3.5, straight at the robot standing at (3.5, 2.7).
+    add_walker(&mut w, "walker", &[(3.5, 5.5, 0.0), (3.5, 0.5, 0.0)]);
     w.step(6.0);
     let (_, _, y) = w.person_position("walker").unwrap();
     let gap = y - 2.7;
@@ -535,25 +532,7 @@ fn a_person_who_walks_into_a_robot_is_a_collision() {
     let mut c = config(&[("r1", "by-table")]);
     c.people.yield_gap_m = 0.0;
     let mut w = World::new(&building(), c).unwrap();
-    w.command(&SimCommand::AddPerson {
-        id: "careless".into(),
-        floor: 1,
-        route: vec![
-            WalkPoint {
-                x: 3.5,
-                y: 5.5,
-                pause_s: 0.0,
-            },
-            WalkPoint {
-                x: 3.5,
-                y: 0.5,
-                pause_s: 0.0,
-            },
-        ],
-        looped: false,
-        speed_m_s: Some(1.0),
-    })
-    .unwrap();
+    add_walker(&mut w, "careless", &[(3.5, 5.5, 0.0), (3.5, 0.5, 0.0)]);
     w.step(4.0);
     let out = w.drain_outputs();
     let hits = collisions(&out);
@@ -623,30 +602,11 @@ fn a_person_squeezing_past_stays_clear_of_the_robot_until_past_it() {
     let mut w = World::new(&building(), config(&[("r1", "by-table")])).unwrap();
     // Walks straight at the robot standing at (3.5, 2.7) and stops right where it stands
     // for a while (a wanderer's pause at a location the robot stands on).
-    w.command(&SimCommand::AddPerson {
-        id: "walker".into(),
-        floor: 1,
-        route: vec![
-            WalkPoint {
-                x: 3.5,
-                y: 5.5,
-                pause_s: 0.0,
-            },
-            WalkPoint {
-                x: 3.5,
-                y: 2.7,
-                pause_s: 8.0,
-            },
-            WalkPoint {
-                x: 3.5,
-                y: 0.5,
-                pause_s: 0.0,
-            },
-        ],
-        looped: false,
-        speed_m_s: Some(1.0),
-    })
-    .unwrap();
+    add_walker(
+        &mut w,
+        "walker",
+        &[(3.5, 5.5, 0.0), (3.5, 2.7, 8.0), (3.5, 0.5, 0.0)],
+    );
     w.step(30.0);
     let (_, _, y) = w.person_position("walker").unwrap();
     assert!((y - 0.5).abs() < 1e-6, "the person got to the end: y {y}");

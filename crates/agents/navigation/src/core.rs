@@ -218,6 +218,31 @@ impl NavCore {
         );
     }
 
+    /// Ends goal `id` as blocked at `here`, with why.
+    fn end_blocked(
+        &mut self,
+        out: &mut Outputs,
+        id: u64,
+        now: SimTime,
+        floor: i32,
+        here: Point,
+        detail: String,
+    ) {
+        out.log(tracing::Level::WARN, format!("goal {id}: {detail}"));
+        self.mode = Mode::Idle;
+        self.status(
+            out,
+            id,
+            now,
+            NavState::Blocked {
+                floor,
+                x: here.x,
+                y: here.y,
+                detail,
+            },
+        );
+    }
+
     fn on_odom(&mut self, odom: Odometry) {
         match (&mut self.filter, &self.odom) {
             (None, _) => {
@@ -521,7 +546,7 @@ impl NavCore {
                 let m = to_parent(map_from_odom, p);
                 field.distance(m.x, m.y) < 0.15
             });
-        let local: Vec<LocalPoint> = self
+        let mut local: Vec<LocalPoint> = self
             .memory
             .points()
             .iter()
@@ -536,7 +561,6 @@ impl NavCore {
             .collect();
         // The map's outline around the robot, placed by the pose estimate: the walls and
         // furniture beside and behind it, and those too near for the camera.
-        let mut local = local;
         if let Some(o) = site.outline(floor) {
             o.near(point(est.pose), OUTLINE_RANGE_M, |m| {
                 let l = to_local(est.pose, m);
@@ -661,18 +685,7 @@ impl NavCore {
         if floor != run.floor {
             let id = run.goal_id;
             let detail = format!("the robot left floor {} for floor {floor}", run.floor);
-            self.mode = Mode::Idle;
-            self.status(
-                out,
-                id,
-                now,
-                NavState::Blocked {
-                    floor,
-                    x: here.x,
-                    y: here.y,
-                    detail,
-                },
-            );
+            self.end_blocked(out, id, now, floor, here, detail);
             return None;
         }
         let t = run.follower.track(here, self.cfg.lookahead_m);
@@ -780,19 +793,7 @@ impl NavCore {
                 "no progress for {:.0} s although a way was planned",
                 now.secs_since(run.moved_at)
             );
-            out.log(tracing::Level::WARN, format!("goal {id}: {detail}"));
-            self.mode = Mode::Idle;
-            self.status(
-                out,
-                id,
-                now,
-                NavState::Blocked {
-                    floor,
-                    x: here.x,
-                    y: here.y,
-                    detail,
-                },
-            );
+            self.end_blocked(out, id, now, floor, here, detail);
             return None;
         }
         if to_goal > self.cfg.arrive_tolerance_m
@@ -980,19 +981,7 @@ impl NavCore {
                         "path blocked{what}, no way through for {:.0} s: {why}",
                         now.secs_since(since)
                     );
-                    out.log(tracing::Level::WARN, format!("goal {id}: {detail}"));
-                    self.mode = Mode::Idle;
-                    self.status(
-                        out,
-                        id,
-                        now,
-                        NavState::Blocked {
-                            floor,
-                            x: here.x,
-                            y: here.y,
-                            detail,
-                        },
-                    );
+                    self.end_blocked(out, id, now, floor, here, detail);
                     return None;
                 }
                 // Wait, and look again in `retry_s`.

@@ -239,62 +239,74 @@ fn what_went_while_too_near_to_see_is_looked_at_again() {
     assert_eq!(t.score.collisions, 0, "hit {:?}", t.score.hit_at);
 }
 
-/// A robot held where it is (wheels slipping, or a person holding it) while its way looks
-/// free: replanning finds the same path every time, so after `blocked.stuck_s` without
-/// progress the goal ends blocked instead of replanning until the behaviour planner's leg
-/// timeout.
-#[test]
-fn a_robot_that_cannot_move_gives_up_after_stuck_s() {
-    use umr_agent::{Core, Input, Outputs};
-    use umr_msgs::{encode, keys, NavStatus, Odometry, Scan, SimTime};
-    let b = office_floor_7();
-    let mut cfg = NavConfig::default();
-    cfg.blocked.stuck_s = 30.0;
-    let s = site(&b, &cfg);
-    let at = b.location("7001").unwrap().pose;
-    let mut core = umr_navigation::NavCore::new("cobot1", s, cfg);
-    let mut out = Outputs::new();
-    let t0 = SimTime(1_000_000);
-    core.handle(t0, Input::Start, &mut out);
-    let odom = |now: SimTime| Odometry {
-        stamp: now,
-        floor: 7,
-        pose: Pose {
-            x: at.x,
-            y: at.y,
-            theta: at.theta,
-        },
-        velocity: Twist::default(),
-    };
-    let msg = |key: String, payload: Vec<u8>| Input::Message { key, payload };
-    core.handle(
-        t0,
-        msg(keys::robot_odom("cobot1"), encode(&odom(t0))),
-        &mut out,
-    );
-    core.handle(
-        t0,
-        msg(
-            keys::robot_nav_goal("cobot1"),
-            encode(&umr_msgs::NavCommand::Go {
-                goal_id: 1,
-                target: go("7010"),
-                max_speed: None,
-            }),
-        ),
-        &mut out,
-    );
-    let mut ended: Option<(f64, NavState)> = None;
-    let mut moving_cmds = 0;
-    for k in 1..=1200 {
-        let now = t0.plus_secs(k as f64 * 0.1);
-        let mut out = Outputs::new();
-        core.handle(
-            now,
-            msg(keys::robot_odom("cobot1"), encode(&odom(now))),
+/// A navigation core fed by hand: robot cobot1 held at `pose` on floor 7 (its odometry never
+/// moves, its camera sees nothing), 10 steps a second from `t0`.
+struct Held {
+    core: umr_navigation::NavCore,
+    pose: Pose,
+    t0: umr_msgs::SimTime,
+}
+
+impl Held {
+    fn new(cfg: NavConfig, pose: Pose, goal: NavTarget) -> Held {
+        use umr_agent::Core;
+        let s = site(&office_floor_7(), &cfg);
+        let mut h = Held {
+            core: umr_navigation::NavCore::new("cobot1", s, cfg),
+            pose,
+            t0: umr_msgs::SimTime(1_000_000),
+        };
+        let mut out = umr_agent::Outputs::new();
+        h.core.handle(h.t0, umr_agent::Input::Start, &mut out);
+        h.odom(h.t0, &mut out);
+        let go = umr_msgs::NavCommand::Go {
+            goal_id: 1,
+            target: goal,
+            max_speed: None,
+        };
+        h.feed(
+            h.t0,
+            umr_msgs::keys::robot_nav_goal("cobot1"),
+            &go,
             &mut out,
         );
-        let scan = Scan {
+        h
+    }
+
+    fn feed<T: serde::Serialize>(
+        &mut self,
+        now: umr_msgs::SimTime,
+        key: String,
+        msg: &T,
+        out: &mut umr_agent::Outputs,
+    ) {
+        use umr_agent::Core;
+        let payload = umr_msgs::encode(msg);
+        self.core
+            .handle(now, umr_agent::Input::Message { key, payload }, out);
+    }
+
+    fn odom(&mut self, now: umr_msgs::SimTime, out: &mut umr_agent::Outputs) {
+        let odom = umr_msgs::Odometry {
+            stamp: now,
+            floor: 7,
+            pose: self.pose,
+            velocity: Twist::default(),
+        };
+        self.feed(now, umr_msgs::keys::robot_odom("cobot1"), &odom, out);
+    }
+
+    /// Step `k` (at `t0 + k/10 s`): odometry and an empty scan, after whatever `before` feeds.
+    fn step(
+        &mut self,
+        k: u64,
+        before: impl FnOnce(&mut Held, umr_msgs::SimTime, &mut umr_agent::Outputs),
+    ) -> umr_agent::Outputs {
+        let now = self.t0.plus_secs(k as f64 * 0.1);
+        let mut out = umr_agent::Outputs::new();
+        before(self, now, &mut out);
+        self.odom(now, &mut out);
+        let scan = umr_msgs::Scan {
             stamp: now,
             angle_min: -0.5,
             angle_step: 1.0 / 63.0,
@@ -302,22 +314,59 @@ fn a_robot_that_cannot_move_gives_up_after_stuck_s() {
             range_max_m: 4.0,
             ranges: vec![None; 64],
         };
-        core.handle(
-            now,
-            msg(keys::robot_scan("cobot1"), encode(&scan)),
-            &mut out,
-        );
-        moving_cmds += out
-            .published::<umr_msgs::CmdVel>(&keys::robot_cmd_vel("cobot1"))
+        self.feed(now, umr_msgs::keys::robot_scan("cobot1"), &scan, &mut out);
+        out
+    }
+
+    /// The velocities commanded in `out`, map frame.
+    fn commands(&self, out: &umr_agent::Outputs) -> Vec<(f64, f64)> {
+        let (s, c) = self.pose.theta.sin_cos();
+        out.published::<umr_msgs::CmdVel>(&umr_msgs::keys::robot_cmd_vel("cobot1"))
             .iter()
-            .filter(|c| c.twist.vx.hypot(c.twist.vy) > 0.01)
+            .map(|m| {
+                (
+                    c * m.twist.vx - s * m.twist.vy,
+                    s * m.twist.vx + c * m.twist.vy,
+                )
+            })
+            .collect()
+    }
+}
+
+fn pose_of(b: &Building, name: &str) -> Pose {
+    let at = b.location(name).unwrap().pose;
+    Pose {
+        x: at.x,
+        y: at.y,
+        theta: at.theta,
+    }
+}
+
+/// A robot held where it is (wheels slipping, or a person holding it) while its way looks
+/// free: replanning finds the same path every time, so after `blocked.stuck_s` without
+/// progress the goal ends blocked instead of replanning until the behaviour planner's leg
+/// timeout.
+#[test]
+fn a_robot_that_cannot_move_gives_up_after_stuck_s() {
+    use umr_msgs::{keys, NavStatus};
+    let mut cfg = NavConfig::default();
+    cfg.blocked.stuck_s = 30.0;
+    let mut h = Held::new(cfg, pose_of(&office_floor_7(), "7001"), go("7010"));
+    let mut ended: Option<(f64, NavState)> = None;
+    let mut moving_cmds = 0;
+    for k in 1..=1200 {
+        let out = h.step(k, |_, _, _| {});
+        moving_cmds += h
+            .commands(&out)
+            .iter()
+            .filter(|c| c.0.hypot(c.1) > 0.01)
             .count();
         if let Some(st) = out
             .published::<NavStatus>(&keys::robot_nav_status("cobot1"))
             .into_iter()
             .find(|st| !matches!(st.state, NavState::Progress { .. }))
         {
-            ended = Some((now.secs_since(t0), st.state));
+            ended = Some((k as f64 * 0.1, st.state));
             break;
         }
     }
@@ -340,58 +389,12 @@ fn drive_with_other_robot(
     theta: Option<f64>,
     secs: f64,
 ) -> (Vec<(f64, f64)>, (f64, f64)) {
-    use umr_agent::{Core, Input, Outputs};
-    use umr_msgs::{encode, keys, Localization, Odometry, Scan, SimTime};
-    let b = office_floor_7();
-    let cfg = NavConfig::default();
-    let s = site(&b, &cfg);
-    let at = b.location("7001").unwrap().pose;
-    let pose = Pose {
-        x: at.x,
-        y: at.y,
-        theta: theta.unwrap_or(at.theta),
-    };
-    let mut core = umr_navigation::NavCore::new("cobot1", s, cfg);
-    let t0 = SimTime(1_000_000);
-    let msg = |key: String, payload: Vec<u8>| Input::Message { key, payload };
-    let mut out = Outputs::new();
-    core.handle(t0, Input::Start, &mut out);
-    let odom = |now: SimTime| Odometry {
-        stamp: now,
-        floor: 7,
-        pose,
-        velocity: Twist::default(),
-    };
-    let scan = |now: SimTime| Scan {
-        stamp: now,
-        angle_min: -0.5,
-        angle_step: 1.0 / 63.0,
-        range_min_m: 0.5,
-        range_max_m: 4.0,
-        ranges: vec![None; 64],
-    };
-    core.handle(
-        t0,
-        msg(keys::robot_odom("cobot1"), encode(&odom(t0))),
-        &mut out,
-    );
-    let goal = umr_msgs::NavCommand::Go {
-        goal_id: 1,
-        target: go("7010"),
-        max_speed: None,
-    };
-    core.handle(
-        t0,
-        msg(keys::robot_nav_goal("cobot1"), encode(&goal)),
-        &mut out,
-    );
-    let mut out = Outputs::new();
-    core.handle(
-        t0,
-        msg(keys::robot_scan("cobot1"), encode(&scan(t0))),
-        &mut out,
-    );
-    let loc = out
+    use umr_msgs::{keys, Localization};
+    let mut pose = pose_of(&office_floor_7(), "7001");
+    pose.theta = theta.unwrap_or(pose.theta);
+    let mut h = Held::new(NavConfig::default(), pose, go("7010"));
+    let loc = h
+        .step(0, |_, _, _| {})
         .published::<Localization>(&keys::robot_localization("cobot1"))
         .pop()
         .expect("a localization");
@@ -403,46 +406,25 @@ fn drive_with_other_robot(
     let d = (next[0] - pose.x).hypot(next[1] - pose.y);
     let u = ((next[0] - pose.x) / d, (next[1] - pose.y) / d);
     let mut cmds = Vec::new();
-    let steps = (secs * 10.0) as u64;
-    for k in 1..=steps {
-        let now = t0.plus_secs(k as f64 * 0.1);
-        let mut out = Outputs::new();
-        if other {
-            let l = Localization {
-                stamp: now,
-                floor: 7,
-                pose: Pose {
-                    x: pose.x + 0.55 * u.0,
-                    y: pose.y + 0.55 * u.1,
-                    theta: 0.0,
-                },
-                std_xy_m: 0.03,
-                std_theta_rad: 0.01,
-                path: Vec::new(),
-            };
-            core.handle(
-                now,
-                msg(keys::robot_localization("cobot2"), encode(&l)),
-                &mut out,
-            );
-        }
-        core.handle(
-            now,
-            msg(keys::robot_odom("cobot1"), encode(&odom(now))),
-            &mut out,
-        );
-        core.handle(
-            now,
-            msg(keys::robot_scan("cobot1"), encode(&scan(now))),
-            &mut out,
-        );
-        for c in out.published::<umr_msgs::CmdVel>(&keys::robot_cmd_vel("cobot1")) {
-            let (s, c2) = pose.theta.sin_cos();
-            cmds.push((
-                c2 * c.twist.vx - s * c.twist.vy,
-                s * c.twist.vx + c2 * c.twist.vy,
-            ));
-        }
+    for k in 1..=(secs * 10.0) as u64 {
+        let out = h.step(k, |h, now, out| {
+            if other {
+                let l = Localization {
+                    stamp: now,
+                    floor: 7,
+                    pose: Pose {
+                        x: pose.x + 0.55 * u.0,
+                        y: pose.y + 0.55 * u.1,
+                        theta: 0.0,
+                    },
+                    std_xy_m: 0.03,
+                    std_theta_rad: 0.01,
+                    path: Vec::new(),
+                };
+                h.feed(now, keys::robot_localization("cobot2"), &l, out);
+            }
+        });
+        cmds.extend(h.commands(&out));
     }
     (cmds, u)
 }

@@ -303,16 +303,8 @@ pub async fn run(sc: Scenario, opts: RunOptions) -> anyhow::Result<Report> {
         .stdout(log.try_clone()?)
         .stderr(log)
         .kill_on_drop(true);
-    #[cfg(target_os = "linux")]
-    unsafe {
-        // The launcher (and through it every agent) goes when we go.
-        cmd.pre_exec(|| {
-            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            Ok(())
-        });
-    }
+    // The launcher (and through it every agent) goes when we go.
+    umr_launch::child::dies_with_parent(cmd.as_std_mut());
     let child = cmd
         .spawn()
         .with_context(|| format!("cannot start {}", opts.umr.display()))?;

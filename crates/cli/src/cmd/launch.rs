@@ -200,16 +200,8 @@ fn spawn(
         .stdout(log.try_clone()?)
         .stderr(log)
         .kill_on_drop(true);
-    #[cfg(target_os = "linux")]
-    unsafe {
-        // No orphans: the kernel sends SIGTERM to the child when the launcher dies.
-        cmd.pre_exec(|| {
-            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            Ok(())
-        });
-    }
+    // No orphans: the child goes when we go.
+    umr_launch::child::dies_with_parent(cmd.as_std_mut());
     cmd.spawn()
         .with_context(|| format!("cannot start {}", spec.label()))
 }

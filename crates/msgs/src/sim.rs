@@ -112,6 +112,11 @@ pub enum SimCommand {
     SetRtf {
         rtf: f64,
     },
+    /// Set a robot's battery charge (0..=1): a battery that gives out, or a fresh one.
+    SetBattery {
+        robot: String,
+        charge: f64,
+    },
 }
 
 fn default_obstacle_height_m() -> f64 {
@@ -176,6 +181,14 @@ impl Validate for SimCommand {
             }
             SimCommand::AddWanderer { id: i, .. } => id("person id", i),
             SimCommand::SetDoor { .. } => Ok(()),
+            SimCommand::SetBattery { robot, charge } => {
+                id("robot id", robot)?;
+                finite("charge", *charge)?;
+                if !(0.0..=1.0).contains(charge) {
+                    return Err(format!("charge must be within 0..=1, got {charge}"));
+                }
+                Ok(())
+            }
             SimCommand::SetRtf { rtf } => {
                 finite("rtf", *rtf)?;
                 if !(0.0..=100_000.0).contains(rtf) {

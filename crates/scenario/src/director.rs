@@ -68,6 +68,8 @@ pub struct Director {
     next: usize,
     /// Events waiting for a booking to reach a status.
     waiting: Vec<(String, BookingStatus, f64, Ev)>,
+    /// Events waiting for a robot to start a task: (robot, not before, delay, event).
+    on_task: Vec<(String, SimTime, f64, Ev)>,
     /// Button presses people will make.
     presses: Vec<(SimTime, String, UiPress)>,
     poses: HashMap<String, (i32, f64, f64)>,
@@ -84,6 +86,7 @@ impl Director {
     pub fn new(scenario: Scenario) -> Director {
         let mut timed = Vec::new();
         let mut waiting = Vec::new();
+        let mut on_task = Vec::new();
         let mut put = |when: &When, ev: Ev| match when {
             When::At(t) => timed.push((*t, ev)),
             When::OnStatus {
@@ -91,6 +94,11 @@ impl Director {
                 status,
                 delay_s,
             } => waiting.push((booking.clone(), *status, *delay_s, ev)),
+            When::OnTask {
+                robot,
+                not_before,
+                delay_s,
+            } => on_task.push((robot.clone(), *not_before, *delay_s, ev)),
         };
         for (i, b) in scenario.bookings.iter().enumerate() {
             put(&When::At(b.at), Ev::Book(i));
@@ -111,6 +119,7 @@ impl Director {
             timed,
             next: 0,
             waiting,
+            on_task,
             presses: Vec::new(),
             poses: HashMap::new(),
             robot_booking: HashMap::new(),
@@ -131,7 +140,21 @@ impl Director {
                 self.poses.insert(robot, (floor, x, y));
             }
             Observation::RobotBooking { robot, booking_id } => {
-                self.robot_booking.insert(robot, booking_id);
+                let before = self.robot_booking.insert(robot.clone(), booking_id);
+                let started = booking_id.is_some() && before.flatten() != booking_id;
+                if started {
+                    let mut i = 0;
+                    while i < self.on_task.len() {
+                        let (r, not_before, delay, _) = &self.on_task[i];
+                        if *r == robot && now >= *not_before {
+                            let at = now.plus_secs(*delay);
+                            let (_, _, _, e) = self.on_task.remove(i);
+                            self.insert_timed(at, e);
+                        } else {
+                            i += 1;
+                        }
+                    }
+                }
             }
             Observation::Booked { index, booking_id } => {
                 let label = self.scenario.bookings[index].label.clone();
@@ -431,5 +454,40 @@ ignore = true
             },
         );
         assert!(d.poll(t("2026-12-14T18:50:00Z")).is_empty());
+    }
+
+    #[test]
+    fn an_event_on_a_robots_task_fires_once_at_its_first_task_after_the_time() {
+        let mut d = Director::new(scenario(
+            "[[sim]]\non_task_of = \"cobot2\"\nnot_before = \"18:40\"\nafter_s = 30\n\
+             command = { command = \"set_battery\", robot = \"cobot2\", charge = 0.12 }\n",
+        ));
+        let busy = |d: &mut Director, at: &str, robot: &str, id: Option<u64>| {
+            d.observe(
+                t(at),
+                Observation::RobotBooking {
+                    robot: robot.into(),
+                    booking_id: id,
+                },
+            )
+        };
+        // A task before the time, and another robot's task after it, do not count.
+        busy(&mut d, "2026-12-14T18:38:00Z", "cobot2", Some(1));
+        busy(&mut d, "2026-12-14T18:41:00Z", "cobot1", Some(2));
+        // Still on the task begun before the time: not a new task.
+        busy(&mut d, "2026-12-14T18:41:00Z", "cobot2", Some(1));
+        assert!(d.poll(t("2026-12-14T18:50:00Z")).is_empty());
+        busy(&mut d, "2026-12-14T18:51:00Z", "cobot2", None);
+        busy(&mut d, "2026-12-14T18:52:00Z", "cobot2", Some(3));
+        assert!(d.poll(t("2026-12-14T18:52:29Z")).is_empty());
+        let set = Action::Sim(SimCommand::SetBattery {
+            robot: "cobot2".into(),
+            charge: 0.12,
+        });
+        assert_eq!(d.poll(t("2026-12-14T18:52:30Z")), vec![set]);
+        // Once only.
+        busy(&mut d, "2026-12-14T18:55:00Z", "cobot2", None);
+        busy(&mut d, "2026-12-14T18:56:00Z", "cobot2", Some(4));
+        assert!(d.poll(t("2026-12-14T19:00:00Z")).is_empty());
     }
 }

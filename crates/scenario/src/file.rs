@@ -152,6 +152,11 @@ struct RawSim {
     at: Option<String>,
     #[serde(default)]
     after_s: Option<f64>,
+    /// When this robot starts a task (at `not_before` or later), plus `after_s`.
+    #[serde(default)]
+    on_task_of: Option<String>,
+    #[serde(default)]
+    not_before: Option<String>,
     command: toml::Table,
 }
 
@@ -247,6 +252,13 @@ pub enum When {
     OnStatus {
         booking: String,
         status: umr_msgs::BookingStatus,
+        delay_s: f64,
+    },
+    /// When the robot starts a task, the first time at `not_before` or later, plus a delay
+    /// (whichever booking it is: a condition that arises on a robot at work).
+    OnTask {
+        robot: String,
+        not_before: SimTime,
         delay_s: f64,
     },
 }
@@ -719,6 +731,45 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
                 continue;
             }
         };
+        if let Some(robot) = &s.on_task_of {
+            if !robots.contains(robot) {
+                p.push(format!(
+                    "{what}.on_task_of: no robot {robot:?} in the config"
+                ));
+                continue;
+            }
+            if s.at.is_some() {
+                p.push(format!(
+                    "{what}: give either `on_task_of` (with `not_before`, `after_s`) or `at`"
+                ));
+                continue;
+            }
+            let not_before = match &s.not_before {
+                Some(t) => match clock(&format!("{what}.not_before"), t, &mut p) {
+                    Some(t) => t,
+                    None => continue,
+                },
+                None => start,
+            };
+            let delay_s = s.after_s.unwrap_or(0.0);
+            if !(delay_s.is_finite() && delay_s >= 0.0) {
+                p.push(format!("{what}.after_s must be >= 0, got {delay_s}"));
+                continue;
+            }
+            sim.push(SimEvent {
+                when: When::OnTask {
+                    robot: robot.clone(),
+                    not_before,
+                    delay_s,
+                },
+                command,
+            });
+            continue;
+        }
+        if s.not_before.is_some() {
+            p.push(format!("{what}.not_before goes with `on_task_of`"));
+            continue;
+        }
         if let Some(w) = when(&what, &s.at, s.after_s, None, &mut p) {
             sim.push(SimEvent { when: w, command });
         }
@@ -933,6 +984,41 @@ mod tests {
             "robots.cobot2.battery_capacity must be within 0.01..=1",
             "robots.cobot1.battery_capacity must be within 0.01..=1",
             "expect[0] (*).followed_live: name one booking's label",
+        ] {
+            assert!(err.contains(want), "{want:?} missing from {err}");
+        }
+    }
+
+    #[test]
+    fn a_sim_event_on_a_robots_task_is_read_and_checked() {
+        let sc = parse_body(&format!(
+            "{VISIT}[[sim]]\non_task_of = \"cobot2\"\nnot_before = \"18:40\"\nafter_s = 30\n\
+             command = {{ command = \"set_battery\", robot = \"cobot2\", charge = 0.12 }}\n"
+        ))
+        .unwrap();
+        assert_eq!(
+            sc.sim[0].when,
+            When::OnTask {
+                robot: "cobot2".into(),
+                not_before: umr_interface::timefmt::parse_rfc3339("2026-12-14T18:40:00Z").unwrap(),
+                delay_s: 30.0,
+            }
+        );
+        let err = parse_body(&format!(
+            "{VISIT}[[sim]]\non_task_of = \"cobot9\"\n\
+             command = {{ command = \"set_battery\", robot = \"cobot2\", charge = 0.12 }}\n\
+             [[sim]]\non_task_of = \"cobot1\"\nat = \"18:50\"\n\
+             command = {{ command = \"set_battery\", robot = \"cobot1\", charge = 0.12 }}\n\
+             [[sim]]\nat = \"18:50\"\nnot_before = \"18:40\"\n\
+             command = {{ command = \"set_battery\", robot = \"cobot1\", charge = 2 }}\n"
+        ))
+        .unwrap_err()
+        .to_string();
+        for want in [
+            "sim[0].on_task_of: no robot \"cobot9\" in the config",
+            "sim[1]: give either `on_task_of`",
+            "sim[2].command: ",
+            "charge must be within 0..=1",
         ] {
             assert!(err.contains(want), "{want:?} missing from {err}");
         }

@@ -3,6 +3,11 @@
 //! (once, then stands at its end — in the way, if the scenario wants — or round and round);
 //! a wanderer is given a new leg to a random location by the world whenever its queue runs
 //! out and its pause is over.
+//!
+//! A person held up by a robot first tries to get round it, as people do: pass beside it
+//! where there is room, else step aside or back and let it by (the world finds such a way
+//! round, [`Walker::detour`] takes it). Only after a few tries, and only past a robot that
+//! stands still, does the person squeeze past it.
 
 use std::collections::VecDeque;
 
@@ -45,10 +50,23 @@ pub struct Walker {
     pub waited_s: f64,
     /// After waiting too long, the person squeezes past until this simulated second.
     pub squeeze_until_s: f64,
+    /// How many points at the front of the queue are a way round a robot, not the person's
+    /// own.
+    pub detour: usize,
+    /// Ways round a robot taken since the person last reached a point of its own.
+    pub tries: u32,
+    /// Stepped aside or back from this spot, the person stays there while a robot is near it,
+    /// until the given simulated second at most.
+    pub yield_spot: Option<(f64, f64, f64)>,
 }
 
-/// A person waits this long for a robot in the way, then squeezes past it (a robot that keeps
-/// standing in a doorway would otherwise hold them, and itself, for ever).
+/// A person held up this long by a robot looks for a way round it.
+pub const DETOUR_AFTER_S: f64 = 1.5;
+/// Ways round a robot a person tries before squeezing past it.
+pub const MAX_TRIES: u32 = 2;
+/// After its tries, a person waits this long for a robot standing in the way, then squeezes
+/// past it (a robot that keeps standing in a doorway would otherwise hold them, and itself,
+/// for ever).
 pub const MAX_WAIT_S: f64 = 6.0;
 /// How long squeezing past lasts.
 pub const SQUEEZE_S: f64 = 3.0;
@@ -63,6 +81,39 @@ impl Walker {
             pause_until_s: 0.0,
             waited_s: 0.0,
             squeeze_until_s: 0.0,
+            detour: 0,
+            tries: 0,
+            yield_spot: None,
+        }
+    }
+
+    /// Whether the person, held up, should look for a way round the robot now.
+    pub fn wants_detour(&self) -> bool {
+        self.waited_s >= DETOUR_AFTER_S && self.tries < MAX_TRIES
+    }
+
+    /// Takes a way round a robot instead of what is left of an earlier one: drops the first
+    /// `drop` of the person's own points (those the robot stands on) and walks `points` first; `yield_spot` is where the person stepped away
+    /// from to let a robot by (see [`Walker::yield_spot`]). With no `points` (no way round
+    /// now) this still counts as a try, and the person waits on before trying again.
+    pub fn detour(
+        &mut self,
+        drop: usize,
+        points: Vec<WalkPoint>,
+        yield_spot: Option<(f64, f64, f64)>,
+    ) {
+        self.tries += 1;
+        self.waited_s = 0.0;
+        if points.is_empty() {
+            return;
+        }
+        self.yield_spot = yield_spot;
+        for _ in 0..(self.detour + drop).min(self.queue.len()) {
+            self.queue.pop_front();
+        }
+        self.detour = points.len();
+        for p in points.into_iter().rev() {
+            self.queue.push_front(p);
         }
     }
 
@@ -77,14 +128,16 @@ impl Walker {
         (d > 1e-9).then(|| (dx / d, dy / d))
     }
 
-    /// Walks for `dt_s` unless paused or `blocked`. Reaching a point starts its pause.
-    pub fn advance(&mut self, now_s: f64, dt_s: f64, blocked: bool) {
+    /// Walks for `dt_s` unless paused or `blocked`; a person who has tried every way round
+    /// may squeeze past when `may_squeeze` (the robot in the way stands still). Reaching a
+    /// point starts its pause.
+    pub fn advance(&mut self, now_s: f64, dt_s: f64, blocked: bool, may_squeeze: bool) {
         if now_s < self.pause_until_s {
             return;
         }
         if blocked && now_s >= self.squeeze_until_s {
             self.waited_s += dt_s;
-            if self.waited_s < MAX_WAIT_S {
+            if self.tries < MAX_TRIES || self.waited_s < MAX_WAIT_S || !may_squeeze {
                 return;
             }
             self.waited_s = 0.0;
@@ -105,6 +158,14 @@ impl Walker {
             self.y = p.y;
             budget -= d;
             self.queue.pop_front();
+            if self.detour > 0 {
+                self.detour -= 1;
+            } else {
+                self.tries = 0;
+            }
+            if self.detour == 0 {
+                self.yield_spot = None;
+            }
             if p.pause_s > 0.0 {
                 self.pause_until_s = now_s + p.pause_s;
                 return;
@@ -131,16 +192,72 @@ mod tests {
         let mut w = Walker::new(0.0, 0.0, 1.0);
         w.queue.push_back(wp(10.0, 0.0, 0.0));
         let mut t = 0.0;
-        while t < MAX_WAIT_S - 0.5 {
-            w.advance(t, 0.1, true);
+        // Every way round is tried first: until then the person waits (and looks for one).
+        for _ in 0..MAX_TRIES {
+            while !w.wants_detour() {
+                w.advance(t, 0.1, true, true);
+                t += 0.1;
+            }
+            assert_eq!(w.x, 0.0, "waits for a way round");
+            w.detour(0, Vec::new(), None);
+        }
+        assert!(!w.wants_detour());
+        let tried = t;
+        while t < tried + MAX_WAIT_S - 0.5 {
+            w.advance(t, 0.1, true, true);
             t += 0.1;
         }
         assert_eq!(w.x, 0.0, "waits at first");
         for _ in 0..20 {
-            w.advance(t, 0.1, true);
+            w.advance(t, 0.1, true, true);
             t += 0.1;
         }
         assert!(w.x > 0.5, "then walks on: {}", w.x);
+    }
+
+    #[test]
+    fn a_person_never_squeezes_past_a_moving_robot() {
+        let mut w = Walker::new(0.0, 0.0, 1.0);
+        w.queue.push_back(wp(10.0, 0.0, 0.0));
+        w.tries = MAX_TRIES;
+        let mut t = 0.0;
+        while t < 3.0 * MAX_WAIT_S {
+            w.advance(t, 0.1, true, false);
+            t += 0.1;
+        }
+        assert_eq!(w.x, 0.0);
+        assert!(t >= w.squeeze_until_s);
+    }
+
+    #[test]
+    fn a_way_round_is_walked_first_and_its_tries_end_at_the_persons_own_point() {
+        let mut w = Walker::new(0.0, 0.0, 1.0);
+        // The second point is where the robot stands: the way round drops it.
+        w.queue
+            .extend([wp(2.0, 0.0, 0.0), wp(3.0, 0.0, 0.0), wp(5.0, 0.0, 0.0)]);
+        let mut t = 0.0;
+        while !w.wants_detour() {
+            w.advance(t, 0.1, true, true);
+            t += 0.1;
+        }
+        // A first way round, then a second instead of what is left of it.
+        w.detour(0, vec![wp(9.0, 9.0, 0.0)], None);
+        assert_eq!((w.tries, w.detour, w.queue.len()), (1, 1, 4));
+        w.detour(2, vec![wp(0.0, 1.0, 0.0), wp(4.0, 1.0, 0.0)], None);
+        assert_eq!((w.tries, w.detour, w.queue.len()), (2, 2, 3));
+        assert!(!w.wants_detour(), "waiting starts again");
+        let mut visited_side = false;
+        while !w.queue.is_empty() {
+            w.advance(t, 0.1, false, true);
+            t += 0.1;
+            visited_side |= (w.y - 1.0).abs() < 1e-9;
+            if w.detour == 0 && w.queue.len() == 1 {
+                assert_eq!(w.tries, 2, "still on the way round");
+            }
+        }
+        assert!(visited_side);
+        assert!((w.x - 5.0).abs() < 1e-9 && w.y.abs() < 1e-9, "{w:?}");
+        assert_eq!((w.tries, w.detour), (0, 0), "back on its own route");
     }
 
     #[test]
@@ -151,20 +268,20 @@ mod tests {
         let dt = 0.1;
         // 1 m at 1 m/s: there after 10 steps, then a 2 s pause.
         for _ in 0..10 {
-            w.advance(t, dt, false);
+            w.advance(t, dt, false, true);
             t += dt;
         }
         assert!((w.x - 1.0).abs() < 1e-9 && w.y.abs() < 1e-9, "{w:?}");
         assert_eq!(w.heading(t), None);
-        w.advance(t, dt, false);
+        w.advance(t, dt, false, true);
         assert!(w.y.abs() < 1e-9, "moved while pausing");
         t += 2.0;
         // Blocked: it stays put.
-        w.advance(t, dt, true);
+        w.advance(t, dt, true, true);
         assert!(w.y.abs() < 1e-9);
         assert_eq!(w.heading(t), Some((0.0, 1.0)));
         for _ in 0..11 {
-            w.advance(t, dt, false);
+            w.advance(t, dt, false, true);
             t += dt;
         }
         assert!((w.y - 1.0).abs() < 1e-9);

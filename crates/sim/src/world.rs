@@ -26,6 +26,18 @@ use crate::people::{Person, Walk, Walker};
 /// A person squeezing past a robot is solid (and seen) again only this far from every robot,
 /// rim to rim, metres.
 const SQUEEZE_CLEAR_M: f64 = 0.5;
+/// A person on a way round a robot passes it this far from its rim...
+const DETOUR_PASS_M: f64 = 0.25;
+/// ... and is held up again only by a robot it would pass closer than this.
+const DETOUR_LATERAL_M: f64 = 0.15;
+/// How far from walls and furniture a way round keeps a person's rim.
+const DETOUR_WALL_M: f64 = 0.04;
+/// How long a person who stepped aside or back stands there at least, letting the robot by...
+const DETOUR_WAIT_S: f64 = 3.0;
+/// ... and at most, while a robot stays near where they stepped away from.
+const DETOUR_YIELD_MAX_S: f64 = 10.0;
+/// A robot slower than this stands still (a person may squeeze past it).
+const STILL_M_S: f64 = 0.05;
 use crate::robot::{self, Odometer, Ride, Robot};
 use crate::sensors::{self, Fan, Heights};
 use crate::tag::{Kind, Tag};
@@ -203,6 +215,18 @@ fn shape_collider(shape: &Shape) -> ColliderBuilder {
                 })
         }
     }
+}
+
+/// Distance from `p` to the segment `a`–`b`.
+fn point_segment_distance(p: umr_map::Point, a: umr_map::Point, b: umr_map::Point) -> f64 {
+    let (abx, aby) = (b.x - a.x, b.y - a.y);
+    let len2 = abx * abx + aby * aby;
+    let t = if len2 > 0.0 {
+        (((p.x - a.x) * abx + (p.y - a.y) * aby) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a.x + t * abx - p.x).hypot(a.y + t * aby - p.y)
 }
 
 fn is_convex(points: &[umr_map::Point]) -> bool {
@@ -493,32 +517,73 @@ impl World {
             body.set_linvel(v(vx, vy), true);
             body.set_angvel(w as f32, true);
         }
-        // 2. People walk on, unless a robot (standing or coming) is close in front of them.
-        let reach =
-            self.cfg.people.radius_m + self.cfg.robot.radius_m + self.cfg.people.yield_gap_m;
-        for person in &mut self.people {
-            let w = &mut person.walker;
-            let blocked = self.cfg.people.yield_gap_m > 0.0
-                && w.heading(now_s).is_some_and(|(hx, hy)| {
-                    self.robots.iter().any(|r| {
-                        r.body.is_some() && r.floor == person.floor && {
-                            let (dx, dy) = (r.pose.x - w.x, r.pose.y - w.y);
-                            let d = dx.hypot(dy);
-                            d < reach && (dx * hx + dy * hy) > 0.0
-                        }
+        // 2. People walk on, unless a robot (standing or coming) is close in front of them;
+        //    held up a while, they look for a way round it.
+        let pc = self.cfg.people.clone();
+        let reach = pc.radius_m + self.cfg.robot.radius_m + pc.yield_gap_m;
+        let touch = pc.radius_m + self.cfg.robot.radius_m;
+        for pi in 0..self.people.len() {
+            let person = &self.people[pi];
+            let w = &person.walker;
+            let heading = w.heading(now_s).filter(|_| pc.yield_gap_m > 0.0);
+            // The nearest robot in the way: close ahead; on a way round, only one the person
+            // would brush past (the way round passes robots closely by design).
+            let in_way = heading.and_then(|(hx, hy)| {
+                self.robots
+                    .iter()
+                    .filter(|r| r.body.is_some() && r.floor == person.floor)
+                    .filter_map(|r| {
+                        let (dx, dy) = (r.pose.x - w.x, r.pose.y - w.y);
+                        let d = dx.hypot(dy);
+                        let ahead = d < reach && (dx * hx + dy * hy) > 0.0;
+                        let brushed = (dx * hy - dy * hx).abs() < touch + DETOUR_LATERAL_M;
+                        (ahead && (w.detour == 0 || brushed)).then_some((d, r))
                     })
-                });
-            w.advance(now_s, dt, blocked);
+                    .min_by(|a, b| a.0.total_cmp(&b.0))
+                    .map(|(_, r)| {
+                        let still = r.velocity.0.hypot(r.velocity.1) < STILL_M_S;
+                        (r.pose.x, r.pose.y, still)
+                    })
+            });
+            if let (Some((rx, ry, still)), Some(h)) = (in_way, heading) {
+                if w.wants_detour() {
+                    let (drop, points, spot) = self.way_round(pi, h, (rx, ry), still);
+                    let spot = spot.map(|(x, y)| (x, y, now_s + DETOUR_YIELD_MAX_S));
+                    self.people[pi].walker.detour(drop, points, spot);
+                }
+            }
+            // Stepped away to let a robot by: stays while one is near the spot left.
+            let w = &self.people[pi].walker;
+            if let Some((sx, sy, until)) = w.yield_spot {
+                let pausing = now_s < w.pause_until_s;
+                if pausing
+                    && now_s < until
+                    && self.robots.iter().any(|r| {
+                        r.body.is_some()
+                            && r.floor == self.people[pi].floor
+                            && (r.pose.x - sx).hypot(r.pose.y - sy) < reach
+                    })
+                {
+                    self.people[pi].walker.pause_until_s = now_s + 2.0 * dt;
+                }
+            }
+            let person = &mut self.people[pi];
+            let w = &mut person.walker;
+            w.advance(
+                now_s,
+                dt,
+                in_way.is_some(),
+                in_way.is_some_and(|(_, _, still)| still),
+            );
             // Squeezing past a robot, a person steps round it: in this flat world they pass
             // without touching (a kinematic body would shove the robot into the wall). They
             // are past only once well clear of every robot (reappearing right beside a robot
             // that is driving on, which could not see them, would be a collision).
             if now_s < w.squeeze_until_s && w.squeeze_until_s <= now_s + dt {
-                let touch = self.cfg.people.radius_m + self.cfg.robot.radius_m + SQUEEZE_CLEAR_M;
                 let overlapping = self.robots.iter().any(|r| {
                     r.body.is_some()
                         && r.floor == person.floor
-                        && (r.pose.x - w.x).hypot(r.pose.y - w.y) < touch
+                        && (r.pose.x - w.x).hypot(r.pose.y - w.y) < touch + SQUEEZE_CLEAR_M
                 });
                 if overlapping {
                     w.squeeze_until_s = now_s + dt * 2.0;
@@ -1135,6 +1200,10 @@ impl World {
                     if *closed { "closed" } else { "open" }
                 ))
             }
+            SimCommand::SetBattery { robot, charge } => {
+                self.set_battery(robot, *charge)?;
+                Ok(format!("{robot}'s battery is at {:.0} %", charge * 100.0))
+            }
             SimCommand::SetRtf { .. } => Err(SimError::BadScenario(
                 "the real-time factor belongs to the sim agent, not the world".into(),
             )),
@@ -1212,13 +1281,9 @@ impl World {
         self.people[pi].walker.pause_until_s = now + pmax.max(1.0);
     }
 
-    /// A walk from one location of a floor to another (indices into its locations), planned
-    /// once and remembered: wanderers go back and forth between the same places.
-    fn walk_between(&mut self, fi: usize, from: usize, to: usize) -> Option<Vec<WalkPoint>> {
-        if let Some(points) = self.walks.get(&(fi, from, to)) {
-            return points.clone();
-        }
-        if self.nav.is_none() {
+    /// The planner's map for people, built when first needed.
+    fn people_nav(&mut self) -> &NavMap {
+        self.nav.get_or_insert_with(|| {
             // People need no fine paths: a coarse grid plans them quickly.
             let cfg = PlannerConfig {
                 robot_radius_m: self.cfg.people.radius_m,
@@ -1227,8 +1292,126 @@ impl World {
                 margin_m: 0.2,
                 ..PlannerConfig::default()
             };
-            self.nav = Some(NavMap::build(&self.building, &cfg));
+            NavMap::build(&self.building, &cfg)
+        })
+    }
+
+    /// A way round the robot at `robot` for person `pi`, walking along the unit `h`: how many
+    /// of its own next points to drop (the robot stands on them) and the points to walk
+    /// first (instead of what is left of an earlier way round). Passes beside a robot that
+    /// stands `still` where there is room (an office corridor has it beside a robot in the
+    /// middle); else steps aside, else back, waits there to let the robot by and comes back
+    /// to where it left its way; with none of those (a narrow dead end), no points.
+    fn way_round(
+        &mut self,
+        pi: usize,
+        h: (f64, f64),
+        robot: (f64, f64),
+        still: bool,
+    ) -> (usize, Vec<WalkPoint>, Option<(f64, f64)>) {
+        use umr_map::Point;
+        let rp = self.cfg.people.radius_m;
+        let touch = rp + self.cfg.robot.radius_m;
+        let fi = self.people[pi].floor;
+        let level = self.floors[fi].level;
+        let r = Point::new(robot.0, robot.1);
+        let others: Vec<Point> = self
+            .robots
+            .iter()
+            .filter(|o| o.body.is_some() && o.floor == fi)
+            .map(|o| Point::new(o.pose.x, o.pose.y))
+            .filter(|o| o.dist(r) > 1e-6)
+            .collect();
+        self.people_nav();
+        let nav = self.nav.as_ref().expect("built above");
+        let w = &self.people[pi].walker;
+        let p = Point::new(w.x, w.y);
+        // Of the person's own points (after an earlier way round, which this one replaces),
+        // those the robot stands on are given up, but not a route's last (where the person
+        // means to end up).
+        let own: Vec<Point> = w
+            .queue
+            .iter()
+            .skip(w.detour)
+            .map(|q| Point::new(q.x, q.y))
+            .collect();
+        let drop = own
+            .iter()
+            .take(own.len().saturating_sub(1))
+            .take_while(|q| q.dist(r) < touch + DETOUR_PASS_M)
+            .count();
+        let Some(&target) = own.get(drop) else {
+            return (0, Vec::new(), None);
+        };
+        let spot_free = |a: Point| {
+            nav.exact_clearance_m(level, a) >= rp + DETOUR_WALL_M
+                && others.iter().all(|o| o.dist(a) >= touch + DETOUR_PASS_M)
+        };
+        let walk_free = |a: Point, b: Point| {
+            spot_free(b)
+                && nav
+                    .nearest_obstacle_to_segment(level, a, b)
+                    .is_none_or(|(d, _)| d >= rp + DETOUR_WALL_M)
+        };
+        let passes =
+            |a: Point, b: Point| point_segment_distance(r, a, b) >= touch + DETOUR_LATERAL_M + 0.02;
+        let at = |q: Point, pause_s: f64| WalkPoint {
+            x: q.x,
+            y: q.y,
+            pause_s,
+        };
+        let n = (-h.1, h.0);
+        let (rx, ry) = (r.x - p.x, r.y - p.y);
+        let along = rx * h.0 + ry * h.1;
+        let lat = rx * n.0 + ry * n.1;
+        // The side away from the robot first.
+        let sides = if lat >= 0.0 { [-1.0, 1.0] } else { [1.0, -1.0] };
+        // 1. Beside it: out to a line clear of it, along that line past it, on to the target
+        //    (not past a robot on the move, which could steer into them).
+        for s in sides.into_iter().filter(|_| still) {
+            let ns = (n.0 * s, n.1 * s);
+            let offset = lat * s + touch + DETOUR_PASS_M;
+            let a1 = Point::new(p.x + ns.0 * offset, p.y + ns.1 * offset);
+            let a2 = Point::new(a1.x + h.0 * (along + touch), a1.y + h.1 * (along + touch));
+            if walk_free(p, a1)
+                && walk_free(a1, a2)
+                && walk_free(a2, target)
+                && passes(p, a1)
+                && passes(a1, a2)
+                && passes(a2, target)
+            {
+                return (drop, vec![at(a1, 0.0), at(a2, 0.0)], None);
+            }
         }
+        // 2. Aside, off the line to the robot, and let it by; 3. else back the way the person
+        //    came, off that line too where there is room (out of a doorway the robot is
+        //    coming through), else straight back.
+        let mut spots = Vec::new();
+        for s in sides {
+            for d in [1.0, touch + DETOUR_PASS_M] {
+                spots.push((n.0 * s * d, n.1 * s * d));
+            }
+        }
+        for s in sides {
+            spots.push((n.0 * s * 0.9 - h.0 * 1.2, n.1 * s * 0.9 - h.1 * 1.2));
+        }
+        spots.extend([(-h.0 * 1.5, -h.1 * 1.5), (-h.0 * 1.0, -h.1 * 1.0)]);
+        for (dx, dy) in spots {
+            let c = Point::new(p.x + dx, p.y + dy);
+            if walk_free(p, c) && passes(p, c) {
+                return (0, vec![at(c, DETOUR_WAIT_S), at(p, 0.0)], Some((p.x, p.y)));
+            }
+        }
+        (0, Vec::new(), None)
+    }
+
+    /// A walk from one location of a floor to another (indices into its locations), planned
+    /// once and remembered: wanderers go back and forth between the same places.
+    fn walk_between(&mut self, fi: usize, from: usize, to: usize) -> Option<Vec<WalkPoint>> {
+        if let Some(points) = self.walks.get(&(fi, from, to)) {
+            return points.clone();
+        }
+        self.people_nav();
         let nav = self.nav.as_ref().expect("built above");
         let level = self.floors[fi].level;
         let (a, b) = (

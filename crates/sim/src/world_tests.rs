@@ -483,33 +483,35 @@ fn add_walker(w: &mut World, id: &str, route: &[(f64, f64, f64)]) {
 }
 
 #[test]
-fn people_walk_their_route_and_wait_for_a_robot_in_their_way() {
+fn people_wait_for_a_robot_in_their_way_then_walk_round_it() {
     let mut w = World::new(&building(), config(&[("r1", "by-table")])).unwrap();
     // Walks south along x = 3.5, straight at the robot standing at (3.5, 2.7).
     add_walker(&mut w, "walker", &[(3.5, 5.5, 0.0), (3.5, 0.5, 0.0)]);
-    w.step(6.0);
+    w.step(3.0);
     let (_, _, y) = w.person_position("walker").unwrap();
     let gap = y - 2.7;
-    // Centre to centre: the two radii (0.25 each) and the yield gap (0.6).
+    // Centre to centre: the two radii (0.25, 0.22) and the yield gap (0.6).
     assert!(
         gap > 0.95 && gap < 1.2,
         "person waits in front of the robot, gap {gap}"
     );
-    assert!(collisions(&w.drain_outputs()).is_empty());
-    // The robot moves aside; the person walks on to the end of the route and stays there.
-    drive_for(
-        &mut w,
-        "r1",
-        Twist {
-            vx: -0.5,
-            vy: 0.0,
-            omega: 0.0,
-        },
-        2.0,
-    );
-    w.step(6.0);
+    // Then passes beside it (the room is open) and walks on to the end of the route.
+    let mut nearest = f64::INFINITY;
+    for _ in 0..100 {
+        w.step(0.1);
+        let (_, x, y) = w.person_position("walker").unwrap();
+        nearest = nearest.min((x - 3.5).hypot(y - 2.7));
+    }
     let (_, x, y) = w.person_position("walker").unwrap();
-    assert!((x - 3.5).abs() < 1e-6 && (y - 0.5).abs() < 1e-6);
+    assert!(
+        (x - 3.5).abs() < 1e-6 && (y - 0.5).abs() < 1e-6,
+        "at ({x}, {y})"
+    );
+    assert!(
+        nearest > 0.47 + 0.2 && nearest < 1.0,
+        "passed the robot's centre {nearest:.2} m away"
+    );
+    assert!(collisions(&w.drain_outputs()).is_empty());
     assert!(
         w.command(&SimCommand::AddPerson {
             id: "walker".into(),
@@ -595,6 +597,75 @@ fn wanderers_told_no_locations_keep_away_from_the_docks() {
         nearest > 0.5,
         "a wanderer came {nearest:.2} m from the dock"
     );
+}
+
+#[test]
+fn a_person_held_up_in_a_doorway_steps_aside_and_lets_the_robot_out() {
+    let mut w = World::new(&building(), exact_odometry(config(&[("r2", "west-2")]))).unwrap();
+    // Floor 2: the robot drives east into the doorway in the wall at x = 5 (y 2..3) ...
+    drive_for(&mut w, "r2", forward(0.5), 6.2);
+    drive_for(&mut w, "r2", forward(0.0), 1.0);
+    let door = w.ground_truth("r2").unwrap().1;
+    assert!((door.x - 5.0).abs() < 0.2, "robot at {door:?}");
+    // ... while a person comes west through it: no room beside the robot in a 1 m door.
+    w.command(&SimCommand::AddPerson {
+        id: "p".into(),
+        floor: 2,
+        route: [(8.0, 2.5), (1.0, 2.5)]
+            .iter()
+            .map(|&(x, y)| WalkPoint { x, y, pause_s: 0.0 })
+            .collect(),
+        looped: false,
+        speed_m_s: Some(1.0),
+    })
+    .unwrap();
+    w.step(5.5);
+    let (_, x, y) = w.person_position("p").unwrap();
+    assert!(
+        x > 5.5 && (y - 2.5).abs() > 0.6,
+        "stepped aside to ({x:.2}, {y:.2})"
+    );
+    // The robot drives out along the person's way, past them; they walk on through.
+    drive_for(&mut w, "r2", forward(0.5), 5.0);
+    w.step(10.0);
+    let (_, x, y) = w.person_position("p").unwrap();
+    assert!(
+        (x - 1.0).abs() < 1e-6 && (y - 2.5).abs() < 1e-6,
+        "at ({x}, {y})"
+    );
+    assert!(collisions(&w.drain_outputs()).is_empty());
+}
+
+#[test]
+fn a_person_squeezes_past_a_robot_that_stays_in_the_doorway_only_after_trying_ways_round() {
+    let mut w = World::new(&building(), exact_odometry(config(&[("r2", "west-2")]))).unwrap();
+    drive_for(&mut w, "r2", forward(0.5), 6.2);
+    drive_for(&mut w, "r2", forward(0.0), 1.0);
+    w.command(&SimCommand::AddPerson {
+        id: "p".into(),
+        floor: 2,
+        route: [(8.0, 2.5), (1.0, 2.5)]
+            .iter()
+            .map(|&(x, y)| WalkPoint { x, y, pause_s: 0.0 })
+            .collect(),
+        looped: false,
+        speed_m_s: Some(1.0),
+    })
+    .unwrap();
+    // Steps aside and back twice (the robot stays), never west of the door meanwhile.
+    for _ in 0..300 {
+        w.step(0.1);
+        let (_, x, _) = w.person_position("p").unwrap();
+        assert!(x > 5.5, "went through at x {x:.2}");
+    }
+    // Each try waits at most 10 s for the robot to go; then the person squeezes past.
+    w.step(60.0);
+    let (_, x, y) = w.person_position("p").unwrap();
+    assert!(
+        (x - 1.0).abs() < 1e-6 && (y - 2.5).abs() < 1e-6,
+        "at ({x}, {y})"
+    );
+    assert!(collisions(&w.drain_outputs()).is_empty());
 }
 
 #[test]
@@ -798,4 +869,28 @@ fn a_building_with_a_bad_spawn_is_refused() {
         World::new(&building(), c),
         Err(SimError::Config(_))
     ));
+}
+
+#[test]
+fn a_scenario_sets_a_robots_battery_by_command() {
+    let mut w = World::new(&building(), config(&[("r1", "east")])).unwrap();
+    let reply = w
+        .command(&SimCommand::SetBattery {
+            robot: "r1".into(),
+            charge: 0.12,
+        })
+        .unwrap();
+    assert!(reply.contains("12 %"), "{reply}");
+    assert!((w.battery("r1").unwrap().charge - 0.12).abs() < 1e-12);
+    assert!(matches!(
+        w.command(&SimCommand::SetBattery {
+            robot: "r9".into(),
+            charge: 0.5
+        }),
+        Err(SimError::UnknownRobot(_))
+    ));
+    // Out of range on the wire is refused before it reaches the world.
+    let bad = br#"{"command":"set_battery","robot":"r1","charge":1.5}"#;
+    let err = umr_msgs::decode::<SimCommand>(umr_msgs::keys::SIM_CONTROL, bad).unwrap_err();
+    assert!(err.to_string().contains("charge"), "{err}");
 }

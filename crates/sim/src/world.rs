@@ -36,6 +36,8 @@ const DETOUR_WALL_M: f64 = 0.04;
 const DETOUR_WAIT_S: f64 = 3.0;
 /// ... and at most, while a robot stays near where they stepped away from.
 const DETOUR_YIELD_MAX_S: f64 = 10.0;
+/// A standing person steps back from a moving robot passing closer than this (rim to rim).
+const BACK_OFF_GAP_M: f64 = 0.25;
 /// A robot slower than this stands still (a person may squeeze past it).
 const STILL_M_S: f64 = 0.05;
 use crate::robot::{self, Odometer, Ride, Robot};
@@ -569,12 +571,18 @@ impl World {
             }
             let person = &mut self.people[pi];
             let w = &mut person.walker;
+            let (x0, y0) = (w.x, w.y);
             w.advance(
                 now_s,
                 dt,
                 in_way.is_some(),
                 in_way.is_some_and(|(_, _, still)| still),
             );
+            if (w.x, w.y) == (x0, y0) {
+                self.back_off(pi, dt);
+            }
+            let person = &mut self.people[pi];
+            let w = &mut person.walker;
             // Squeezing past a robot, a person steps round it: in this flat world they pass
             // without touching (a kinematic body would shove the robot into the wall). They
             // are past only once well clear of every robot (reappearing right beside a robot
@@ -1294,6 +1302,45 @@ impl World {
             };
             NavMap::build(&self.building, &cfg)
         })
+    }
+
+    /// A person standing (held up, or pausing) whom a moving robot passes closer than
+    /// [`BACK_OFF_GAP_M`] rim to rim steps back from it at walking pace, where the floor lets
+    /// them: people do not let a robot brush past them, and a robot that near cannot see them.
+    fn back_off(&mut self, pi: usize, dt: f64) {
+        let rp = self.cfg.people.radius_m;
+        let touch = rp + self.cfg.robot.radius_m;
+        let fi = self.people[pi].floor;
+        let (px, py) = (self.people[pi].walker.x, self.people[pi].walker.y);
+        let near = self
+            .robots
+            .iter()
+            .filter(|r| r.body.is_some() && r.floor == fi)
+            .filter(|r| r.velocity.0.hypot(r.velocity.1) >= STILL_M_S)
+            .map(|r| ((r.pose.x - px).hypot(r.pose.y - py), r.pose.x, r.pose.y))
+            .filter(|(d, _, _)| *d < touch + BACK_OFF_GAP_M && *d > 1e-6)
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        let Some((d, rx, ry)) = near else {
+            return;
+        };
+        let step = self.cfg.people.speed_m_s * dt;
+        let (nx, ny) = (px + (px - rx) / d * step, py + (py - ry) / d * step);
+        let others_clear = self.robots.iter().all(|r| {
+            r.body.is_none()
+                || r.floor != fi
+                || (r.pose.x - rx).hypot(r.pose.y - ry) < 1e-6
+                || (r.pose.x - nx).hypot(r.pose.y - ny) >= touch + 0.05
+        });
+        let level = self.floors[fi].level;
+        let free = self
+            .people_nav()
+            .exact_clearance_m(level, umr_map::Point::new(nx, ny))
+            >= rp + 0.02;
+        if free && others_clear {
+            let w = &mut self.people[pi].walker;
+            w.x = nx;
+            w.y = ny;
+        }
     }
 
     /// A way round the robot at `robot` for person `pi`, walking along the unit `h`: how many

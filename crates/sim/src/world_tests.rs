@@ -894,3 +894,31 @@ fn a_scenario_sets_a_robots_battery_by_command() {
     let err = umr_msgs::decode::<SimCommand>(umr_msgs::keys::SIM_CONTROL, bad).unwrap_err();
     assert!(err.to_string().contains("charge"), "{err}");
 }
+
+#[test]
+fn a_standing_person_steps_back_from_a_robot_driving_past_too_close() {
+    let mut w = World::new(&building(), exact_odometry(config(&[("r1", "by-table")]))).unwrap();
+    // r1 stands at (3.5, 2.7) facing east; the person stands 0.1 m (rim to rim) off the line
+    // it will drive along, 1 m ahead, for a long while.
+    let y0 = 2.7 + 0.25 + 0.22 + 0.1;
+    add_walker(&mut w, "p", &[(4.5, y0, 60.0)]);
+    w.step(0.5);
+    let mut nearest = f64::INFINITY;
+    for _ in 0..40 {
+        w.set_cmd_vel("r1", &forward(0.3)).unwrap();
+        w.step(0.1);
+        let (_, px, py) = w.person_position("p").unwrap();
+        let r = w.ground_truth("r1").unwrap().1;
+        nearest = nearest.min((px - r.x).hypot(py - r.y));
+    }
+    let (_, x, y) = w.person_position("p").unwrap();
+    assert!(
+        (x - 4.5).abs() < 0.3 && y > y0 + 0.1,
+        "stepped back to ({x:.2}, {y:.2})"
+    );
+    assert!(
+        nearest > 0.47 + 0.1,
+        "the robot passed {nearest:.2} m from them"
+    );
+    assert!(collisions(&w.drain_outputs()).is_empty());
+}

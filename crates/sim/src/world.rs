@@ -219,18 +219,6 @@ fn shape_collider(shape: &Shape) -> ColliderBuilder {
     }
 }
 
-/// Distance from `p` to the segment `a`–`b`.
-fn point_segment_distance(p: umr_map::Point, a: umr_map::Point, b: umr_map::Point) -> f64 {
-    let (abx, aby) = (b.x - a.x, b.y - a.y);
-    let len2 = abx * abx + aby * aby;
-    let t = if len2 > 0.0 {
-        (((p.x - a.x) * abx + (p.y - a.y) * aby) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a.x + t * abx - p.x).hypot(a.y + t * aby - p.y)
-}
-
 fn is_convex(points: &[umr_map::Point]) -> bool {
     let n = points.len();
     if n < 3 {
@@ -521,13 +509,13 @@ impl World {
         }
         // 2. People walk on, unless a robot (standing or coming) is close in front of them;
         //    held up a while, they look for a way round it.
-        let pc = self.cfg.people.clone();
-        let reach = pc.radius_m + self.cfg.robot.radius_m + pc.yield_gap_m;
-        let touch = pc.radius_m + self.cfg.robot.radius_m;
+        let yield_gap = self.cfg.people.yield_gap_m;
+        let touch = self.cfg.people.radius_m + self.cfg.robot.radius_m;
+        let reach = touch + yield_gap;
         for pi in 0..self.people.len() {
             let person = &self.people[pi];
             let w = &person.walker;
-            let heading = w.heading(now_s).filter(|_| pc.yield_gap_m > 0.0);
+            let heading = w.heading(now_s).filter(|_| yield_gap > 0.0);
             // The nearest robot in the way: close ahead; on a way round, only one the person
             // would brush past (the way round passes robots closely by design).
             let in_way = heading.and_then(|(hx, hy)| {
@@ -1400,8 +1388,9 @@ impl World {
                     .nearest_obstacle_to_segment(level, a, b)
                     .is_none_or(|(d, _)| d >= rp + DETOUR_WALL_M)
         };
-        let passes =
-            |a: Point, b: Point| point_segment_distance(r, a, b) >= touch + DETOUR_LATERAL_M + 0.02;
+        let passes = |a: Point, b: Point| {
+            umr_map::geometry::segment_distance(r, a, b) >= touch + DETOUR_LATERAL_M + 0.02
+        };
         let at = |q: Point, pause_s: f64| WalkPoint {
             x: q.x,
             y: q.y,

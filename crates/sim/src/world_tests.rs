@@ -599,15 +599,14 @@ fn wanderers_told_no_locations_keep_away_from_the_docks() {
     );
 }
 
-#[test]
-fn a_person_held_up_in_a_doorway_steps_aside_and_lets_the_robot_out() {
+/// Floor 2: robot r2 drives east into the 1 m doorway in the wall at x = 5 (y 2..3) and
+/// stops there, while person "p" comes west through it (no room beside the robot).
+fn robot_in_a_doorway_and_a_person_coming() -> World {
     let mut w = World::new(&building(), exact_odometry(config(&[("r2", "west-2")]))).unwrap();
-    // Floor 2: the robot drives east into the doorway in the wall at x = 5 (y 2..3) ...
     drive_for(&mut w, "r2", forward(0.5), 6.2);
     drive_for(&mut w, "r2", forward(0.0), 1.0);
     let door = w.ground_truth("r2").unwrap().1;
     assert!((door.x - 5.0).abs() < 0.2, "robot at {door:?}");
-    // ... while a person comes west through it: no room beside the robot in a 1 m door.
     w.command(&SimCommand::AddPerson {
         id: "p".into(),
         floor: 2,
@@ -619,6 +618,12 @@ fn a_person_held_up_in_a_doorway_steps_aside_and_lets_the_robot_out() {
         speed_m_s: Some(1.0),
     })
     .unwrap();
+    w
+}
+
+#[test]
+fn a_person_held_up_in_a_doorway_steps_aside_and_lets_the_robot_out() {
+    let mut w = robot_in_a_doorway_and_a_person_coming();
     w.step(5.5);
     let (_, x, y) = w.person_position("p").unwrap();
     assert!(
@@ -638,20 +643,7 @@ fn a_person_held_up_in_a_doorway_steps_aside_and_lets_the_robot_out() {
 
 #[test]
 fn a_person_squeezes_past_a_robot_that_stays_in_the_doorway_only_after_trying_ways_round() {
-    let mut w = World::new(&building(), exact_odometry(config(&[("r2", "west-2")]))).unwrap();
-    drive_for(&mut w, "r2", forward(0.5), 6.2);
-    drive_for(&mut w, "r2", forward(0.0), 1.0);
-    w.command(&SimCommand::AddPerson {
-        id: "p".into(),
-        floor: 2,
-        route: [(8.0, 2.5), (1.0, 2.5)]
-            .iter()
-            .map(|&(x, y)| WalkPoint { x, y, pause_s: 0.0 })
-            .collect(),
-        looped: false,
-        speed_m_s: Some(1.0),
-    })
-    .unwrap();
+    let mut w = robot_in_a_doorway_and_a_person_coming();
     // Steps aside and back twice (the robot stays), never west of the door meanwhile.
     for _ in 0..300 {
         w.step(0.1);

@@ -13,7 +13,9 @@
 //! it, a test checks that `--backend zenoh` is refused, naming the feature.
 //!
 //! Built as a test of the `umr-cli` package so that Cargo builds the `umr` binary first.
-//! `.config/nextest.toml` runs these one at a time (two would starve each other on 2 cores).
+//! `.config/nextest.toml` runs one process run (the tests named `*_processes*`) and one
+//! in-process run at a time: two process runs would starve each other on 2 cores, and an
+//! in-process run takes one core and cannot lag.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -286,7 +288,7 @@ fn a_robot_killed_mid_task_in_process() {
 }
 
 #[test]
-fn agents_and_router_killed_and_restarted() {
+fn agents_and_router_killed_and_restarted_processes() {
     run("agents-restart", Mode::Processes);
 }
 

@@ -92,6 +92,11 @@ pub fn robot_nav_goal(id: &str) -> String {
 pub fn robot_nav_status(id: &str) -> String {
     robot(id, "nav/status")
 }
+/// navigation → onboard UI and the people around: "excuse me", with the way the robot means to
+/// take ([`crate::ExcuseMe`]).
+pub fn robot_nav_excuse(id: &str) -> String {
+    robot(id, "nav/excuse")
+}
 /// behaviour planner → onboard UI: text, speech, buttons.
 pub fn robot_ui_show(id: &str) -> String {
     robot(id, "ui/show")

@@ -128,6 +128,42 @@ pub struct NavStatus {
 
 impl Validate for NavStatus {}
 
+/// `umr/robot/{id}/nav/excuse`: navigation → onboard UI (which says it) and the people around
+/// the robot (the sim's): something the map does not know, perhaps people, stands in the
+/// robot's way and it asks to be let by. `path` is the way it means to take from where it is,
+/// map frame, on `floor`: who stands on it may step off.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExcuseMe {
+    pub stamp: SimTime,
+    pub floor: i32,
+    pub text: String,
+    pub path: Vec<[f64; 2]>,
+}
+
+/// The most points an [`ExcuseMe`] path may have.
+pub const MAX_EXCUSE_POINTS: usize = 64;
+
+impl Validate for ExcuseMe {
+    fn validate(&self) -> Result<(), String> {
+        if self.text.trim().is_empty() || self.text.chars().count() > crate::MAX_TEXT_CHARS {
+            return Err(format!(
+                "text must be 1 to {} characters",
+                crate::MAX_TEXT_CHARS
+            ));
+        }
+        if self.path.len() > MAX_EXCUSE_POINTS {
+            return Err(format!(
+                "path has {} points, at most {MAX_EXCUSE_POINTS} allowed",
+                self.path.len()
+            ));
+        }
+        if self.path.iter().flatten().any(|v| !v.is_finite()) {
+            return Err("path points must be finite".into());
+        }
+        Ok(())
+    }
+}
+
 /// `umr/robot/{id}/ui/show`: a message on the touch screen, spoken aloud, with its buttons.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct UiShow {

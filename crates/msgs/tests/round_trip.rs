@@ -154,6 +154,15 @@ fn every_message_round_trips() {
         );
     }
     round_trip(
+        "umr/robot/r/nav/excuse",
+        ExcuseMe {
+            stamp: t,
+            floor: 7,
+            text: "Excuse me, may I pass?".into(),
+            path: vec![[60.5, 7.0], [66.0, 7.0]],
+        },
+    );
+    round_trip(
         "umr/robot/r/ui/show",
         UiShow {
             prompt_id: 4,
@@ -363,6 +372,19 @@ fn validation_refuses_bad_values() {
     ));
     let hostile_user = br#"{"user":"<script>","spec":{"kind":"goto","room":"7705"},"when":"asap"}"#;
     assert!(decode::<BookingRequest>("k", hostile_user).is_err());
+    let long_path: Vec<[f64; 2]> = (0..=MAX_EXCUSE_POINTS).map(|i| [i as f64, 0.0]).collect();
+    let excuse = |text: &str, path: &[[f64; 2]]| {
+        encode(&ExcuseMe {
+            stamp: SimTime(0),
+            floor: 7,
+            text: text.into(),
+            path: path.to_vec(),
+        })
+    };
+    let err = decode::<ExcuseMe>("k", &excuse("Excuse me", &long_path)).unwrap_err();
+    assert!(err.to_string().contains("points"), "{err}");
+    let err = decode::<ExcuseMe>("k", &excuse(" ", &[[1.0, 2.0]])).unwrap_err();
+    assert!(err.to_string().contains("text"), "{err}");
     let backwards =
         br#"{"user":"bob","spec":{"kind":"goto","room":"7705"},"when":{"window":[10,5]}}"#;
     assert!(decode::<BookingRequest>("k", backwards).is_err());

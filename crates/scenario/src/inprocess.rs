@@ -68,8 +68,18 @@ pub struct System {
     /// What the director watches: (key, payload) in order.
     watched: Vec<(String, Vec<u8>)>,
     watch: Vec<KeyExpr>,
+    /// Where a sample on each key published so far goes (matching keys against every
+    /// subscription is the costliest part of a run otherwise); cleared when a core is added.
+    routes: HashMap<String, Route>,
     /// Agent log lines: (time, agent, text).
     pub log: Vec<(SimTime, String, String)>,
+}
+
+/// The subscribers of one key.
+struct Route {
+    slots: Vec<usize>,
+    sim: bool,
+    watch: bool,
 }
 
 fn ke(s: &str) -> KeyExpr {
@@ -123,12 +133,14 @@ fn build_core(
             ));
             Box::new(umr_navigation::NavCore::new(instance, site, nc))
         }
+        "onboard-ui" => Box::new(umr_onboard_ui::OnboardUi::new(instance)),
         other => anyhow::bail!("agent {other} does not run in process"),
     })
 }
 
-/// The agents that run in process, in start order (the sim is the clock, the interface and
-/// the onboard screens are left out: the director books and presses directly).
+/// The agents that run in process, in start order (the sim is the clock; the interface is
+/// left out: the director books directly. The onboard UIs' cores run, so what a robot shows
+/// and says is handled as on the robot, but nothing serves their pages).
 fn agent_list(cfg: &umr_config::SystemConfig) -> Vec<(String, String)> {
     let mut v: Vec<(String, String)> = ["kbase", "scheduling", "executing-manager"]
         .iter()
@@ -136,7 +148,12 @@ fn agent_list(cfg: &umr_config::SystemConfig) -> Vec<(String, String)> {
         .map(|a| (a.to_string(), "main".to_string()))
         .collect();
     for r in &cfg.robots {
-        for a in ["robot-manager", "behavior-planner", "navigation"] {
+        for a in [
+            "robot-manager",
+            "behavior-planner",
+            "navigation",
+            "onboard-ui",
+        ] {
             if !cfg.agent(a).disabled {
                 v.push((a.to_string(), r.id.clone()));
             }
@@ -164,6 +181,7 @@ impl System {
             now,
             watched: Vec::new(),
             watch: watch.iter().map(|s| ke(s)).collect(),
+            routes: HashMap::new(),
             log: Vec::new(),
             cfg,
         };
@@ -185,6 +203,7 @@ impl System {
     }
 
     fn add(&mut self, name: String, instance: String, core: Box<dyn Core>) -> usize {
+        self.routes.clear();
         let d = core.declarations();
         let slot = Slot {
             name: (name, instance),
@@ -254,16 +273,27 @@ impl System {
     }
 
     fn publish(&mut self, key: &str, payload: &[u8]) {
-        let Ok(k) = KeyExpr::new(key) else {
-            self.log.push((
-                self.now,
-                "bus".into(),
-                format!("publish on a bad key {key:?}"),
-            ));
-            return;
-        };
-        for j in 0..self.slots.len() {
-            if self.slots[j].core.is_some() && any_intersects(&self.slots[j].subs, &k) {
+        if !self.routes.contains_key(key) {
+            let Ok(k) = KeyExpr::new(key) else {
+                self.log.push((
+                    self.now,
+                    "bus".into(),
+                    format!("publish on a bad key {key:?}"),
+                ));
+                return;
+            };
+            let route = Route {
+                slots: (0..self.slots.len())
+                    .filter(|&j| any_intersects(&self.slots[j].subs, &k))
+                    .collect(),
+                sim: any_intersects(&self.sim_subs, &k),
+                watch: any_intersects(&self.watch, &k),
+            };
+            self.routes.insert(key.to_string(), route);
+        }
+        let route = &self.routes[key];
+        for &j in &route.slots {
+            if self.slots[j].core.is_some() {
                 self.queue.push_back((
                     j,
                     Input::Message {
@@ -273,10 +303,11 @@ impl System {
                 ));
             }
         }
-        if any_intersects(&self.sim_subs, &k) {
+        let (sim, watch) = (route.sim, route.watch);
+        if sim {
             self.sim.on_sample(key, payload);
         }
-        if any_intersects(&self.watch, &k) {
+        if watch {
             self.watched.push((key.to_string(), payload.to_vec()));
         }
     }
@@ -530,11 +561,7 @@ impl System {
             LaunchCommand::Start { process } => (process, false, true),
             LaunchCommand::List => return "in process: no launcher to list".into(),
         };
-        if label == "router"
-            || label == "interface"
-            || label == "sim"
-            || label.starts_with("onboard-ui")
-        {
+        if label == "router" || label == "interface" || label == "sim" {
             return format!("in process there is no {label} process; nothing done");
         }
         let Some(i) = self.slot_of(label) else {

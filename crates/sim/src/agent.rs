@@ -5,7 +5,8 @@
 //!
 //! On the bus (keys from `umr_msgs::keys`):
 //! - subscribes to every robot's `cmd_vel` ([`CmdVel`]) and `elevator` ([`ElevatorRide`]
-//!   `request`s; the sim answers `arrived` on the same key);
+//!   `request`s; the sim answers `arrived` on the same key), and `nav/excuse` ([`ExcuseMe`]:
+//!   people in the robot's way make way);
 //! - publishes `umr/clock`, and per robot `odom`, `ground_truth`, `scan`, `laser` (if enabled),
 //!   `collision`, `battery`; `umr/sim/stats` once a simulated second;
 //! - answers `get`s on `umr/sim/control` ([`SimCommand`] → [`SimReply`]) and on each robot's
@@ -17,7 +18,8 @@ use std::time::{Duration, Instant};
 use tracing::{info, warn};
 use umr_bus::{CongestionControl, Session};
 use umr_msgs::{
-    decode, encode, keys, CameraRequest, ClockTick, CmdVel, ElevatorRide, SimCommand, SimReply,
+    decode, encode, keys, CameraRequest, ClockTick, CmdVel, ElevatorRide, ExcuseMe, SimCommand,
+    SimReply,
 };
 
 use crate::{SimError, SimOutput, World};
@@ -39,10 +41,11 @@ pub struct SimAgent {
 }
 
 /// Keys the agent subscribes to.
-pub fn subscriptions() -> [String; 2] {
+pub fn subscriptions() -> [String; 3] {
     [
         "umr/robot/*/cmd_vel".to_string(),
         "umr/robot/*/elevator".to_string(),
+        "umr/robot/*/nav/excuse".to_string(),
     ]
 }
 
@@ -123,6 +126,20 @@ impl SimAgent {
                     "sim: {robot} rides elevator {elevator} to floor {to_floor}, arriving at {}",
                     at.0
                 );
+            }
+            return Ok(());
+        }
+        if key == keys::robot_nav_excuse(robot) {
+            let ask: ExcuseMe = decode(key, payload).map_err(|e| {
+                self.world.count_refused();
+                e.to_string()
+            })?;
+            let n = self
+                .world
+                .excuse_me(robot, ask.floor, &ask.path)
+                .map_err(|e| e.to_string())?;
+            if n > 0 {
+                info!("sim: {n} person(s) make way for {robot}");
             }
             return Ok(());
         }
@@ -240,7 +257,7 @@ pub async fn run_agent(
     session: Session,
     stop: impl Future<Output = ()>,
 ) -> anyhow::Result<()> {
-    let [cmd_key, elevator_key] = subscriptions();
+    let [cmd_key, elevator_key, excuse_key] = subscriptions();
     let [control_key, camera_key] = queryables();
     let cmd_sub = session
         .declare_subscriber(cmd_key.as_str())
@@ -250,6 +267,10 @@ pub async fn run_agent(
         .declare_subscriber(elevator_key.as_str())
         .await
         .map_err(|e| anyhow::anyhow!("sim: cannot subscribe to {elevator_key}: {e}"))?;
+    let excuse_sub = session
+        .declare_subscriber(excuse_key.as_str())
+        .await
+        .map_err(|e| anyhow::anyhow!("sim: cannot subscribe to {excuse_key}: {e}"))?;
     let control = session
         .declare_queryable(control_key.as_str())
         .await
@@ -285,6 +306,10 @@ pub async fn run_agent(
             s = elevator_sub.recv_async() => match s {
                 Ok(s) => agent.on_sample(s.key_expr().as_str(), s.payload()),
                 Err(_) => anyhow::bail!("sim: the elevator subscription closed"),
+            },
+            s = excuse_sub.recv_async() => match s {
+                Ok(s) => agent.on_sample(s.key_expr().as_str(), s.payload()),
+                Err(_) => anyhow::bail!("sim: the excuse-me subscription closed"),
             },
             q = control.recv_async() => match q {
                 Ok(q) => answer(&mut agent, &q).await,

@@ -58,6 +58,9 @@ pub struct Walker {
     /// Stepped aside or back from this spot, the person stays there while a robot is near it,
     /// until the given simulated second at most.
     pub yield_spot: Option<(f64, f64, f64)>,
+    /// Asked by a robot to make way, the person waits aside while a robot is this near the
+    /// spot left (instead of just near enough to be in the way), metres.
+    pub yield_reach_m: Option<f64>,
 }
 
 /// A person held up this long by a robot looks for a way round it.
@@ -84,6 +87,7 @@ impl Walker {
             detour: 0,
             tries: 0,
             yield_spot: None,
+            yield_reach_m: None,
         }
     }
 
@@ -108,6 +112,7 @@ impl Walker {
             return;
         }
         self.yield_spot = yield_spot;
+        self.yield_reach_m = None;
         for _ in 0..(self.detour + drop).min(self.queue.len()) {
             self.queue.pop_front();
         }
@@ -115,6 +120,39 @@ impl Walker {
         for p in points.into_iter().rev() {
             self.queue.push_front(p);
         }
+    }
+
+    /// Asked by a robot to let it by: walks to `aside` and stands there `wait_s` (and while a
+    /// robot is within `reach_m` of where they stood, until `yield_until_s` at most: see
+    /// [`Walker::yield_spot`]), then back, to stand out the rest of their pause there, and on
+    /// with their own points (what is left of an earlier way round is given up).
+    pub fn make_way(
+        &mut self,
+        now_s: f64,
+        aside: (f64, f64),
+        wait_s: f64,
+        yield_until_s: f64,
+        reach_m: f64,
+    ) {
+        let rest = (self.pause_until_s - now_s).max(0.0);
+        self.pause_until_s = now_s;
+        for _ in 0..self.detour.min(self.queue.len()) {
+            self.queue.pop_front();
+        }
+        self.queue.push_front(WalkPoint {
+            x: self.x,
+            y: self.y,
+            pause_s: rest,
+        });
+        self.queue.push_front(WalkPoint {
+            x: aside.0,
+            y: aside.1,
+            pause_s: wait_s,
+        });
+        self.detour = 2;
+        self.waited_s = 0.0;
+        self.yield_spot = Some((self.x, self.y, yield_until_s));
+        self.yield_reach_m = Some(reach_m);
     }
 
     /// The unit direction the person means to walk in now, if walking.
@@ -165,6 +203,7 @@ impl Walker {
             }
             if self.detour == 0 {
                 self.yield_spot = None;
+                self.yield_reach_m = None;
             }
             if p.pause_s > 0.0 {
                 self.pause_until_s = now_s + p.pause_s;

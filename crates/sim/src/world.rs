@@ -38,6 +38,21 @@ const DETOUR_WAIT_S: f64 = 3.0;
 const DETOUR_YIELD_MAX_S: f64 = 10.0;
 /// A standing person steps back from a moving robot passing closer than this (rim to rim).
 const BACK_OFF_GAP_M: f64 = 0.25;
+/// Asked to let a robot by, people this near its next metres of path step off them...
+const MAKE_WAY_AHEAD_M: f64 = 5.0;
+/// ... to a spot this far from it, rim to rim (and from the robot)...
+const MAKE_WAY_CLEAR_M: f64 = 0.35;
+/// ... at most this far from where they stand (searched on a grid this fine), metres...
+const MAKE_WAY_REACH_M: f64 = 2.5;
+const MAKE_WAY_GRID_M: f64 = 0.1;
+/// ... and wait there at least this long, and while a robot is within `MAKE_WAY_NEAR_M` of
+/// the spot left, up to `MAKE_WAY_MAX_S` (the robot may first have to back off and look again
+/// to see that they went: what stood right in front of it was too near to measure), seconds.
+/// Not longer: a robot that stays near without coming by (it went another way, or waits for
+/// something else) would hold them, and they could be in its way where they stand aside.
+const MAKE_WAY_WAIT_S: f64 = 6.0;
+const MAKE_WAY_MAX_S: f64 = 20.0;
+const MAKE_WAY_NEAR_M: f64 = 3.0;
 /// A robot slower than this stands still (a person may squeeze past it).
 const STILL_M_S: f64 = 0.05;
 use crate::robot::{self, Odometer, Ride, Robot};
@@ -545,6 +560,7 @@ impl World {
             // Stepped away to let a robot by: stays while one is near the spot left.
             let w = &self.people[pi].walker;
             if let Some((sx, sy, until)) = w.yield_spot {
+                let reach = w.yield_reach_m.unwrap_or(reach);
                 let pausing = now_s < w.pause_until_s;
                 if pausing
                     && now_s < until
@@ -1439,6 +1455,114 @@ impl World {
             }
         }
         (0, Vec::new(), None)
+    }
+
+    /// Robot `robot` asks to be let by ([`umr_msgs::ExcuseMe`]): who stands on or beside the
+    /// first metres of `path` (map frame, floor `level`), near the robot, steps off it where
+    /// the floor lets them — to the nearest spot clear of the way, of walls and of robots,
+    /// walked to in a straight line (across the corridor, into a doorway) — waits there while
+    /// a robot is near the spot they left, and comes back to go on with what they were doing.
+    /// People on the move get round robots by themselves. How many make way.
+    pub fn excuse_me(
+        &mut self,
+        robot: &str,
+        level: i32,
+        path: &[[f64; 2]],
+    ) -> Result<usize, SimError> {
+        use umr_map::Point;
+        let ri = self
+            .robot_index(robot)
+            .ok_or_else(|| SimError::UnknownRobot(robot.to_string()))?;
+        let fi = self.floor_index(level)?;
+        let r = &self.robots[ri];
+        if r.body.is_none() || r.floor != fi {
+            return Ok(0);
+        }
+        let me = Point::new(r.pose.x, r.pose.y);
+        let mut way: Vec<Point> = vec![me];
+        let mut along = 0.0;
+        for q in path.iter().map(|q| Point::new(q[0], q[1])) {
+            if along > MAKE_WAY_AHEAD_M {
+                break;
+            }
+            along += way[way.len() - 1].dist(q);
+            way.push(q);
+        }
+        let off_way = |c: Point| {
+            way.windows(2)
+                .map(|w| umr_map::geometry::segment_distance(c, w[0], w[1]))
+                .fold(c.dist(me), f64::min)
+        };
+        let rp = self.cfg.people.radius_m;
+        let touch = rp + self.cfg.robot.radius_m;
+        let clear = touch + MAKE_WAY_CLEAR_M;
+        let now_s = self.elapsed_s();
+        let robots: Vec<Point> = self
+            .robots
+            .iter()
+            .filter(|o| o.body.is_some() && o.floor == fi)
+            .map(|o| Point::new(o.pose.x, o.pose.y))
+            .collect();
+        let askees: Vec<usize> = (0..self.people.len())
+            .filter(|&pi| {
+                let p = &self.people[pi];
+                let w = &p.walker;
+                let standing = now_s < w.pause_until_s || w.queue.is_empty() || w.waited_s > 0.0;
+                let at = Point::new(w.x, w.y);
+                p.floor == fi
+                    && standing
+                    && now_s >= w.squeeze_until_s
+                    && at.dist(me) < MAKE_WAY_AHEAD_M + touch
+                    && off_way(at) < clear
+            })
+            .collect();
+        if askees.is_empty() {
+            return Ok(0);
+        }
+        self.people_nav();
+        let nav = self.nav.as_ref().expect("built above");
+        let mut moved = 0;
+        let mut taken: Vec<Point> = Vec::new();
+        for pi in askees {
+            let w = &self.people[pi].walker;
+            let p = Point::new(w.x, w.y);
+            let free = |c: Point| {
+                off_way(c) >= clear
+                    && nav.exact_clearance_m(level, c) >= rp + DETOUR_WALL_M
+                    && robots
+                        .iter()
+                        .all(|o| umr_map::geometry::segment_distance(*o, p, c) >= touch + 0.05)
+                    && taken.iter().all(|t| t.dist(c) >= 2.0 * rp + 0.1)
+                    && nav
+                        .nearest_obstacle_to_segment(level, p, c)
+                        .is_none_or(|(d, _)| d >= rp + DETOUR_WALL_M)
+            };
+            let n = (MAKE_WAY_REACH_M / MAKE_WAY_GRID_M).ceil() as i32;
+            let mut best: Option<(f64, Point)> = None;
+            for i in -n..=n {
+                for j in -n..=n {
+                    let c = Point::new(
+                        p.x + f64::from(i) * MAKE_WAY_GRID_M,
+                        p.y + f64::from(j) * MAKE_WAY_GRID_M,
+                    );
+                    let d = c.dist(p);
+                    if d <= MAKE_WAY_REACH_M && best.is_none_or(|(b, _)| d < b) && free(c) {
+                        best = Some((d, c));
+                    }
+                }
+            }
+            let Some((_, c)) = best else { continue };
+            taken.push(c);
+            self.people[pi].walker.make_way(
+                now_s,
+                (c.x, c.y),
+                MAKE_WAY_WAIT_S,
+                now_s + MAKE_WAY_MAX_S,
+                MAKE_WAY_NEAR_M,
+            );
+            moved += 1;
+        }
+        Ok(moved)
     }
 
     /// A walk from one location of a floor to another (indices into its locations), planned

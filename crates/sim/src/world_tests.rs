@@ -914,3 +914,73 @@ fn a_standing_person_steps_back_from_a_robot_driving_past_too_close() {
     );
     assert!(collisions(&w.drain_outputs()).is_empty());
 }
+
+#[test]
+fn people_standing_in_a_robots_way_make_way_when_it_asks_and_come_back_after() {
+    let mut w = World::new(&building(), exact_odometry(config(&[("r1", "by-table")]))).unwrap();
+    // r1 stands at (3.5, 2.7) facing east; the person stands on its way, 0.8 m ahead, for two
+    // minutes; another stands well off it.
+    add_walker(&mut w, "p", &[(4.3, 2.7, 120.0)]);
+    add_walker(&mut w, "q", &[(2.0, 5.0, 120.0)]);
+    w.step(1.0);
+    // The way round the table's north side.
+    let path = [[3.5, 2.7], [4.7, 2.7], [4.7, 4.7], [8.0, 4.7]];
+    let off_way = |x: f64, y: f64| {
+        let c = umr_map::Point::new(x, y);
+        path.windows(2)
+            .map(|s| {
+                umr_map::geometry::segment_distance(
+                    c,
+                    umr_map::Point::new(s[0][0], s[0][1]),
+                    umr_map::Point::new(s[1][0], s[1][1]),
+                )
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    assert_eq!(w.excuse_me("r1", 1, &path).unwrap(), 1);
+    w.step(3.0);
+    let (_, x, y) = w.person_position("p").unwrap();
+    assert!(
+        off_way(x, y) >= 0.22 + 0.25 + 0.3,
+        "p stepped only to ({x:.2}, {y:.2})"
+    );
+    assert!(
+        (x - 4.3).hypot(y - 2.7) < 1.5,
+        "p went far, to ({x:.2}, {y:.2})"
+    );
+    assert_eq!(
+        w.person_position("q").unwrap().1,
+        2.0,
+        "q was not in the way"
+    );
+    // The robot drives by where p stood, and backs away again.
+    let mut nearest = f64::INFINITY;
+    for v in [0.3, -0.3] {
+        for _ in 0..40 {
+            w.set_cmd_vel("r1", &forward(v)).unwrap();
+            w.step(0.1);
+            let (_, px, py) = w.person_position("p").unwrap();
+            let r = w.ground_truth("r1").unwrap().1;
+            nearest = nearest.min((px - r.x).hypot(py - r.y));
+        }
+    }
+    assert!(
+        nearest > 0.47 + 0.2,
+        "the robot passed {nearest:.2} m from p"
+    );
+    assert!(collisions(&w.drain_outputs()).is_empty());
+    // p waits while the robot stays near (it may be about to come by), at most 20 s from
+    // being asked, then comes back and stands out the rest of the pause.
+    drive_for(&mut w, "r1", forward(0.0), 5.0);
+    let (_, x, y) = w.person_position("p").unwrap();
+    assert!((x - 4.3).hypot(y - 2.7) > 0.5, "p came back too soon");
+    drive_for(&mut w, "r1", forward(0.0), 10.0);
+    let (_, x, y) = w.person_position("p").unwrap();
+    assert!((x - 4.3).hypot(y - 2.7) < 0.05, "p is at ({x:.2}, {y:.2})");
+    drive_for(&mut w, "r1", forward(0.0), 10.0);
+    let (_, x2, y2) = w.person_position("p").unwrap();
+    assert_eq!((x, y), (x2, y2), "p stands on");
+    // Asked from another floor, or by a robot the sim does not know.
+    assert_eq!(w.excuse_me("r1", 2, &path).unwrap(), 0);
+    assert!(w.excuse_me("r9", 1, &path).is_err());
+}

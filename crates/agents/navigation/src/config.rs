@@ -81,6 +81,9 @@ impl Default for BaseLimits {
 pub struct SafetyConfig {
     /// Gap kept between the robot's rim and anything seen when it has stopped, metres.
     pub stop_gap_m: f64,
+    /// The gap kept instead from what the map does not have (people, a chair, a table moved
+    /// in): it may move, or stick out beside the robot where the camera does not look, metres.
+    pub unmapped_gap_m: f64,
     /// Time between a command and the base acting on it, seconds (the reaction distance).
     pub reaction_s: f64,
     /// Near obstacles the map does not have (people, chairs, a trolley) the speed falls to
@@ -105,6 +108,7 @@ impl Default for SafetyConfig {
     fn default() -> Self {
         Self {
             stop_gap_m: 0.08,
+            unmapped_gap_m: 0.15,
             reaction_s: 0.15,
             near_speed_m_s: 0.3,
             near_gap_m: 0.3,
@@ -184,6 +188,11 @@ pub struct BlockedConfig {
     /// With no progress along the path for this long — whatever replanning found — the goal
     /// ends `Blocked`, seconds (a robot that keeps replanning the same way it cannot drive).
     pub stuck_s: f64,
+    /// Stalled by something unmapped on the path ahead (people, perhaps), the robot says
+    /// "Excuse me" and waits this long for them to make way before it replans, seconds.
+    pub excuse_wait_s: f64,
+    /// Still blocked, it asks again this often, seconds.
+    pub excuse_every_s: f64,
 }
 
 impl Default for BlockedConfig {
@@ -196,6 +205,8 @@ impl Default for BlockedConfig {
             path_corridor_m: 1.0,
             path_ahead_m: 4.0,
             stuck_s: 90.0,
+            excuse_wait_s: 4.0,
+            excuse_every_s: 10.0,
         }
     }
 }
@@ -235,6 +246,7 @@ impl NavConfig {
         let s = &self.safety;
         for (w, v) in [
             ("safety.stop_gap_m", s.stop_gap_m),
+            ("safety.unmapped_gap_m", s.unmapped_gap_m),
             ("safety.reaction_s", s.reaction_s),
             ("safety.near_gap_m", s.near_gap_m),
             ("safety.blind_speed_m_s", s.blind_speed_m_s),
@@ -307,6 +319,8 @@ impl NavConfig {
             ("blocked.obstacle_ttl_s", k.obstacle_ttl_s),
             ("blocked.path_corridor_m", k.path_corridor_m),
             ("blocked.path_ahead_m", k.path_ahead_m),
+            ("blocked.excuse_wait_s", k.excuse_wait_s),
+            ("blocked.excuse_every_s", k.excuse_every_s),
         ] {
             positive(w, v)?;
         }

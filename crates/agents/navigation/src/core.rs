@@ -21,8 +21,8 @@ use std::sync::Arc;
 use umr_agent::{Core, Declarations, Input, Outputs};
 use umr_map::{Blocker, Leg, Place, Point, Shape};
 use umr_msgs::{
-    decode, keys, CmdVel, Localization, NavCommand, NavState, NavStatus, NavTarget, Odometry, Pose,
-    Scan, SimTime, TeleopDrive, Twist,
+    decode, keys, CmdVel, ExcuseMe, Localization, NavCommand, NavState, NavStatus, NavTarget,
+    Odometry, Pose, Scan, SimTime, TeleopDrive, Twist,
 };
 
 use crate::config::{NavConfig, SensorChoice};
@@ -39,6 +39,7 @@ struct Keys {
     teleop: String,
     cmd_vel: String,
     status: String,
+    excuse: String,
     localization: String,
     /// Every robot's localization (the fleet's own positions: other robots are obstacles
     /// the camera may not see, beside or behind).
@@ -79,6 +80,8 @@ struct Run {
     /// Why the last replan found no way.
     no_way: Option<String>,
     last_report: Option<SimTime>,
+    /// When the robot last asked to be let by.
+    excused_at: Option<SimTime>,
 }
 
 enum Mode {
@@ -161,6 +164,7 @@ impl NavCore {
                 teleop: keys::robot_nav_teleop(robot),
                 cmd_vel: keys::robot_cmd_vel(robot),
                 status: keys::robot_nav_status(robot),
+                excuse: keys::robot_nav_excuse(robot),
                 localization: keys::robot_localization(robot),
                 fleet: keys::ALL_LOCALIZATIONS.to_string(),
             },
@@ -413,6 +417,7 @@ impl NavCore {
             no_way_since: None,
             no_way: None,
             last_report: Some(now),
+            excused_at: None,
         })
     }
 
@@ -760,6 +765,22 @@ impl NavCore {
                     .filter(|p| !p.mapped && p.at.dist(at) < CONFIRM_AROUND_M)
                     .map(|p| p.at)
                     .collect();
+                // Temporary obstacles marked around the spot where nothing is seen any more
+                // went (a person who made way): forgotten, so the way is planned again.
+                if seen {
+                    let map_from_odom = compose(est.pose, inverse(odom));
+                    let spot = to_parent(map_from_odom, at);
+                    let backed: Vec<Point> =
+                        still.iter().map(|p| to_parent(map_from_odom, *p)).collect();
+                    let floor = run.floor;
+                    self.temp.retain(|t| {
+                        t.blocker.floor != floor
+                            || t.blocker.shape.distance(spot) > CONFIRM_AROUND_M
+                            || backed
+                                .iter()
+                                .any(|b| t.blocker.shape.distance(*b) < BLOCKER_SPACING_M)
+                    });
+                }
                 run.confirmed.extend(still);
                 run.look = None;
                 run.progress_at = now;
@@ -894,6 +915,48 @@ impl NavCore {
         // A chain of small overlapping discs along what was seen: it follows the obstacle's
         // outline without closing gaps that are really there.
         let clusters = cluster(&pts, BLOCKER_SPACING_M);
+        // Something unmapped stands on the path ahead: people, perhaps, who make way when
+        // asked. A new blockage is asked about and given `excuse_wait_s` before the robot
+        // marks it and replans round it; while it stays, the robot asks again every
+        // `excuse_every_s`.
+        if !clusters.is_empty() {
+            let since = run.excused_at.map(|t| now.secs_since(t));
+            if since.is_none_or(|s| s >= k.excuse_every_s) {
+                let mut path = vec![[here.x, here.y]];
+                let mut along = 0.0;
+                for w in ahead.windows(2) {
+                    if along > k.path_ahead_m + EXCUSE_PATH_EXTRA_M
+                        || path.len() >= umr_msgs::MAX_EXCUSE_POINTS
+                    {
+                        break;
+                    }
+                    along += w[0].dist(w[1]);
+                    path.push([w[1].x, w[1].y]);
+                }
+                out.publish(
+                    self.keys.excuse.clone(),
+                    &ExcuseMe {
+                        stamp: now,
+                        floor,
+                        text: EXCUSE_TEXT.to_string(),
+                        path,
+                    },
+                );
+                run.excused_at = Some(now);
+                if since.is_none_or(|s| s >= EXCUSE_EPISODE_S) {
+                    out.log(
+                        tracing::Level::INFO,
+                        format!(
+                            "goal {}: {} unmapped obstacle(s) on the path ahead, asking to be let by",
+                            run.goal_id,
+                            clusters.len()
+                        ),
+                    );
+                    run.progress_at = now.plus_secs(k.excuse_wait_s - k.stall_s);
+                    return Some((Twist::default(), run.max_speed));
+                }
+            }
+        }
         let known = |c: Point, temp: &[TempObstacle]| {
             temp.iter()
                 .any(|t| t.blocker.floor == floor && t.blocker.shape.distance(c) < 0.05)
@@ -956,23 +1019,29 @@ impl NavCore {
             Err(why) => {
                 run.no_way = Some(why.clone());
                 let since = *run.no_way_since.get_or_insert(now);
-                if now.secs_since(since) >= give_up_s {
-                    if !blind.is_empty() && run.looks < LOOKS_PER_GOAL {
-                        let at = centre(&blind);
-                        run.looks += 1;
-                        run.look = Some(LookAgain {
-                            at,
-                            until: now.plus_secs(LOOK_S),
-                        });
-                        out.log(
-                            tracing::Level::INFO,
-                            format!(
-                                "goal {id}: {} point(s) too near to measure block the way, backing off to look again",
-                                blind.len()
-                            ),
-                        );
-                        return Some((Twist::default(), LOOK_SPEED_M_S));
-                    }
+                // Having just asked to be let by, the robot looks again at once: people who
+                // stood right in front of it may have gone without its seeing them go.
+                let asked = run
+                    .excused_at
+                    .is_some_and(|t| now.secs_since(t) < EXCUSE_EPISODE_S);
+                let gave_up = now.secs_since(since) >= give_up_s;
+                if (gave_up || asked) && !blind.is_empty() && run.looks < LOOKS_PER_GOAL {
+                    let at = centre(&blind);
+                    run.looks += 1;
+                    run.look = Some(LookAgain {
+                        at,
+                        until: now.plus_secs(LOOK_S),
+                    });
+                    out.log(
+                        tracing::Level::INFO,
+                        format!(
+                            "goal {id}: {} point(s) too near to measure block the way, backing off to look again",
+                            blind.len()
+                        ),
+                    );
+                    return Some((Twist::default(), LOOK_SPEED_M_S));
+                }
+                if gave_up {
                     let what = clusters
                         .first()
                         .map(|(c, _)| format!(" by an obstacle at ({:.2}, {:.2})", c.x, c.y))
@@ -991,6 +1060,13 @@ impl NavCore {
         }
     }
 }
+
+/// What the robot says to what blocks its way.
+pub const EXCUSE_TEXT: &str = "Excuse me, may I pass?";
+/// An "excuse me" carries the path this much beyond `blocked.path_ahead_m`, metres.
+const EXCUSE_PATH_EXTRA_M: f64 = 2.0;
+/// Asked this long after the last time, a blockage is a new one (and waited for), seconds.
+const EXCUSE_EPISODE_S: f64 = 30.0;
 
 /// Another robot's localization is used this long, seconds; its rim is also placed where it
 /// will be this much later; and kept this far, metres.

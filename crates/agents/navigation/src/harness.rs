@@ -45,6 +45,8 @@ pub struct Score {
     pub trail: Vec<(f64, f64, f64)>,
     /// The core's log lines, with the simulated second they were written.
     pub logs: Vec<(f64, String)>,
+    /// Each time the robot asked to be let by: when, and how many people made way.
+    pub excuses: Vec<(f64, usize)>,
 }
 
 impl Score {
@@ -238,6 +240,29 @@ impl Trial {
         Ok(())
     }
 
+    /// Adds a person standing at `at` on `floor` for `secs` in the sim.
+    pub fn add_stander(
+        &mut self,
+        id: &str,
+        floor: i32,
+        at: (f64, f64),
+        secs: f64,
+    ) -> Result<(), SimError> {
+        self.world.command(&SimCommand::AddPerson {
+            id: id.to_string(),
+            floor,
+            route: vec![umr_msgs::WalkPoint {
+                x: at.0,
+                y: at.1,
+                pause_s: secs,
+            }],
+            looped: false,
+            speed_m_s: Some(1.0),
+        })?;
+        self.people.push(id.to_string());
+        Ok(())
+    }
+
     /// Adds a person wandering between the locations of `floor` in the sim.
     pub fn add_wanderer(&mut self, id: &str, floor: i32) -> Result<(), SimError> {
         self.world.command(&SimCommand::AddWanderer {
@@ -267,6 +292,7 @@ impl Trial {
         let cmd_key = keys::robot_cmd_vel(&self.robot);
         let status_key = keys::robot_nav_status(&self.robot);
         let loc_key = keys::robot_localization(&self.robot);
+        let excuse_key = keys::robot_nav_excuse(&self.robot);
         for o in self.out.take() {
             let (key, payload) = match o {
                 Output::Publish { key, payload, .. } => (key, payload),
@@ -284,6 +310,15 @@ impl Trial {
             } else if key == status_key {
                 if let Ok(s) = serde_json::from_slice::<NavStatus>(&payload) {
                     self.score.statuses.push(s);
+                }
+            } else if key == excuse_key {
+                // The people around hear it (the sim agent's part).
+                if let Ok(e) = serde_json::from_slice::<umr_msgs::ExcuseMe>(&payload) {
+                    let made_way = self
+                        .world
+                        .excuse_me(&self.robot, e.floor, &e.path)
+                        .unwrap_or(0);
+                    self.score.excuses.push((self.world.elapsed_s(), made_way));
                 }
             } else if key == loc_key {
                 if let Ok(l) = serde_json::from_slice::<Localization>(&payload) {

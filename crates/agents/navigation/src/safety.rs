@@ -4,8 +4,10 @@
 //! It is a dynamic window over an omnidirectional base: the translational velocities
 //! reachable within one control period (acceleration limits) are sampled on a grid, each is
 //! admitted only if the robot, reacting after `reaction_s` and braking at `brake_decel_m_s2`,
-//! stops with its rim at least `stop_gap_m` from every obstacle point it knows, and the
-//! admitted one closest to the wanted velocity wins. Speeds are capped near obstacles the map
+//! stops with its rim at least `stop_gap_m` from every obstacle point it knows that the map
+//! explains and `unmapped_gap_m` from one it does not (people move; a table moved in sticks
+//! out beside the robot, where the camera does not look), and the admitted one closest to the
+//! wanted velocity wins. Speeds are capped near obstacles the map
 //! does not have (people, chairs, a trolley — the robot cannot tell a standing person from a
 //! chair, so it slows for both), and in directions the camera does not see.
 //!
@@ -184,7 +186,8 @@ impl SafetyLayer {
     /// Whether driving straight at velocity (vx, vy) and braking keeps clear of `pts`.
     fn admissible(&self, vx: f64, vy: f64, pts: &[LocalPoint]) -> bool {
         let v = vx.hypot(vy);
-        let reach = self.base.radius_m + self.cfg.stop_gap_m;
+        let mapped_reach = self.base.radius_m + self.cfg.stop_gap_m;
+        let unmapped_reach = self.base.radius_m + self.cfg.unmapped_gap_m;
         if v < 1e-6 {
             return true;
         }
@@ -192,6 +195,11 @@ impl SafetyLayer {
         let reaction = self.cfg.reaction_s + self.delay_s.clamp(0.0, 1.0);
         let travel = v * reaction + v * v / (2.0 * self.base.brake_decel_m_s2);
         for p in pts {
+            let reach = if p.mapped {
+                mapped_reach
+            } else {
+                unmapped_reach
+            };
             let s = p.x * ux + p.y * uy;
             let lat2 = p.x * p.x + p.y * p.y - s * s;
             let d2 = p.x * p.x + p.y * p.y;

@@ -171,11 +171,12 @@ fn a_blocked_dead_end_is_reported_within_the_configured_time() {
     );
     assert!(detail.contains("no way through"), "{detail}");
     // From reaching the trolley: slowing and stopping in front of it, `stall_s` without
-    // progress, one look again from farther (the trolley is too near for the camera once the
-    // robot stands in front of it: at most `LOOK_S`, 8 s) and back, `stall_s` again,
-    // replanning finds no way, then `give_up_s` of retries every `retry_s`.
+    // progress, asking to be let by (it might be people) while backing off to look again from
+    // farther (the trolley is too near for the camera once the robot stands in front of it:
+    // at most `LOOK_S`, 8 s), `stall_s` again, replanning finds no way, one more look, then
+    // `give_up_s` of retries every `retry_s`.
     assert!(
-        waited <= 2.0 * stall + 8.0 + give_up + retry + 5.0,
+        waited <= 2.0 * stall + 2.0 * 8.0 + give_up + 2.0 * retry + 5.0,
         "took {waited:.1} s after reaching the trolley"
     );
     assert!(waited >= give_up, "gave up after only {waited:.1} s");
@@ -450,6 +451,54 @@ fn another_robot_of_the_fleet_is_kept_clear_of_unseen() {
     );
 }
 
+/// A person stands in the only doorway of the room the robot leaves (a dead end while they
+/// stand there): the robot asks to be let by, they step aside into the corridor, and it drives
+/// out — instead of giving up on a blocked path.
+#[test]
+fn a_person_standing_in_the_way_is_asked_to_make_way() {
+    let b = office_floor_7();
+    let cfg = NavConfig::default();
+    let wait = cfg.blocked.excuse_wait_s;
+    let s = site(&b, &cfg);
+    let mut t = Trial::new(&b, s, SimConfig::default(), cfg, "cobot1", "7005").unwrap();
+    // 7005's door is the opening y = 6.0, x 20.6–21.6; the person stands just outside it, in
+    // the corridor, for ten minutes.
+    t.add_stander("chatting", 7, (21.1, 6.35), 600.0).unwrap();
+    let end = t.drive_to(1, go("7010"), 300.0);
+    let sc = &t.score;
+    for (t, l) in &sc.logs {
+        eprintln!("{t:7.1} {l}");
+    }
+    eprintln!(
+        "ending {end:?}; sim {:.0} s, excuses {:?}, collisions {}, min clearance {:.3} m at {:?}",
+        t.world.elapsed_s(),
+        sc.excuses,
+        sc.collisions,
+        sc.min_clearance_m,
+        sc.min_clearance_at
+    );
+    assert_eq!(end, Ending::Status(NavState::Arrived));
+    assert!(
+        sc.excuses.iter().any(|e| e.1 == 1),
+        "nobody made way: {:?}",
+        sc.excuses
+    );
+    assert_eq!(sc.collisions, 0, "hit {:?}", sc.hit);
+    assert!(sc.min_clearance_m > 0.0);
+    // It waited for them rather than marking them as an obstacle and giving up.
+    assert!(
+        sc.logs.iter().any(|l| l.1.contains("asking to be let by")),
+        "{:?}",
+        sc.logs
+    );
+    assert!(
+        !sc.logs.iter().any(|l| l.1.contains("no driveable path")),
+        "it replanned round them: {:?}",
+        sc.logs
+    );
+    assert!(wait > 0.0);
+}
+
 fn table_room() -> (Building, Building) {
     let text = include_str!("fixtures/table_room.toml");
     let with_table = Building::from_toml_str(text, "table_room.toml").unwrap();
@@ -478,9 +527,12 @@ fn a_table_the_map_lacks_is_driven_around_not_under() {
         .iter()
         .map(|p| to_table_top(p.1, p.2))
         .fold(f64::MAX, f64::min);
+    for (t, l) in &sc.logs {
+        eprintln!("{t:7.1} {l}");
+    }
     eprintln!(
-        "ending {end:?}; replans {}, collisions {}, closest to the top {closest:.2} m",
-        sc.replans, sc.collisions
+        "ending {end:?}; replans {}, collisions {} at {:?}, closest to the top {closest:.2} m",
+        sc.replans, sc.collisions, sc.hit_at
     );
     assert_eq!(end, Ending::Status(NavState::Arrived));
     assert_eq!(sc.collisions, 0, "hit {:?}", sc.hit);

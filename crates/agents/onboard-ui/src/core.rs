@@ -4,7 +4,7 @@
 use serde::Serialize;
 use tracing::Level;
 use umr_agent::{Core, Declarations, Input, Outputs};
-use umr_msgs::{decode, keys, SimTime, UiPress, UiShow};
+use umr_msgs::{decode, keys, ExcuseMe, SimTime, UiPress, UiShow};
 
 /// What the touch screen shows now.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -39,6 +39,7 @@ pub enum PressError {
 pub struct OnboardUi {
     show_key: String,
     press_key: String,
+    excuse_key: String,
     screen: Screen,
     speech: Vec<String>,
 }
@@ -48,6 +49,7 @@ impl OnboardUi {
         Self {
             show_key: keys::robot_ui_show(robot),
             press_key: keys::robot_ui_press(robot),
+            excuse_key: keys::robot_nav_excuse(robot),
             screen: Screen {
                 robot: robot.to_string(),
                 version: 0,
@@ -145,7 +147,11 @@ impl Core for OnboardUi {
 
     fn declarations(&self) -> Declarations {
         Declarations {
-            subscriptions: vec![self.show_key.clone(), self.press_key.clone()],
+            subscriptions: vec![
+                self.show_key.clone(),
+                self.press_key.clone(),
+                self.excuse_key.clone(),
+            ],
             ..Declarations::default()
         }
     }
@@ -158,6 +164,9 @@ impl Core for OnboardUi {
             decode(&key, &payload).map(|m| self.show(m))
         } else if key == self.press_key {
             decode(&key, &payload).map(|m| self.press_seen(m))
+        } else if key == self.excuse_key {
+            // Navigation asks to be let by: said aloud, the screen stays as it is.
+            decode::<ExcuseMe>(&key, &payload).map(|m| self.speech.push(m.text))
         } else {
             Ok(())
         };
@@ -188,6 +197,42 @@ mod tests {
             &mut out,
         );
         assert!(out.is_empty(), "{out:?}");
+    }
+
+    #[test]
+    fn an_excuse_me_is_spoken_and_leaves_the_screen_as_it_is() {
+        let mut ui = OnboardUi::new("cobot2");
+        show(&mut ui, 1, "Going to 7705", false, &[]);
+        let before = ui.screen().clone();
+        let mut out = Outputs::new();
+        let ask = umr_msgs::ExcuseMe {
+            stamp: SimTime(0),
+            floor: 7,
+            text: "Excuse me, may I pass?".into(),
+            path: vec![[1.0, 2.0], [3.0, 2.0]],
+        };
+        ui.handle(
+            SimTime(0),
+            Input::Message {
+                key: keys::robot_nav_excuse("cobot2"),
+                payload: umr_msgs::encode(&ask),
+            },
+            &mut out,
+        );
+        assert!(out.is_empty(), "{out:?}");
+        assert_eq!(ui.take_speech(), vec!["Excuse me, may I pass?".to_string()]);
+        assert_eq!(ui.screen(), &before);
+        // A malformed one is logged, not spoken.
+        ui.handle(
+            SimTime(0),
+            Input::Message {
+                key: keys::robot_nav_excuse("cobot2"),
+                payload: br#"{"stamp":0,"floor":7,"text":"","path":[]}"#.to_vec(),
+            },
+            &mut out,
+        );
+        assert!(ui.take_speech().is_empty());
+        assert!(!out.is_empty());
     }
 
     #[test]

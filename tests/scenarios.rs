@@ -197,6 +197,13 @@ fn cancel_during_execution_in_process() {
     assert_eq!(r["bookings"][0]["final"]["status"], "cancelled");
 }
 
+/// The cancel goes through the web API (`DELETE /api/bookings/{id}`) of the interface process.
+#[test]
+fn cancel_during_execution_processes() {
+    let r = run("cancel-executing", Mode::Processes);
+    assert_eq!(r["bookings"][0]["final"]["status"], "cancelled");
+}
+
 #[test]
 fn a_worn_battery_aborts_the_task_for_low_battery_and_the_robot_charges() {
     let r = run("low-battery", Mode::InProcess);
@@ -259,6 +266,12 @@ fn check_two_floor(r: &serde_json::Value) {
 #[test]
 fn two_floor_delivery_through_the_elevator_in_process() {
     check_two_floor(&run("two-floor", Mode::InProcess));
+}
+
+/// The ride as processes: the behaviour planner asks the sim agent for it over the bus.
+#[test]
+fn two_floor_delivery_through_the_elevator_processes() {
+    check_two_floor(&run("two-floor", Mode::Processes));
 }
 
 #[test]

@@ -15,8 +15,11 @@
 //! Built as a test of the `umr-cli` package so that Cargo builds the `umr` binary first.
 //! `.config/nextest.toml` runs one process run (the tests named `*_processes*`) and one
 //! in-process run at a time: two process runs would starve each other on 2 cores, and an
-//! in-process run takes one core and cannot lag.
+//! in-process run takes one core and cannot lag — it runs at the lowest CPU priority (nice 19),
+//! so that the process run beside it gets the CPU it needs when it needs it (at full priority,
+//! a process run beside paper-41 touched door jambs).
 
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -54,7 +57,19 @@ fn run(name: &str, mode: Mode) -> serde_json::Value {
         Mode::Processes => cmd.args(["--rtf", &RTF.to_string()]),
         #[cfg(feature = "zenoh")]
         Mode::ProcessesOnZenoh => cmd.args(["--rtf", &RTF.to_string(), "--backend", "zenoh"]),
-        Mode::InProcess => cmd.arg("--in-process"),
+        Mode::InProcess => {
+            // An in-process run cannot lag (its clock is virtual), a process run beside it can:
+            // the in-process run gives way, at the lowest CPU priority.
+            // SAFETY: the closure runs in the child between fork and exec and only makes the
+            // nice(2) system call, which is async-signal-safe.
+            unsafe {
+                cmd.pre_exec(|| {
+                    libc::nice(19);
+                    Ok(())
+                });
+            }
+            cmd.arg("--in-process")
+        }
     };
     let res = cmd.output().expect("umr runs");
     let stdout = String::from_utf8_lossy(&res.stdout);

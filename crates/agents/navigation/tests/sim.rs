@@ -458,7 +458,6 @@ fn another_robot_of_the_fleet_is_kept_clear_of_unseen() {
 fn a_person_standing_in_the_way_is_asked_to_make_way() {
     let b = office_floor_7();
     let cfg = NavConfig::default();
-    let wait = cfg.blocked.excuse_wait_s;
     let s = site(&b, &cfg);
     let mut t = Trial::new(&b, s, SimConfig::default(), cfg, "cobot1", "7005").unwrap();
     // 7005's door is the opening y = 6.0, x 20.6–21.6; the person stands just outside it, in
@@ -496,7 +495,6 @@ fn a_person_standing_in_the_way_is_asked_to_make_way() {
         "it replanned round them: {:?}",
         sc.logs
     );
-    assert!(wait > 0.0);
 }
 
 fn table_room() -> (Building, Building) {

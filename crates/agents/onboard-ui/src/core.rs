@@ -180,6 +180,13 @@ impl Core for OnboardUi {
 mod tests {
     use super::*;
 
+    /// Delivers `payload` on `key` to the UI; what it put out.
+    fn deliver(ui: &mut OnboardUi, key: String, payload: Vec<u8>) -> Outputs {
+        let mut out = Outputs::new();
+        ui.handle(SimTime(0), Input::Message { key, payload }, &mut out);
+        out
+    }
+
     fn show(ui: &mut OnboardUi, prompt_id: u64, text: &str, speak: bool, buttons: &[&str]) {
         let msg = UiShow {
             prompt_id,
@@ -187,15 +194,7 @@ mod tests {
             speak,
             buttons: buttons.iter().map(|b| b.to_string()).collect(),
         };
-        let mut out = Outputs::new();
-        ui.handle(
-            SimTime(0),
-            Input::Message {
-                key: keys::robot_ui_show("cobot2"),
-                payload: umr_msgs::encode(&msg),
-            },
-            &mut out,
-        );
+        let out = deliver(ui, keys::robot_ui_show("cobot2"), umr_msgs::encode(&msg));
         assert!(out.is_empty(), "{out:?}");
     }
 
@@ -204,32 +203,25 @@ mod tests {
         let mut ui = OnboardUi::new("cobot2");
         show(&mut ui, 1, "Going to 7705", false, &[]);
         let before = ui.screen().clone();
-        let mut out = Outputs::new();
         let ask = umr_msgs::ExcuseMe {
             stamp: SimTime(0),
             floor: 7,
             text: "Excuse me, may I pass?".into(),
             path: vec![[1.0, 2.0], [3.0, 2.0]],
         };
-        ui.handle(
-            SimTime(0),
-            Input::Message {
-                key: keys::robot_nav_excuse("cobot2"),
-                payload: umr_msgs::encode(&ask),
-            },
-            &mut out,
+        let out = deliver(
+            &mut ui,
+            keys::robot_nav_excuse("cobot2"),
+            umr_msgs::encode(&ask),
         );
         assert!(out.is_empty(), "{out:?}");
         assert_eq!(ui.take_speech(), vec!["Excuse me, may I pass?".to_string()]);
         assert_eq!(ui.screen(), &before);
         // A malformed one is logged, not spoken.
-        ui.handle(
-            SimTime(0),
-            Input::Message {
-                key: keys::robot_nav_excuse("cobot2"),
-                payload: br#"{"stamp":0,"floor":7,"text":"","path":[]}"#.to_vec(),
-            },
-            &mut out,
+        let out = deliver(
+            &mut ui,
+            keys::robot_nav_excuse("cobot2"),
+            br#"{"stamp":0,"floor":7,"text":"","path":[]}"#.to_vec(),
         );
         assert!(ui.take_speech().is_empty());
         assert!(!out.is_empty());

@@ -40,6 +40,11 @@ enum Mode {
 const RTF: f64 = 5.0;
 
 fn run(name: &str, mode: Mode) -> serde_json::Value {
+    run_keeping(name, mode, &[]).0
+}
+
+/// [`run`], also returning the text of the run's files named in `keep` (e.g. `events.log`).
+fn run_keeping(name: &str, mode: Mode, keep: &[&str]) -> (serde_json::Value, Vec<String>) {
     let out = tempfile::Builder::new()
         .prefix(&format!("umr-scenario-{name}-"))
         .tempdir()
@@ -115,7 +120,11 @@ fn run(name: &str, mode: Mode) -> serde_json::Value {
         let svg = std::fs::read_to_string(f.as_str().unwrap()).expect("a figure file");
         assert!(svg.contains("<svg"), "{f} is an SVG");
     }
-    r
+    let kept = keep
+        .iter()
+        .map(|f| std::fs::read_to_string(out.path().join(f)).unwrap_or_default())
+        .collect();
+    (r, kept)
 }
 
 fn check_alice_water(r: &serde_json::Value) {
@@ -126,25 +135,19 @@ fn check_alice_water(r: &serde_json::Value) {
     assert!(r["summary"]["km_driven"].as_f64().unwrap() > 0.05);
 }
 
-/// The expectation that Alice followed the robot live.
-fn followed(r: &serde_json::Value) -> &serde_json::Value {
-    r["expectations"]
+/// Alice followed the robot live on the Monitor feed: checked, and what she saw is in the
+/// report.
+fn check_followed(r: &serde_json::Value) {
+    let e = r["expectations"]
         .as_array()
         .unwrap()
         .iter()
         .find(|e| e["what"].as_str().unwrap().contains("followed"))
-        .expect("alice-water expects Alice to follow the robot live")
-}
-
-#[test]
-fn alice_water_processes() {
-    let r = run("alice-water", Mode::Processes);
-    check_alice_water(&r);
-    // She followed it on the Monitor feed: checked, and what she saw is in the report.
-    let e = followed(&r);
+        .expect("alice-water expects Alice to follow the robot live");
     assert_eq!(
         (e["ok"].as_bool(), e["checked"].as_bool()),
-        (Some(true), Some(true))
+        (Some(true), Some(true)),
+        "{e}"
     );
     let f = &r["follows"][0];
     assert_eq!(f["user"], "alice");
@@ -152,6 +155,13 @@ fn alice_water_processes() {
     assert!(f["updates"].as_u64().unwrap() > 20, "{f}");
     assert!(f["task_text_seen"].as_bool().unwrap(), "{f}");
     assert!(f["seen_path_m"].as_f64().unwrap() > 20.0, "{f}");
+}
+
+#[test]
+fn alice_water_processes() {
+    let r = run("alice-water", Mode::Processes);
+    check_alice_water(&r);
+    check_followed(&r);
 }
 
 /// The same run on the Zenoh backend: the launcher runs a Zenoh router in its process on a free
@@ -182,16 +192,26 @@ fn the_zenoh_backend_is_refused_where_it_is_not_built() {
     assert!(!dir.path().join("out").exists(), "nothing was started");
 }
 
+/// In process too Alice books through the site's API and follows the robot on the Monitor
+/// page's feed (the interface's own routes and backend, on the in-memory bus).
 #[test]
 fn alice_water_in_process() {
-    let r = run("alice-water", Mode::InProcess);
+    let (r, files) = run_keeping("alice-water", Mode::InProcess, &["agents.log"]);
     check_alice_water(&r);
-    let e = followed(&r);
-    assert_eq!(
-        (e["ok"].as_bool(), e["checked"].as_bool()),
-        (Some(true), Some(false))
-    );
-    assert_eq!(e["detail"], "not checked in process (no web interface)");
+    check_followed(&r);
+    // The robot says the paper's messages aloud (its onboard UI core's speech, logged).
+    let said: Vec<&str> = files[0]
+        .lines()
+        .filter_map(|l| l.split_once("onboard-ui/cobot1: INFO says: "))
+        .map(|(_, text)| text)
+        .collect();
+    for text in [
+        "Please place a bottle of water on me to deliver",
+        "Going to 7005 to deliver a bottle of water",
+        "Please press 'Done' to release me from my task",
+    ] {
+        assert!(said.contains(&text), "{text:?} not said: {said:?}");
+    }
 }
 
 #[test]
@@ -318,6 +338,33 @@ fn a_robot_killed_mid_task_in_process() {
 #[test]
 fn agents_and_router_killed_and_restarted_processes() {
     run("agents-restart", Mode::Processes);
+}
+
+/// In process the router's death loses every message for as long as a restart takes, and the
+/// interface's death forgets every session; the bookings still all complete.
+#[test]
+fn agents_and_router_killed_and_restarted_in_process() {
+    let (r, files) = run_keeping(
+        "agents-restart",
+        Mode::InProcess,
+        &["events.log", "agents.log"],
+    );
+    assert_eq!(r["summary"]["completed"], 4, "{}", r["summary"]);
+    let (events, agents) = (&files[0], &files[1]);
+    assert!(events.contains("the router is down for 15.0 s"), "{events}");
+    assert!(
+        events.contains("the interface is killed and started again"),
+        "{events}"
+    );
+    let lost = agents
+        .lines()
+        .find(|l| l.contains("the router is back"))
+        .expect("the router came back");
+    let n: u64 = lost
+        .split_whitespace()
+        .find_map(|w| w.parse().ok())
+        .expect("a count of messages lost");
+    assert!(n > 100, "the robots and the sim kept publishing: {lost}");
 }
 
 #[test]

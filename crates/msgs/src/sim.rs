@@ -224,6 +224,12 @@ pub struct SimStats {
     pub collisions: u64,
     /// Commands refused since the start (bad cmd_vel, unknown robot, bad scenario command).
     pub refused_commands: u64,
+    /// How often, and for how long in all (wall seconds), the sim waited for a robot's
+    /// controller that had not answered in time, since the start.
+    #[serde(default)]
+    pub waits: u64,
+    #[serde(default)]
+    pub waited_s: f64,
 }
 
 impl Validate for SimStats {}

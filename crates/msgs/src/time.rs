@@ -33,7 +33,9 @@ impl SimTime {
 pub struct ClockTick {
     /// The simulated time now.
     pub now: SimTime,
-    /// The real-time factor the sim is running at (0 = as fast as possible).
+    /// The real-time factor the sim is running at (0 = as fast as possible, or: the clock
+    /// stands while the sim waits for a robot's controller; either way a follower does not
+    /// run its time on past this tick).
     pub rtf: f64,
     /// Physics steps since the sim started.
     pub step: u64,

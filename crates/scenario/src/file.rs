@@ -328,8 +328,7 @@ pub struct Expect {
     pub start_after: Option<SimTime>,
     /// While the booking was executing, its owner saw the robot live on the web's Monitor feed
     /// (`/api/events`): updates every few simulated seconds, on the robot's true trajectory,
-    /// with the task's own text (see [`crate::follow`]). Checked in process mode only as "not
-    /// checked" (there is no web interface there).
+    /// with the task's own text (see [`crate::follow`]). Checked in both modes.
     pub followed_live: bool,
 }
 

@@ -1,6 +1,7 @@
 //! A minimal HTTP/1.1 JSON client for the web API on loopback (hyper, one connection per
 //! request): what the scenario runner uses to log in, book, cancel and read bookings exactly as
-//! a script or the web pages would.
+//! a script or the web pages would. In an in-process run the same requests go to the
+//! interface's own routes (an `axum::Router`, called as a service) instead of a socket.
 
 use std::time::Duration;
 
@@ -15,16 +16,79 @@ pub struct Response {
     pub body: serde_json::Value,
 }
 
-/// Sends one request to `http://{addr}{path}` with an optional Bearer token and JSON body.
+/// Where the web API is.
+#[derive(Clone)]
+pub enum Web {
+    /// The interface process, at `host:port`.
+    Tcp(String),
+    /// The interface's routes in this process; `None` while it is stopped.
+    Local(Option<axum::Router>),
+}
+
+/// The address requests from in process seem to come from (the login limiter keys on it).
+pub const LOCAL_PEER: std::net::SocketAddr =
+    std::net::SocketAddr::new(std::net::IpAddr::V4(std::net::Ipv4Addr::LOCALHOST), 0);
+
+/// An `http::Request` for the interface's routes, as a browser on loopback sends it.
+pub fn local_request(
+    method: &str,
+    path: &str,
+    token: Option<&str>,
+    accept: Option<&str>,
+    body: Option<&serde_json::Value>,
+) -> anyhow::Result<axum::http::Request<axum::body::Body>> {
+    let mut req = axum::http::Request::builder()
+        .method(method)
+        .uri(path)
+        .header("host", "localhost");
+    if let Some(t) = token {
+        req = req.header("authorization", format!("Bearer {t}"));
+    }
+    if let Some(a) = accept {
+        req = req.header("accept", a);
+    }
+    let bytes = match body {
+        Some(b) => {
+            req = req.header("content-type", "application/json");
+            serde_json::to_vec(b)?
+        }
+        None => Vec::new(),
+    };
+    let mut req = req.body(axum::body::Body::from(bytes))?;
+    req.extensions_mut()
+        .insert(axum::extract::ConnectInfo(LOCAL_PEER));
+    Ok(req)
+}
+
+/// Sends one request to the web API at `web` with an optional Bearer token and JSON body.
 pub async fn request(
-    addr: &str,
+    web: &Web,
     method: &str,
     path: &str,
     token: Option<&str>,
     body: Option<&serde_json::Value>,
     timeout: Duration,
 ) -> anyhow::Result<Response> {
-    tokio::time::timeout(timeout, request_inner(addr, method, path, token, body))
+    let answer = async {
+        match web {
+            Web::Tcp(addr) => request_inner(addr, method, path, token, body).await,
+            Web::Local(None) => Err(std::io::Error::new(
+                std::io::ErrorKind::ConnectionRefused,
+                "the interface is stopped",
+            )
+            .into()),
+            Web::Local(Some(router)) => {
+                use tower::ServiceExt as _;
+                let req = local_request(method, path, token, None, body)?;
+                let resp = router.clone().oneshot(req).await?;
+                let status = resp.status().as_u16();
+                let body = resp.into_body().collect().await?.to_bytes();
+                let body = serde_json::from_slice(&body).unwrap_or(serde_json::Value::Null);
+                Ok(Response { status, body })
+            }
+        }
+    };
+    tokio::time::timeout(timeout, answer)
         .await
         .map_err(|_| anyhow::anyhow!("{method} {path}: no answer within {timeout:?}"))?
 }
@@ -113,12 +177,7 @@ pub async fn stream(
             continue;
         };
         pending.extend_from_slice(&data);
-        let valid = match std::str::from_utf8(&pending) {
-            Ok(_) => pending.len(),
-            Err(e) => e.valid_up_to(),
-        };
-        let text = String::from_utf8_lossy(&pending[..valid]).into_owned();
-        pending.drain(..valid);
+        let text = take_text(&mut pending);
         if tx.send(text).await.is_err() {
             return Ok(());
         }
@@ -126,27 +185,64 @@ pub async fn stream(
     Ok(())
 }
 
+/// The text at the front of `pending`, taken out; an incomplete UTF-8 character at its end
+/// (cut between two pieces of a stream) stays for the next piece.
+pub fn take_text(pending: &mut Vec<u8>) -> String {
+    let valid = match std::str::from_utf8(pending) {
+        Ok(_) => pending.len(),
+        Err(e) => e.valid_up_to(),
+    };
+    let text = String::from_utf8_lossy(&pending[..valid]).into_owned();
+    pending.drain(..valid);
+    text
+}
+
 /// The web API as the scenario's users: each logs in with their demo password, and logs in
 /// again when the interface has forgotten the session (it was restarted).
 pub struct Client {
-    addr: String,
+    web: Web,
     tokens: std::collections::BTreeMap<String, String>,
 }
 
 impl Client {
     pub fn new(addr: &str) -> Client {
+        Client::on(Web::Tcp(addr.to_string()))
+    }
+
+    pub fn on(web: Web) -> Client {
         Client {
-            addr: addr.to_string(),
+            web,
             tokens: Default::default(),
+        }
+    }
+
+    pub fn web(&self) -> &Web {
+        &self.web
+    }
+
+    /// The interface in process was restarted (its sessions are gone) or stopped.
+    pub fn set_router(&mut self, router: Option<axum::Router>) {
+        self.web = Web::Local(router);
+    }
+
+    /// Over a socket a refused connection is retried (the interface may be restarting); in
+    /// process nothing changes while we wait, so once is enough.
+    fn tries(&self) -> usize {
+        match self.web {
+            Web::Tcp(_) => 40,
+            Web::Local(_) => 1,
         }
     }
 
     /// Logs `user` in (password = name), retrying for up to ~20 s while the interface starts.
     pub async fn login(&mut self, user: &str) -> anyhow::Result<()> {
         let mut last = String::new();
-        for _ in 0..40 {
+        for i in 0..self.tries() {
+            if i > 0 {
+                tokio::time::sleep(Duration::from_millis(500)).await;
+            }
             let r = request(
-                &self.addr,
+                &self.web,
                 "POST",
                 "/api/login",
                 None,
@@ -163,7 +259,6 @@ impl Client {
                 Ok(r) => last = format!("HTTP {} {}", r.status, r.body),
                 Err(e) => last = e.to_string(),
             }
-            tokio::time::sleep(Duration::from_millis(500)).await;
         }
         anyhow::bail!("cannot log in as {user}: {last}")
     }
@@ -183,14 +278,14 @@ impl Client {
         let mut refused = 0;
         loop {
             let token = self.tokens.get(user).cloned();
-            match request(&self.addr, method, path, token.as_deref(), body, timeout).await {
+            match request(&self.web, method, path, token.as_deref(), body, timeout).await {
                 Ok(r) if r.status == 401 && !relogged => {
                     relogged = true;
                     self.login(user).await?;
                 }
                 Ok(r) => return Ok(r),
                 Err(e)
-                    if refused < 40
+                    if refused + 1 < self.tries()
                         && e.downcast_ref::<std::io::Error>().is_some_and(|io| {
                             io.kind() == std::io::ErrorKind::ConnectionRefused
                         }) =>

@@ -2,27 +2,32 @@
 //! deterministic in-memory bus, under a virtual clock that the sim advances in fixed steps.
 //! After each step every message is delivered — each core handles its inputs in a fixed
 //! order until nothing is left — before the next step. So a core's answer never lags the
-//! world, and a run is the same every time for the same seed. There is no router, no HTTP and
-//! no OS process here. Bookings and cancels go straight to the scheduling agent's queryables,
-//! with the same request the interface would make (built by the interface's own parser of the
-//! web API body). Final states are read from the kbase and rendered by the interface's own
-//! booking view.
+//! world, and a run is the same every time for the same seed. There is no socket and no OS
+//! process here. The interface runs too ([`crate::inweb`]): its own backend on the in-memory
+//! bus and its own HTTP routes, called as a service, so bookings, cancels, the final View
+//! Bookings and the Monitor page's live feed go through the site's API as in a process run.
+//! Killing the interface forgets its sessions; killing the router loses every message for as
+//! long as a restart takes ([`System::router_outage`]). Only the sim, which is the clock,
+//! cannot be killed.
 
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::path::Path;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use anyhow::Context;
 use umr_agent::{Core, Input, Output, Outputs, QueryId, RequestId};
 use umr_bus::KeyExpr;
 use umr_msgs::kbase::{KbaseReply, NavLeg};
-use umr_msgs::{keys, CancelReply, CancelRequest, LaunchCommand, QuoteReply, SimTime};
+use umr_msgs::{keys, LaunchCommand, SimTime};
 
 use crate::director::{Action, Director};
 use crate::file::Scenario;
+use crate::follow::FollowLog;
+use crate::http::{Client, Web};
+use crate::inweb::{self, Follower, Interface};
 use crate::record::{Ending, Watch};
-use crate::report::{self, BookResult, FinalBooking, Report};
+use crate::report::{self, BookResult, Report};
 
 /// Who sent a `get`, to route its replies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -68,6 +73,15 @@ pub struct System {
     /// What the director watches: (key, payload) in order.
     watched: Vec<(String, Vec<u8>)>,
     watch: Vec<KeyExpr>,
+    /// Liveliness tokens watched from outside (the interface): (token, alive) in order.
+    watched_live: Vec<(String, bool)>,
+    watch_live: Vec<KeyExpr>,
+    /// The router is down until then: nothing is delivered, every `get` ends unanswered.
+    router_down_until: Option<SimTime>,
+    /// Messages lost while the router was down.
+    pub dropped_while_down: u64,
+    /// How long a killed router is down, simulated seconds.
+    pub router_restart_s: f64,
     /// Where a sample on each key published so far goes (matching keys against every
     /// subscription is the costliest part of a run otherwise); cleared when a core is added.
     routes: HashMap<String, Route>,
@@ -133,14 +147,35 @@ fn build_core(
             ));
             Box::new(umr_navigation::NavCore::new(instance, site, nc))
         }
-        "onboard-ui" => Box::new(umr_onboard_ui::OnboardUi::new(instance)),
+        "onboard-ui" => Box::new(Speaking(umr_onboard_ui::OnboardUi::new(instance))),
         other => anyhow::bail!("agent {other} does not run in process"),
     })
 }
 
-/// The agents that run in process, in start order (the sim is the clock; the interface is
-/// left out: the director books directly. The onboard UIs' cores run, so what a robot shows
-/// and says is handled as on the robot, but nothing serves their pages).
+/// A robot's onboard UI core whose speaker is the agents' log: what the robot says aloud is
+/// logged (`says: …`) as the process's speech synthesiser would speak it.
+struct Speaking(umr_onboard_ui::OnboardUi);
+
+impl Core for Speaking {
+    fn name(&self) -> (&str, &str) {
+        self.0.name()
+    }
+
+    fn declarations(&self) -> umr_agent::Declarations {
+        self.0.declarations()
+    }
+
+    fn handle(&mut self, now: SimTime, input: Input, out: &mut Outputs) {
+        self.0.handle(now, input, out);
+        for text in self.0.take_speech() {
+            out.log(tracing::Level::INFO, format!("says: {text}"));
+        }
+    }
+}
+
+/// The cores that run in process, in start order (the sim is the clock; the interface is not a
+/// core: [`crate::inweb`] runs it. The onboard UIs' cores run, so what a robot shows and says
+/// is handled as on the robot, but nothing serves their pages).
 fn agent_list(cfg: &umr_config::SystemConfig) -> Vec<(String, String)> {
     let mut v: Vec<(String, String)> = ["kbase", "scheduling", "executing-manager"]
         .iter()
@@ -163,7 +198,13 @@ fn agent_list(cfg: &umr_config::SystemConfig) -> Vec<(String, String)> {
 }
 
 impl System {
-    pub fn new(cfg: umr_config::SystemConfig, watch: &[&str]) -> anyhow::Result<System> {
+    /// The system of `cfg`; `watch` and `watch_live` are the keys and liveliness tokens that
+    /// [`System::take_watched`] and [`System::take_liveliness`] return.
+    pub fn new(
+        cfg: umr_config::SystemConfig,
+        watch: &[&str],
+        watch_live: &[&str],
+    ) -> anyhow::Result<System> {
         let building = umr_map::load(cfg.map_path()).map_err(|e| anyhow::anyhow!("{e}"))?;
         let sim = umr_sim::from_system(&cfg, SimTime(0))?;
         let now = sim.world().now();
@@ -181,6 +222,11 @@ impl System {
             now,
             watched: Vec::new(),
             watch: watch.iter().map(|s| ke(s)).collect(),
+            watched_live: Vec::new(),
+            watch_live: watch_live.iter().map(|s| ke(s)).collect(),
+            router_down_until: None,
+            dropped_while_down: 0,
+            router_restart_s: 0.0,
             routes: HashMap::new(),
             log: Vec::new(),
             cfg,
@@ -231,9 +277,16 @@ impl System {
     /// Tells every liveliness subscriber that slot `i`'s token appeared or vanished (and, when
     /// it appears, tells `i` of every token alive that it subscribes to).
     fn announce(&mut self, i: usize, alive: bool) {
+        if self.router_down_until.is_some() {
+            // Nobody hears it; the others learn who is alive when the router is back.
+            return;
+        }
         let (a, inst) = self.slots[i].name.clone();
         let token = keys::alive(&a, &inst);
         let tk = ke(&token);
+        if any_intersects(&self.watch_live, &tk) {
+            self.watched_live.push((token.clone(), alive));
+        }
         for j in 0..self.slots.len() {
             if j != i
                 && self.slots[j].core.is_some()
@@ -273,6 +326,10 @@ impl System {
     }
 
     fn publish(&mut self, key: &str, payload: &[u8]) {
+        if self.router_down_until.is_some() {
+            self.dropped_while_down += 1;
+            return;
+        }
         if !self.routes.contains_key(key) {
             let Ok(k) = KeyExpr::new(key) else {
                 self.log.push((
@@ -330,7 +387,12 @@ impl System {
             replies: Vec::new(),
             done: false,
         };
-        let Ok(sel) = KeyExpr::new(selector) else {
+        let sel = match KeyExpr::new(selector) {
+            Ok(k) if self.router_down_until.is_none() => Some(k),
+            _ => None,
+        };
+        let Some(sel) = sel else {
+            // A bad selector, or no router to carry it: it ends unanswered.
             pg.done = true;
             self.gets.insert(gid, pg);
             self.finish_get(gid);
@@ -491,13 +553,19 @@ impl System {
             self.pump();
         }
         // Gets whose time ran out.
-        let expired: Vec<u64> = self
+        let now = self.now;
+        self.end_gets(|g| g.deadline <= now);
+    }
+
+    /// Ends the pending gets that `which` picks, unanswered by whoever has not answered yet.
+    fn end_gets(&mut self, which: impl Fn(&PendingGet) -> bool) {
+        let ended: Vec<u64> = self
             .gets
             .iter()
-            .filter(|(_, g)| !g.done && g.deadline <= self.now)
+            .filter(|(_, g)| !g.done && which(g))
             .map(|(id, _)| *id)
             .collect();
-        for gid in expired {
+        for gid in ended {
             if let Some(g) = self.gets.get_mut(&gid) {
                 g.remaining = 0;
             }
@@ -506,11 +574,70 @@ impl System {
         }
     }
 
+    /// The bus router dies now and is back `down_s` later, as a killed router is restarted by
+    /// the launcher: meanwhile every message is lost and every `get` (and those pending now)
+    /// ends unanswered; the cores and the sim run on. When it is back every session has
+    /// declared itself again, so each liveliness subscriber hears every token alive.
+    pub fn router_outage(&mut self, down_s: f64) {
+        self.router_down_until = Some(self.now.plus_secs(down_s));
+        self.end_gets(|_| true);
+    }
+
+    /// Whether the router is down.
+    pub fn router_down(&self) -> bool {
+        self.router_down_until.is_some()
+    }
+
+    /// The router is back: every liveliness subscriber hears every token alive.
+    fn router_back(&mut self) {
+        self.router_down_until = None;
+        self.log.push((
+            self.now,
+            "bus".into(),
+            format!(
+                "the router is back; {} messages were lost while it was down",
+                self.dropped_while_down
+            ),
+        ));
+        self.dropped_while_down = 0;
+        let alive: Vec<(usize, String)> = (0..self.slots.len())
+            .filter(|&i| self.slots[i].core.is_some())
+            .map(|i| {
+                let (a, inst) = &self.slots[i].name;
+                (i, keys::alive(a, inst))
+            })
+            .collect();
+        for (i, token) in &alive {
+            let tk = ke(token);
+            if any_intersects(&self.watch_live, &tk) {
+                self.watched_live.push((token.clone(), true));
+            }
+            for j in 0..self.slots.len() {
+                if j != *i
+                    && self.slots[j].core.is_some()
+                    && any_intersects(&self.slots[j].live_subs, &tk)
+                {
+                    self.queue.push_back((
+                        j,
+                        Input::Liveliness {
+                            key: token.clone(),
+                            alive: true,
+                        },
+                    ));
+                }
+            }
+        }
+        self.pump();
+    }
+
     /// Advances the world by `dt_s` simulated seconds and delivers everything it causes.
     pub fn step(&mut self, dt_s: f64) {
         let mut pubs = Vec::new();
         self.sim.advance(dt_s, 0.0, &mut pubs);
         self.now = self.sim.world().now();
+        if self.router_down_until.is_some_and(|t| t <= self.now) {
+            self.router_back();
+        }
         for p in pubs {
             self.publish(&p.key, &p.payload);
         }
@@ -540,6 +667,11 @@ impl System {
         std::mem::take(&mut self.watched)
     }
 
+    /// The watched liveliness tokens that appeared (`true`) or vanished since the last call.
+    pub fn take_liveliness(&mut self) -> Vec<(String, bool)> {
+        std::mem::take(&mut self.watched_live)
+    }
+
     fn slot_of(&self, label: &str) -> Option<usize> {
         self.slots.iter().position(|s| {
             let (a, i) = &s.name;
@@ -561,8 +693,30 @@ impl System {
             LaunchCommand::Start { process } => (process, false, true),
             LaunchCommand::List => return "in process: no launcher to list".into(),
         };
-        if label == "router" || label == "interface" || label == "sim" {
-            return format!("in process there is no {label} process; nothing done");
+        if label == "router" {
+            return match (kill, start) {
+                (true, true) => {
+                    self.router_outage(self.router_restart_s);
+                    format!(
+                        "the router is down for {:.1} s, as long as the launcher takes to \
+                         restart it and the agents to reconnect",
+                        self.router_restart_s
+                    )
+                }
+                (true, false) => {
+                    self.router_outage(f64::from(u32::MAX));
+                    "the router is down until started".into()
+                }
+                _ => {
+                    if self.router_down() {
+                        self.router_back();
+                    }
+                    "the router is up".into()
+                }
+            };
+        }
+        if label == "interface" || label == "sim" {
+            return format!("in process the {label} is not a core of the system; nothing done");
         }
         let Some(i) = self.slot_of(label) else {
             return format!("no process {label}");
@@ -595,9 +749,13 @@ impl System {
     }
 }
 
-fn fmt(t: SimTime) -> String {
+pub(crate) fn fmt(t: SimTime) -> String {
     umr_interface::timefmt::format_rfc3339(t)
 }
+
+/// How long a killed router is gone beyond the launcher's first restart back-off: the agents'
+/// sessions retry with a back-off that grows to 1 s (wall seconds, as in a process run).
+const RECONNECT_S: f64 = 1.0;
 
 /// Runs a scenario in process; writes the report and pictures into `out` like [`crate::run::run`].
 pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
@@ -622,37 +780,72 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
     )?;
     let cfg = umr_config::SystemConfig::load(&cfg_path).map_err(|e| anyhow::anyhow!("{e}"))?;
     let building = umr_map::load(cfg.map_path()).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let zone = sc.zone;
-    let locations = umr_interface::building::locations(&building);
-    let mut sys = System::new(cfg, &crate::record::WATCHED)?;
+    // The interface's handlers run on this thread, each to its end before the world goes on.
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_time()
+        .build()?;
+    let mut watched: Vec<&str> = crate::record::WATCHED.to_vec();
+    watched.extend(inweb::FOLLOWED);
+    let mut sys = System::new(cfg.clone(), &watched, &inweb::FOLLOWED_LIVE)?;
+    sys.router_restart_s = (umr_launch::supervisor::Limits::default()
+        .backoff_first
+        .as_secs_f64()
+        + RECONNECT_S)
+        * sc.rtf;
+    let sys: inweb::Shared = Arc::new(Mutex::new(sys));
+    let mut web = Some(Interface::start(&rt, &sys, &cfg, &building)?);
+    let router = |web: &Option<Interface>| web.as_ref().map(|w| w.router.clone());
+    let mut client = Client::on(Web::Local(router(&web)));
+    for u in &sc.users {
+        rt.block_on(client.login(u))?;
+    }
+    let mut followers: Vec<Follower> = crate::run::followers(&sc)
+        .iter()
+        .map(|u| Follower::new(u, router(&web)))
+        .collect();
+    let mut follow_logs: BTreeMap<String, FollowLog> = followers
+        .iter()
+        .map(|f| (f.user.clone(), FollowLog::new(&f.user)))
+        .collect();
     let mut director = Director::new(sc.clone());
     let mut watch = Watch::default();
+    watch.truth = (!followers.is_empty()).then(Default::default);
     let mut booked: Vec<Option<BookResult>> = vec![None; sc.bookings.len()];
     let mut ending = Ending::default();
     let ended_why;
     const DT: f64 = 0.05;
     loop {
-        sys.step(DT);
-        let now = sys.now();
-        for (key, payload) in sys.take_watched() {
+        let (now, samples, tokens) = {
+            let mut s = inweb::lock(&sys);
+            s.step(DT);
+            (s.now(), s.take_watched(), s.take_liveliness())
+        };
+        for (key, payload) in samples {
             watch.sample(now, &key, &payload, &mut director);
+            if let Some(w) = &web {
+                w.on_sample(&rt, &key, &payload);
+            }
+        }
+        if let Some(w) = &web {
+            for (token, alive) in tokens {
+                w.on_liveliness(&token, alive);
+            }
+        }
+        for f in &mut followers {
+            if let Some(log) = follow_logs.get_mut(&f.user) {
+                for line in f.poll(&rt, now, log) {
+                    watch.log += &format!("{line}\n");
+                }
+            }
         }
         for action in director.poll(now) {
+            let at = fmt(now);
             let line = match action {
                 Action::Book(i) => {
                     let b = &sc.bookings[i];
-                    let res = book(&mut sys, b, now, zone, &locations);
+                    let res = rt.block_on(crate::run::book_on_web(&mut client, b, &at));
                     director.booked(now, i, res.booking_id);
-                    let line = format!(
-                        "{} book {} by {}: {}{}",
-                        fmt(now),
-                        b.label,
-                        b.user,
-                        res.result,
-                        res.booking_id
-                            .map(|id| format!(" #{id}"))
-                            .unwrap_or_default()
-                    );
+                    let line = crate::run::book_line(&at, b, &res);
                     booked[i] = Some(res);
                     line
                 }
@@ -660,40 +853,55 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
                     label,
                     user,
                     booking_id,
-                } => match booking_id {
-                    None => format!("{} cancel {label}: never accepted", fmt(now)),
-                    Some(id) => {
-                        let req = CancelRequest {
-                            booking_id: id,
-                            user,
-                            admin: false,
-                        };
-                        let r = sys.ask(keys::SCHEDULING_CANCEL, &umr_msgs::encode(&req));
-                        let got = r.first().and_then(|p| {
-                            umr_msgs::decode::<CancelReply>(keys::SCHEDULING_CANCEL, p).ok()
-                        });
-                        format!("{} cancel {label} (#{id}): {got:?}", fmt(now))
-                    }
-                },
+                } => rt.block_on(crate::run::cancel_on_web(
+                    &mut client,
+                    &label,
+                    &user,
+                    booking_id,
+                    &at,
+                )),
                 Action::Press { robot, press } => {
-                    sys.put(&keys::robot_ui_press(&robot), &umr_msgs::encode(&press));
-                    format!(
-                        "{} a person presses {:?} on {robot}",
-                        fmt(now),
-                        press.button
-                    )
+                    inweb::lock(&sys).put(&keys::robot_ui_press(&robot), &umr_msgs::encode(&press));
+                    format!("{at} a person presses {:?} on {robot}", press.button)
                 }
                 Action::Sim(cmd) => {
-                    let r = sys.ask(keys::SIM_CONTROL, &umr_msgs::encode(&cmd));
+                    let r = inweb::lock(&sys).ask(keys::SIM_CONTROL, &umr_msgs::encode(&cmd));
                     format!(
-                        "{} sim {cmd:?}: {}",
-                        fmt(now),
+                        "{at} sim {cmd:?}: {}",
                         r.first()
                             .map(|p| String::from_utf8_lossy(p).into_owned())
                             .unwrap_or_default()
                     )
                 }
-                Action::Process(cmd) => format!("{} process: {}", fmt(now), sys.process(&cmd)),
+                Action::Process(cmd) if is_interface(&cmd) => {
+                    let what = match &cmd {
+                        LaunchCommand::Kill { .. } => {
+                            drop(web.take());
+                            web = Some(Interface::start(&rt, &sys, &cfg, &building)?);
+                            "killed and started again: every session is forgotten"
+                        }
+                        LaunchCommand::Stop { .. } => {
+                            web = None;
+                            "stopped"
+                        }
+                        _ => {
+                            if web.is_none() {
+                                web = Some(Interface::start(&rt, &sys, &cfg, &building)?);
+                            }
+                            "running"
+                        }
+                    };
+                    client.set_router(router(&web));
+                    for f in &mut followers {
+                        if let Some(log) = follow_logs.get_mut(&f.user) {
+                            f.set_router(router(&web), now, log);
+                        }
+                    }
+                    format!("{at} process: the interface is {what}")
+                }
+                Action::Process(cmd) => {
+                    format!("{at} process: {}", inweb::lock(&sys).process(&cmd))
+                }
             };
             watch.log += &format!("{line}\n");
         }
@@ -702,40 +910,25 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
             break;
         }
     }
-    watch.log += &format!("{} end: {ended_why}\n", fmt(sys.now()));
-
-    // Final states from the kbase, rendered as the interface renders them.
-    let mut finals = BTreeMap::new();
-    let mut finals_read = true;
-    for user in &sc.users {
-        let key = keys::kbase(umr_msgs::kbase::BOOKINGS_LIST);
-        let body = serde_json::json!({"user": user, "filter": "all", "limit": 10000});
-        let replies = sys.ask(&key, &serde_json::to_vec(&body)?);
-        match replies
-            .first()
-            .map(|p| umr_msgs::decode::<KbaseReply<Vec<umr_msgs::kbase::Booking>>>(&key, p))
-        {
-            Some(Ok(KbaseReply::Ok(list))) => {
-                for rec in list {
-                    let view = umr_interface::api::booking_view(
-                        &umr_interface::bus_backend::record_from_kbase(rec),
-                    );
-                    if let Ok(f) =
-                        serde_json::from_value::<FinalBooking>(serde_json::to_value(&view)?)
-                    {
-                        finals.insert(f.id, f);
-                    }
-                }
-            }
-            other => {
-                finals_read = false;
-                watch.log += &format!("cannot list {user}'s bookings: {other:?}\n");
-            }
-        }
+    let end = inweb::lock(&sys).now();
+    watch.log += &format!("{} end: {ended_why}\n", fmt(end));
+    for (u, l) in &follow_logs {
+        std::fs::write(
+            out.join(format!("followed-{u}.json")),
+            serde_json::to_vec_pretty(l)?,
+        )?;
     }
+
+    // Final states as their owners see them on View Bookings (the interface is started again
+    // if a scenario left it stopped).
+    if web.is_none() {
+        web = Some(Interface::start(&rt, &sys, &cfg, &building)?);
+        client.set_router(router(&web));
+    }
+    let (finals, finals_read) = rt.block_on(crate::run::read_finals(&mut client, 1));
     let key = keys::kbase(umr_msgs::kbase::LEGS_LIST);
-    let mut legs: Vec<NavLeg> = match sys
-        .ask(&key, b"{}")
+    let replies = inweb::lock(&sys).ask(&key, b"{}");
+    let mut legs: Vec<NavLeg> = match replies
         .first()
         .map(|p| umr_msgs::decode::<KbaseReply<Vec<NavLeg>>>(&key, p))
     {
@@ -744,7 +937,7 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
     };
     legs.reverse();
     let mut logs = String::new();
-    for (t, who, text) in &sys.log {
+    for (t, who, text) in &inweb::lock(&sys).log {
         logs += &format!("{} {who}: {text}\n", fmt(*t));
     }
     std::fs::write(out.join("agents.log"), logs)?;
@@ -760,9 +953,8 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
         record: &watch.record,
         prompts_seen: director.prompts_seen,
         prompts_answered: director.prompts_answered,
-        // No web interface in process: a `followed_live` is reported as not checked.
-        follows: None,
-        truth: None,
+        follows: &follow_logs,
+        truth: watch.truth.as_ref(),
     });
     report.ended = ended_why;
     report.rtf = 0.0;
@@ -774,65 +966,8 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
     Ok(report)
 }
 
-fn book(
-    sys: &mut System,
-    b: &crate::file::Booking,
-    now: SimTime,
-    zone: umr_interface::timefmt::Zone,
-    locations: &[umr_interface::backend::LocationInfo],
-) -> BookResult {
-    let fail = |result: String, status: u16, detail: String| BookResult {
-        result,
-        http_status: status,
-        booking_id: None,
-        detail: Some(detail),
-        planned_robot: None,
-        planned_start: None,
-        planned_end: None,
-        requested_at: fmt(now),
-    };
-    let body: umr_interface::api::BookingBody = match serde_json::from_value(b.request.clone()) {
-        Ok(x) => x,
-        Err(e) => return fail("refused".into(), 400, e.to_string()),
-    };
-    let user = umr_interface::backend::User {
-        name: b.user.clone(),
-        admin: false,
-    };
-    let req = match body.to_request(&user, now, zone, locations) {
-        Ok(r) => r,
-        Err(e) => return fail("refused".into(), 400, format!("{e:?}")),
-    };
-    let replies = sys.ask(keys::SCHEDULING_BOOK, &umr_msgs::encode(&req));
-    match replies
-        .first()
-        .map(|p| umr_msgs::decode::<QuoteReply>(keys::SCHEDULING_BOOK, p))
-    {
-        Some(Ok(QuoteReply::Fits {
-            booking_id,
-            robot,
-            start,
-            end,
-        })) => BookResult {
-            result: if booking_id.is_some() {
-                "fits".into()
-            } else {
-                "error: no booking id".into()
-            },
-            http_status: 201,
-            booking_id,
-            detail: None,
-            planned_robot: Some(robot),
-            planned_start: Some(fmt(start)),
-            planned_end: Some(fmt(end)),
-            requested_at: fmt(now),
-        },
-        Some(Ok(other)) => fail("does_not_fit".into(), 409, format!("{other:?}")),
-        Some(Err(e)) => fail(format!("error: {e}"), 500, e.to_string()),
-        None => fail(
-            "error: no answer".into(),
-            503,
-            "the scheduling agent did not answer".into(),
-        ),
-    }
+fn is_interface(cmd: &LaunchCommand) -> bool {
+    matches!(cmd,
+        LaunchCommand::Kill { process } | LaunchCommand::Stop { process } | LaunchCommand::Start { process }
+            if process == "interface")
 }

@@ -15,6 +15,7 @@ pub mod file;
 pub mod follow;
 pub mod http;
 pub mod inprocess;
+pub mod inweb;
 pub mod record;
 pub mod report;
 pub mod run;

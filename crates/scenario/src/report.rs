@@ -164,9 +164,8 @@ pub struct Inputs<'a> {
     pub record: &'a Recorder,
     pub prompts_seen: u32,
     pub prompts_answered: u32,
-    /// What each user's live feed carried, by user; `None` when the run has no web interface
-    /// to follow (in process).
-    pub follows: Option<&'a BTreeMap<String, FollowLog>>,
+    /// What each user's live feed carried, by user.
+    pub follows: &'a BTreeMap<String, FollowLog>,
     /// The robots' true trajectories with times (for `followed_live`).
     pub truth: Option<&'a Truth>,
 }
@@ -362,15 +361,7 @@ pub fn build(i: Inputs<'_>) -> Report {
                     "{} followed booking {:?}'s robot live on the Monitor feed",
                     b.user, b.label
                 );
-                let Some(logs) = i.follows else {
-                    exps.push(ExpectResult {
-                        what,
-                        ok: true,
-                        checked: false,
-                        detail: "not checked in process (no web interface)".into(),
-                    });
-                    continue;
-                };
+                let logs = i.follows;
                 let id = b.booked.as_ref().and_then(|r| r.booking_id);
                 let robot = f.and_then(|f| f.robot.clone());
                 let (ok, detail) = match (id, robot, actual_start, actual_end) {
@@ -724,7 +715,7 @@ followed_live = true
         booked: &'a [Option<BookResult>],
         finals: &'a BTreeMap<u64, FinalBooking>,
         record: &'a Recorder,
-        follows: Option<&'a BTreeMap<String, FollowLog>>,
+        follows: &'a BTreeMap<String, FollowLog>,
         truth: Option<&'a Truth>,
     ) -> Inputs<'a> {
         Inputs {
@@ -771,23 +762,6 @@ followed_live = true
     }
 
     #[test]
-    fn followed_live_is_not_checked_in_process_and_does_not_fail_the_run() {
-        let sc = scenario(WATER);
-        let (booked, finals) = made();
-        let record = Recorder::default();
-        let r = build(inputs_for(&sc, &booked, &finals, &record, None, None));
-        let e = r
-            .expectations
-            .iter()
-            .find(|e| e.what.contains("followed"))
-            .expect("the expectation is listed");
-        assert!(e.ok && !e.checked, "{e:?}");
-        assert_eq!(e.detail, "not checked in process (no web interface)");
-        assert!(r.passed, "{:?}", r.expectations);
-        assert!(r.text().contains("[--] alice followed"));
-    }
-
-    #[test]
     fn followed_live_fails_when_she_saw_nothing_and_passes_on_a_live_feed() {
         let sc = scenario(WATER);
         let (booked, finals) = made();
@@ -822,7 +796,7 @@ followed_live = true
             &booked,
             &finals,
             &record,
-            Some(&empty),
+            &empty,
             Some(&truth),
         ));
         let e = r
@@ -843,7 +817,7 @@ followed_live = true
             &booked,
             &finals,
             &record,
-            Some(&logs),
+            &logs,
             Some(&truth),
         ));
         assert!(r.passed, "{:?}", r.expectations);
@@ -862,7 +836,14 @@ followed_live = true
         let (booked, mut finals) = made();
         let record = Recorder::default();
         let ok = |finals: &BTreeMap<u64, FinalBooking>| {
-            let r = build(inputs_for(&sc, &booked, finals, &record, None, None));
+            let r = build(inputs_for(
+                &sc,
+                &booked,
+                finals,
+                &record,
+                &BTreeMap::new(),
+                None,
+            ));
             let e = r
                 .expectations
                 .iter()

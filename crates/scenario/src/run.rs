@@ -423,13 +423,7 @@ async fn drive(
 
     // The owners of the bookings followed live open the Monitor page's feed, each with a login
     // of their own (as a second browser tab would).
-    let followers: std::collections::BTreeSet<String> = sc
-        .expects
-        .iter()
-        .filter(|x| x.followed_live)
-        .filter_map(|x| sc.bookings.iter().find(|b| b.label == x.booking))
-        .map(|b| b.user.clone())
-        .collect();
+    let followers = followers(sc);
     let (follow_tx, mut follow_rx) = tokio::sync::mpsc::channel::<Followed>(16_384);
     let mut follow_logs: BTreeMap<String, FollowLog> = BTreeMap::new();
     let mut follow_tasks = Vec::new();
@@ -560,36 +554,7 @@ async fn drive(
     }
 
     // The final state of every booking, as their owners see it.
-    let mut finals = BTreeMap::new();
-    let mut finals_read = true;
-    for u in client.users() {
-        let mut got = None;
-        for _ in 0..10 {
-            match client
-                .call(&u, "GET", "/api/bookings", None, Duration::from_secs(10))
-                .await
-            {
-                Ok(r) if r.status == 200 => {
-                    got = Some(r.body);
-                    break;
-                }
-                _ => tokio::time::sleep(Duration::from_millis(500)).await,
-            }
-        }
-        match got {
-            Some(body) => {
-                for b in body["bookings"].as_array().cloned().unwrap_or_default() {
-                    if let Ok(f) = serde_json::from_value::<FinalBooking>(b) {
-                        finals.insert(f.id, f);
-                    }
-                }
-            }
-            None => {
-                finals_read = false;
-                eprintln!("scenario: cannot read {u}'s bookings at the end");
-            }
-        }
-    }
+    let (finals, finals_read) = read_finals(&mut client, 10).await;
     let legs = read_legs(&session).await.unwrap_or_else(|e| {
         eprintln!("scenario: cannot read the navigation legs: {e}");
         Vec::new()
@@ -607,7 +572,7 @@ async fn drive(
         record: &watch.record,
         prompts_seen: director.prompts_seen,
         prompts_answered: director.prompts_answered,
-        follows: Some(&follow_logs),
+        follows: &follow_logs,
         truth: watch.truth.as_ref(),
     });
     report.ended = ended_why;
@@ -725,65 +690,9 @@ async fn execute(
     match action {
         Action::Book(i) => {
             let b = &sc.bookings[i];
-            let r = client
-                .call(
-                    &b.user,
-                    "POST",
-                    "/api/bookings",
-                    Some(&b.request),
-                    Duration::from_secs(20),
-                )
-                .await;
-            let res = match r {
-                Ok(r) => {
-                    let s = |k: &str| r.body[k].as_str().map(String::from);
-                    let result = match r.status {
-                        201 => "fits".to_string(),
-                        409 if r.body["error"] == "does_not_fit" => "does_not_fit".into(),
-                        400 => "refused".into(),
-                        other => format!("error: HTTP {other}"),
-                    };
-                    BookResult {
-                        result,
-                        http_status: r.status,
-                        booking_id: r.body["booking_id"].as_u64().filter(|_| r.status == 201),
-                        detail: s("detail").or_else(|| s("reason")),
-                        planned_robot: s("robot"),
-                        planned_start: s("start"),
-                        planned_end: s("end"),
-                        requested_at: at.clone(),
-                    }
-                }
-                Err(e) => BookResult {
-                    result: format!("error: {e}"),
-                    http_status: 0,
-                    booking_id: None,
-                    detail: None,
-                    planned_robot: None,
-                    planned_start: None,
-                    planned_end: None,
-                    requested_at: at.clone(),
-                },
-            };
+            let res = book_on_web(client, b, &at).await;
             director.booked(now, i, res.booking_id);
-            let line = format!(
-                "{at} book {} ({}) by {}: {}{}{}",
-                b.label,
-                b.request["kind"].as_str().unwrap_or("?"),
-                b.user,
-                res.result,
-                res.booking_id
-                    .map(|id| format!(" #{id}"))
-                    .unwrap_or_default(),
-                res.planned_robot
-                    .as_ref()
-                    .map(|r| format!(" on {r} at {}", res.planned_start.as_deref().unwrap_or("?")))
-                    .unwrap_or_else(|| res
-                        .detail
-                        .as_ref()
-                        .map(|d| format!(" ({d})"))
-                        .unwrap_or_default())
-            );
+            let line = book_line(&at, b, &res);
             booked[i] = Some(res);
             line
         }
@@ -791,24 +700,7 @@ async fn execute(
             label,
             user,
             booking_id,
-        } => {
-            let Some(id) = booking_id else {
-                return format!("{at} cancel {label}: it was never accepted; nothing to cancel");
-            };
-            match client
-                .call(
-                    &user,
-                    "DELETE",
-                    &format!("/api/bookings/{id}"),
-                    None,
-                    Duration::from_secs(20),
-                )
-                .await
-            {
-                Ok(r) => format!("{at} cancel {label} (#{id}): HTTP {} {}", r.status, r.body),
-                Err(e) => format!("{at} cancel {label} (#{id}): {e}"),
-            }
-        }
+        } => cancel_on_web(client, &label, &user, booking_id, &at).await,
         Action::Press { robot, press } => {
             let r = session
                 .put(keys::robot_ui_press(&robot), umr_msgs::encode(&press))
@@ -835,6 +727,156 @@ async fn execute(
             }
         }
     }
+}
+
+/// The owners of the bookings followed live: each opens the Monitor page's feed, with a login
+/// of their own (as a second browser tab would).
+pub(crate) fn followers(sc: &Scenario) -> std::collections::BTreeSet<String> {
+    sc.expects
+        .iter()
+        .filter(|x| x.followed_live)
+        .filter_map(|x| sc.bookings.iter().find(|b| b.label == x.booking))
+        .map(|b| b.user.clone())
+        .collect()
+}
+
+/// Books `b` through the web API as its user, as the booking page's script does.
+pub(crate) async fn book_on_web(
+    client: &mut http::Client,
+    b: &crate::file::Booking,
+    at: &str,
+) -> BookResult {
+    let r = client
+        .call(
+            &b.user,
+            "POST",
+            "/api/bookings",
+            Some(&b.request),
+            Duration::from_secs(20),
+        )
+        .await;
+    match r {
+        Ok(r) => {
+            let s = |k: &str| r.body[k].as_str().map(String::from);
+            let result = match r.status {
+                201 => "fits".to_string(),
+                409 if r.body["error"] == "does_not_fit" => "does_not_fit".into(),
+                400 => "refused".into(),
+                other => format!("error: HTTP {other}"),
+            };
+            BookResult {
+                result,
+                http_status: r.status,
+                booking_id: r.body["booking_id"].as_u64().filter(|_| r.status == 201),
+                detail: s("detail").or_else(|| s("reason")),
+                planned_robot: s("robot"),
+                planned_start: s("start"),
+                planned_end: s("end"),
+                requested_at: at.to_string(),
+            }
+        }
+        Err(e) => BookResult {
+            result: format!("error: {e}"),
+            http_status: 0,
+            booking_id: None,
+            detail: None,
+            planned_robot: None,
+            planned_start: None,
+            planned_end: None,
+            requested_at: at.to_string(),
+        },
+    }
+}
+
+/// The events-log line of a booking made.
+pub(crate) fn book_line(at: &str, b: &crate::file::Booking, res: &BookResult) -> String {
+    format!(
+        "{at} book {} ({}) by {}: {}{}{}",
+        b.label,
+        b.request["kind"].as_str().unwrap_or("?"),
+        b.user,
+        res.result,
+        res.booking_id
+            .map(|id| format!(" #{id}"))
+            .unwrap_or_default(),
+        res.planned_robot
+            .as_ref()
+            .map(|r| format!(" on {r} at {}", res.planned_start.as_deref().unwrap_or("?")))
+            .unwrap_or_else(|| res
+                .detail
+                .as_ref()
+                .map(|d| format!(" ({d})"))
+                .unwrap_or_default())
+    )
+}
+
+/// Cancels a booking through the web API as its user (View Bookings' Cancel button).
+pub(crate) async fn cancel_on_web(
+    client: &mut http::Client,
+    label: &str,
+    user: &str,
+    booking_id: Option<u64>,
+    at: &str,
+) -> String {
+    let Some(id) = booking_id else {
+        return format!("{at} cancel {label}: it was never accepted; nothing to cancel");
+    };
+    match client
+        .call(
+            user,
+            "DELETE",
+            &format!("/api/bookings/{id}"),
+            None,
+            Duration::from_secs(20),
+        )
+        .await
+    {
+        Ok(r) => format!("{at} cancel {label} (#{id}): HTTP {} {}", r.status, r.body),
+        Err(e) => format!("{at} cancel {label} (#{id}): {e}"),
+    }
+}
+
+/// Every booking as its owner sees it on View Bookings (`GET /api/bookings`), for each user
+/// the client has logged in; `false` when some user's could not be read in `attempts` tries.
+pub(crate) async fn read_finals(
+    client: &mut http::Client,
+    attempts: usize,
+) -> (BTreeMap<u64, FinalBooking>, bool) {
+    let mut finals = BTreeMap::new();
+    let mut finals_read = true;
+    for u in client.users() {
+        let mut got = None;
+        for i in 0..attempts {
+            if i > 0 {
+                tokio::time::sleep(Duration::from_millis(500)).await;
+            }
+            match client
+                .call(&u, "GET", "/api/bookings", None, Duration::from_secs(10))
+                .await
+            {
+                Ok(r) if r.status == 200 => {
+                    got = Some(r.body);
+                    break;
+                }
+                Ok(r) => eprintln!("scenario: {u}'s bookings: HTTP {} {}", r.status, r.body),
+                Err(e) => eprintln!("scenario: {u}'s bookings: {e}"),
+            }
+        }
+        match got {
+            Some(body) => {
+                for b in body["bookings"].as_array().cloned().unwrap_or_default() {
+                    if let Ok(f) = serde_json::from_value::<FinalBooking>(b) {
+                        finals.insert(f.id, f);
+                    }
+                }
+            }
+            None => {
+                finals_read = false;
+                eprintln!("scenario: cannot read {u}'s bookings at the end");
+            }
+        }
+    }
+    (finals, finals_read)
 }
 
 /// One `get`; the first reply's payload as text.

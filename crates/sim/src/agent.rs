@@ -19,7 +19,7 @@ use tracing::{info, warn};
 use umr_bus::{CongestionControl, Session};
 use umr_msgs::{
     decode, encode, keys, CameraRequest, ClockTick, CmdVel, ElevatorRide, ExcuseMe, SimCommand,
-    SimReply,
+    SimReply, SimStats,
 };
 
 use crate::{SimError, SimOutput, World};
@@ -38,6 +38,8 @@ pub struct SimAgent {
     world: World,
     rtf: f64,
     next_stats_s: f64,
+    waits: u64,
+    waited_s: f64,
 }
 
 /// Keys the agent subscribes to.
@@ -64,7 +66,60 @@ impl SimAgent {
             world,
             rtf,
             next_stats_s: 0.0,
+            waits: 0,
+            waited_s: 0.0,
         }
+    }
+
+    /// The clock as it stands while the sim waits: the time now at a real-time factor of 0,
+    /// so that the agents following it do not run their time on past the sim's.
+    pub fn standing_clock(&self) -> Publication {
+        self.clock(0.0)
+    }
+
+    /// `umr/clock` now, announcing real-time factor `rtf`.
+    fn clock(&self, rtf: f64) -> Publication {
+        Publication {
+            key: keys::CLOCK.to_string(),
+            payload: encode(&ClockTick {
+                now: self.world.now(),
+                rtf,
+                step: self.world.steps(),
+            }),
+            reliable: false,
+        }
+    }
+
+    /// How much simulated time the next batch of physics steps covers, `wall_s` of wall time
+    /// after the last batch; or `None`: wait, and ask again soon. `waited_s` is how long (wall)
+    /// this batch has been waited for already.
+    ///
+    /// A batch covers the wall time since the last one at the real-time factor, but at most
+    /// [`MAX_CHUNK_S`], and never takes a robot past `control_wait_s` on one velocity
+    /// command. A robot driving at a command that old makes the sim wait for its controller,
+    /// up to [`MAX_WAIT_S`] of wall time (a controller that is gone is not waited for: the
+    /// base's command timeout stops the robot).
+    pub fn pace(&mut self, wall_s: f64, waited_s: f64) -> Option<f64> {
+        let mut dt = if self.rtf > 0.0 {
+            (wall_s * self.rtf).min(MAX_CHUNK_S)
+        } else {
+            FAST_CHUNK_S
+        };
+        let budget = self.world.config().control_wait_s;
+        if budget > 0.0 && waited_s < MAX_WAIT_S {
+            if let Some(age) = self.world.driving_command_age_s() {
+                let left = budget - age;
+                if left < self.world.config().physics_dt_s - 1e-9 {
+                    return None;
+                }
+                dt = dt.min(left);
+            }
+        }
+        if waited_s > 0.0 {
+            self.waits += 1;
+            self.waited_s += waited_s;
+        }
+        Some(dt)
     }
 
     pub fn world(&self) -> &World {
@@ -200,20 +255,16 @@ impl SimAgent {
         for o in self.world.drain_outputs() {
             out.push(publication(o));
         }
-        out.push(Publication {
-            key: keys::CLOCK.to_string(),
-            payload: encode(&ClockTick {
-                now: self.world.now(),
-                rtf: self.rtf,
-                step: self.world.steps(),
-            }),
-            reliable: false,
-        });
+        out.push(self.clock(self.rtf));
         if self.world.elapsed_s() >= self.next_stats_s {
             self.next_stats_s = self.world.elapsed_s() + 1.0;
             out.push(Publication {
                 key: keys::SIM_STATS.to_string(),
-                payload: encode(&self.world.stats(achieved_rtf)),
+                payload: encode(&SimStats {
+                    waits: self.waits,
+                    waited_s: self.waited_s,
+                    ..self.world.stats(achieved_rtf)
+                }),
                 reliable: false,
             });
         }
@@ -241,13 +292,22 @@ fn publication(o: SimOutput) -> Publication {
     }
 }
 
-/// Wall time between two batches of physics steps.
+/// Wall time between two batches of physics steps, at most.
 const TICK: Duration = Duration::from_millis(20);
+/// Simulated time a batch covers at most when the sim keeps up: at a high real-time factor
+/// the batches come more often than [`TICK`] (the robots' controllers see every scan as
+/// soon as at a low one).
+const NOMINAL_CHUNK_S: f64 = 0.05;
+/// How often a waiting sim looks again whether the late controller has answered.
+const WAIT_POLL: Duration = Duration::from_millis(2);
 /// Simulated time per batch when running as fast as possible.
 const FAST_CHUNK_S: f64 = 0.1;
 /// The most simulated time one batch may cover: a sim that cannot keep up with its real-time
-/// factor runs slower rather than taking ever larger batches.
-const MAX_CHUNK_S: f64 = 2.0;
+/// factor runs slower rather than taking larger batches (robots would run on for the whole
+/// batch at commands their controllers have not seen the outcome of).
+const MAX_CHUNK_S: f64 = 0.2;
+/// The longest a batch waits (wall seconds) for a robot controller that has not answered.
+const MAX_WAIT_S: f64 = 1.0;
 
 /// Runs the sim agent on `session` until `stop` completes: steps the world at the agent's
 /// real-time factor, publishes everything the world produces and the clock, answers queries.
@@ -295,6 +355,7 @@ pub async fn run_agent(
     let mut last = Instant::now();
     let mut achieved = 0.0;
     let mut next_batch = tokio::time::Instant::now();
+    let mut waiting_since: Option<Instant> = None;
     loop {
         tokio::select! {
             biased;
@@ -320,15 +381,29 @@ pub async fn run_agent(
                 Err(_) => anyhow::bail!("sim: the camera queryable closed"),
             },
             () = tokio::time::sleep_until(next_batch) => {
-                let pause = if agent.rtf() > 0.0 { TICK } else { Duration::ZERO };
-                next_batch = tokio::time::Instant::now() + pause;
                 let wall = last.elapsed().as_secs_f64();
-                last = Instant::now();
-                let dt = if agent.rtf() > 0.0 {
-                    (wall * agent.rtf()).min(MAX_CHUNK_S)
-                } else {
-                    FAST_CHUNK_S
+                let waited = waiting_since.map_or(0.0, |w: Instant| w.elapsed().as_secs_f64());
+                let Some(dt) = agent.pace(wall, waited) else {
+                    // A controller is behind: stand the clock (no agent runs its time on
+                    // meanwhile), let the command in, then ask again.
+                    if waiting_since.is_none() {
+                        waiting_since = Some(Instant::now());
+                        let p = agent.standing_clock();
+                        if let Err(e) = session.put(p.key.as_str(), p.payload).congestion_control(CongestionControl::Drop).await {
+                            warn!("sim: could not publish on {}: {e}", p.key);
+                        }
+                    }
+                    next_batch = tokio::time::Instant::now() + WAIT_POLL;
+                    continue;
                 };
+                waiting_since = None;
+                let pause = if agent.rtf() > 0.0 {
+                    TICK.min(Duration::from_secs_f64(NOMINAL_CHUNK_S / agent.rtf()))
+                } else {
+                    Duration::ZERO
+                };
+                next_batch = tokio::time::Instant::now() + pause;
+                last = Instant::now();
                 let started = Instant::now();
                 agent.advance(dt, achieved, &mut out);
                 achieved = dt / wall.max(started.elapsed().as_secs_f64()).max(1e-6);
@@ -418,9 +493,13 @@ mod tests {
     use super::*;
     use crate::config::RobotSpawn;
     use crate::SimConfig;
-    use umr_msgs::{CameraImage, Odometry, SimStats, SimTime, Twist};
+    use umr_msgs::{CameraImage, Odometry, SimTime, Twist};
 
     fn agent() -> SimAgent {
+        agent_waiting(SimConfig::default().control_wait_s)
+    }
+
+    fn agent_waiting(control_wait_s: f64) -> SimAgent {
         let building = umr_map::Building::from_toml_str(
             include_str!("../tests/fixtures/two_floors.toml"),
             "two_floors.toml",
@@ -431,6 +510,7 @@ mod tests {
                 id: "r1".into(),
                 start: "lobby-1".into(),
             }],
+            control_wait_s,
             ..SimConfig::default()
         };
         SimAgent::new(World::new(&building, cfg).unwrap())
@@ -471,6 +551,66 @@ mod tests {
         assert!(!on(&out, &keys::robot_ground_truth("r1")).is_empty());
         assert!(!on(&out, &keys::robot_battery("r1")).is_empty());
         assert_eq!(on(&out, keys::SIM_STATS).len(), 2);
+    }
+
+    #[test]
+    fn the_sim_waits_for_a_controller_that_has_not_answered() {
+        let mut a = agent();
+        a.rtf = 5.0;
+        // Nobody driven: a batch covers the wall time at the real-time factor, capped.
+        assert_eq!(a.pace(0.02, 0.0), Some(0.1));
+        assert_eq!(a.pace(3.0, 0.0), Some(MAX_CHUNK_S));
+        let drive = CmdVel {
+            stamp: SimTime(0),
+            twist: Twist {
+                vx: 0.5,
+                vy: 0.0,
+                omega: 0.0,
+            },
+        };
+        let mut out = Vec::new();
+        a.on_sample(&keys::robot_cmd_vel("r1"), &encode(&drive));
+        // A fresh command: a whole batch.
+        let dt = a.pace(0.02, 0.0).unwrap();
+        assert!((dt - 0.1).abs() < 1e-9, "{dt}");
+        a.advance(dt, 5.0, &mut out);
+        // No answer since: only up to the wait budget (0.15 s) on that command ...
+        let dt = a.pace(0.02, 0.0).unwrap();
+        assert!((dt - 0.05).abs() < 1e-9, "{dt}");
+        a.advance(dt, 5.0, &mut out);
+        // ... then the sim waits, however much wall time went by ...
+        assert_eq!(a.pace(0.02, 0.0), None);
+        assert_eq!(a.pace(0.5, 0.3), None);
+        let before = a.world().elapsed_s();
+        // ... until the controller answers,
+        a.on_sample(&keys::robot_cmd_vel("r1"), &encode(&drive));
+        assert_eq!(a.pace(0.3, 0.3), Some(MAX_CHUNK_S.min(0.15)));
+        assert_eq!(a.waits, 1);
+        // or for a second at most: a controller that is gone is not waited for.
+        a.advance(0.15, 5.0, &mut out);
+        assert!(a.world().elapsed_s() > before);
+        assert_eq!(a.pace(0.02, 0.0), None);
+        assert_eq!(a.pace(1.0, MAX_WAIT_S), Some(MAX_CHUNK_S));
+        a.advance(MAX_CHUNK_S, 5.0, &mut out);
+        a.advance(0.5, 5.0, &mut out);
+        // The base's command timeout stopped the robot: nothing is driven, nothing waited for.
+        assert_eq!(a.world().driving_command_age_s(), None);
+        assert_eq!(a.pace(0.02, 0.0), Some(0.1));
+        // A stopping command is not waited on either.
+        a.on_sample(
+            &keys::robot_cmd_vel("r1"),
+            &encode(&CmdVel {
+                stamp: SimTime(0),
+                twist: Twist::default(),
+            }),
+        );
+        a.advance(0.4, 5.0, &mut out);
+        assert_eq!(a.pace(0.02, 0.0), Some(0.1));
+        // Waiting can be switched off.
+        let mut b = agent_waiting(0.0);
+        b.on_sample(&keys::robot_cmd_vel("r1"), &encode(&drive));
+        b.advance(0.4, 5.0, &mut out);
+        assert!(b.pace(0.02, 0.0).is_some());
     }
 
     #[test]

@@ -17,6 +17,11 @@ pub struct SimConfig {
     pub rtf: f64,
     /// Seed of every random draw (odometry noise, wandering people).
     pub seed: u64,
+    /// The sim agent does not run a robot on for longer than this (simulated seconds) on one
+    /// velocity command: when its controller has not answered by then (a loaded machine, a
+    /// high real-time factor), the sim waits for it — a while — instead of running on, so
+    /// the real-time factor falls rather than the loop's timing. 0 never waits.
+    pub control_wait_s: f64,
     pub robot: RobotParams,
     pub odometry: OdometryConfig,
     pub depth_camera: DepthCameraConfig,
@@ -36,6 +41,7 @@ impl Default for SimConfig {
             start_ms: 1_298_966_400_000,
             rtf: 1.0,
             seed: 1,
+            control_wait_s: 0.15,
             robot: RobotParams::default(),
             odometry: OdometryConfig::default(),
             depth_camera: DepthCameraConfig::default(),
@@ -293,6 +299,7 @@ impl SimConfig {
             ));
         }
         non_negative("rtf", self.rtf)?;
+        non_negative("control_wait_s", self.control_wait_s)?;
         let r = &self.robot;
         for (what, v) in [
             ("robot.radius_m", r.radius_m),

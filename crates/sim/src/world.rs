@@ -847,6 +847,20 @@ impl World {
         Ok(())
     }
 
+    /// How long ago (simulated seconds) the oldest command still driving a robot arrived:
+    /// over every robot moving at a command that has not timed out. `None` when no robot is
+    /// being driven. A sim running ahead of its real-time controllers shows here first.
+    pub fn driving_command_age_s(&self) -> Option<f64> {
+        let dt = self.cfg.physics_dt_s;
+        self.robots
+            .iter()
+            .filter(|r| r.body.is_some() && r.cmd != Twist::default())
+            .map(|r| self.step.saturating_sub(r.cmd_step))
+            .filter(|age| *age <= self.periods.cmd_timeout)
+            .map(|age| age as f64 * dt)
+            .reduce(f64::max)
+    }
+
     /// The robot's true floor and pose (`None` for an unknown robot).
     pub fn ground_truth(&self, robot: &str) -> Option<(i32, Pose)> {
         let r = &self.robots[self.robot_index(robot)?];
@@ -884,6 +898,8 @@ impl World {
             obstacles: self.obstacles.iter().flatten().count() as u32,
             collisions: self.collisions,
             refused_commands: self.refused,
+            waits: 0,
+            waited_s: 0.0,
         }
     }
 

@@ -14,6 +14,7 @@
 //! An agent that does not answer within the timeout is [`BackendError::Unavailable`] with the
 //! key and what to check; an answer of the wrong shape is [`BackendError::Internal`] naming it.
 
+use std::future::Future;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -38,7 +39,7 @@ use crate::backend::{
 use crate::fleet::Fleet;
 
 /// The liveliness tokens of the robot managers, one per robot.
-const ROBOT_MANAGERS_ALIVE: &str = "umr/alive/robot-manager/*";
+pub const ROBOT_MANAGERS_ALIVE: &str = "umr/alive/robot-manager/*";
 
 /// How a failure reason reads on View Bookings.
 pub fn reason_text(r: &FailureReason) -> &'static str {
@@ -126,8 +127,60 @@ struct Live {
     fleet: Fleet,
 }
 
-pub struct BusBackend {
-    session: Session,
+/// How the backend reaches the other agents: a bus [`Session`], or, in a scenario's in-process
+/// run, the in-memory bus that the scenario runner feeds.
+pub trait Link: Send + Sync + 'static {
+    /// The first reply to a `get` on `key`: `Ok(Ok(payload))`, `Ok(Err(payload))` for an error
+    /// reply, `Err(why)` when nothing answered within `timeout`.
+    fn get(
+        &self,
+        key: &str,
+        payload: Vec<u8>,
+        timeout: Duration,
+    ) -> impl Future<Output = Result<Result<Vec<u8>, Vec<u8>>, String>> + Send;
+    /// Publishes `payload` on `key` (reliably: it waits rather than drops).
+    fn put(&self, key: &str, payload: Vec<u8>) -> impl Future<Output = Result<(), String>> + Send;
+    /// The sim time now, where the link knows it exactly (in process); `None` follows the
+    /// clock's ticks.
+    fn now(&self) -> Option<SimTime> {
+        None
+    }
+}
+
+impl Link for Session {
+    async fn get(
+        &self,
+        key: &str,
+        payload: Vec<u8>,
+        timeout: Duration,
+    ) -> Result<Result<Vec<u8>, Vec<u8>>, String> {
+        let replies = Session::get(self, key)
+            .payload(payload)
+            .timeout(timeout)
+            .await
+            .map_err(|e| e.to_string())?;
+        let reply = replies
+            .recv_async()
+            .await
+            .map_err(|_| format!("nothing within {} ms", timeout.as_millis()))?;
+        Ok(match reply.into_result() {
+            Ok(sample) => Ok(sample.payload().to_vec()),
+            Err(e) => Err(e.payload().to_vec()),
+        })
+    }
+
+    async fn put(&self, key: &str, payload: Vec<u8>) -> Result<(), String> {
+        Session::put(self, key, payload)
+            .congestion_control(CongestionControl::Block)
+            .await
+            .map_err(|e| e.to_string())
+    }
+}
+
+/// The backend: requests over its [`Link`], and what the robots and bookings publish, fed to
+/// its `on_*` methods (by [`BusBackend::start`]'s subscriptions on a bus session).
+pub struct BusBackend<L: Link = Session> {
+    link: L,
     live: Mutex<Live>,
     events: broadcast::Sender<LiveEvent>,
     locations: Vec<LocationInfo>,
@@ -136,7 +189,7 @@ pub struct BusBackend {
     tasks: Mutex<Vec<tokio::task::JoinHandle<()>>>,
 }
 
-impl Drop for BusBackend {
+impl<L: Link> Drop for BusBackend<L> {
     fn drop(&mut self) {
         for t in self
             .tasks
@@ -149,7 +202,7 @@ impl Drop for BusBackend {
     }
 }
 
-impl BusBackend {
+impl BusBackend<Session> {
     /// Declares the subscriptions and starts following them. `timeout` bounds every request
     /// to another agent.
     pub async fn start(
@@ -162,68 +215,42 @@ impl BusBackend {
         let states = subscribe::<RobotState>(&session, keys::ALL_ROBOT_STATES).await?;
         let plans = subscribe::<RobotPlan>(&session, keys::ALL_SCHEDULES).await?;
         // Depth scans, for the obstacles on the telepresence map: only the latest matters.
-        let scans = session
-            .declare_subscriber("umr/robot/*/scan")
-            .capacity(8)
-            .await?;
+        let scans = session.declare_subscriber(ALL_SCANS).capacity(8).await?;
         let bookings = subscribe::<BookingEvent>(&session, keys::BOOKING_EVENTS).await?;
         let alive = session
             .liveliness()
             .declare_subscriber(ROBOT_MANAGERS_ALIVE)
             .await?;
-        let me = Arc::new(BusBackend {
-            session,
-            live: Mutex::new(Live {
-                clock: FollowedClock::new(),
-                fleet: Fleet::new(),
-            }),
-            events: broadcast::channel(1024).0,
-            locations,
-            floors,
-            timeout,
-            tasks: Mutex::new(Vec::new()),
-        });
+        let me = BusBackend::new(session, locations, floors, timeout);
         // Each stream is followed by its own task holding only a weak reference, so dropping
         // the backend ends them (and `Drop` aborts them at once).
         let w = Arc::downgrade(&me);
         let clock_task = tokio::spawn(async move {
             while let Ok(s) = clock.recv_async().await {
                 let Some(me) = w.upgrade() else { return };
-                me.live().clock.on_tick(&s.msg, Instant::now());
+                me.on_clock(&s.msg);
             }
         });
         let w = Arc::downgrade(&me);
         let states_task = tokio::spawn(async move {
             while let Ok(s) = states.recv_async().await {
                 let Some(me) = w.upgrade() else { return };
-                let view = me.live().fleet.apply_state(s.msg).cloned();
-                if let Some(v) = view {
-                    let _ = me.events.send(LiveEvent::Robot(Box::new(v)));
-                }
+                me.on_state(s.msg);
             }
         });
         let w = Arc::downgrade(&me);
         let plans_task = tokio::spawn(async move {
             while let Ok(s) = plans.recv_async().await {
                 let Some(me) = w.upgrade() else { return };
-                let view = me.live().fleet.apply_plan(s.msg).cloned();
-                if let Some(v) = view {
-                    let _ = me.events.send(LiveEvent::Robot(Box::new(v)));
-                }
+                me.on_plan(s.msg);
             }
         });
         let w = Arc::downgrade(&me);
         let alive_task = tokio::spawn(async move {
             while let Ok(s) = alive.recv_async().await {
                 let Some(me) = w.upgrade() else { return };
-                if s.kind() != SampleKind::Delete {
-                    continue;
-                }
-                let id = s.key_expr().as_str().rsplit('/').next().unwrap_or("");
-                let view = me.live().fleet.mark_offline(id).cloned();
-                if let Some(v) = view {
-                    warn!(robot = %id, "the robot manager is gone; showing it offline");
-                    let _ = me.events.send(LiveEvent::Robot(Box::new(v)));
+                if s.kind() == SampleKind::Delete {
+                    me.on_robot_manager_gone(s.key_expr().as_str());
                 }
             }
         });
@@ -231,29 +258,14 @@ impl BusBackend {
         let bookings_task = tokio::spawn(async move {
             while let Ok(s) = bookings.recv_async().await {
                 let Some(me) = w.upgrade() else { return };
-                // The event says what changed; the kbase has the whole record (actual times).
-                let id = s.msg.booking_id;
-                match me.booking(id).await {
-                    Ok(Some(b)) => {
-                        let _ = me.events.send(LiveEvent::Booking(Box::new(b)));
-                    }
-                    Ok(None) => debug!(booking = id, "event for an unknown booking"),
-                    Err(e) => warn!(booking = id, "cannot read the changed booking: {e}"),
-                }
+                me.on_booking_event(&s.msg).await;
             }
         });
         let w = Arc::downgrade(&me);
         let scans_task = tokio::spawn(async move {
             while let Ok(s) = scans.recv_async().await {
                 let Some(me) = w.upgrade() else { return };
-                let key = s.key_expr().as_str();
-                let Some(robot) = keys::robot_id_of(key) else {
-                    continue;
-                };
-                match umr_msgs::decode::<Scan>(key, s.payload()) {
-                    Ok(scan) => me.live().fleet.apply_scan(robot, &scan),
-                    Err(e) => debug!("{e}"),
-                }
+                me.on_scan(s.key_expr().as_str(), s.payload());
             }
         });
         let tasks = vec![
@@ -265,20 +277,107 @@ impl BusBackend {
             scans_task,
         ];
         *me.tasks.lock().unwrap_or_else(|e| e.into_inner()) = tasks;
-        // The robots' plans as they stand, so the monitor shows them before the next change.
-        match me
+        me.load_plans().await;
+        Ok(me)
+    }
+}
+
+/// The depth scans of every robot.
+pub const ALL_SCANS: &str = "umr/robot/*/scan";
+
+impl<L: Link> BusBackend<L> {
+    /// A backend on `link` that knows no robot yet: feed it with the `on_*` methods (and
+    /// [`BusBackend::load_plans`]).
+    pub fn new(
+        link: L,
+        locations: Vec<LocationInfo>,
+        floors: Vec<FloorMap>,
+        timeout: Duration,
+    ) -> Arc<BusBackend<L>> {
+        Arc::new(BusBackend {
+            link,
+            live: Mutex::new(Live {
+                clock: FollowedClock::new(),
+                fleet: Fleet::new(),
+            }),
+            events: broadcast::channel(1024).0,
+            locations,
+            floors,
+            timeout,
+            tasks: Mutex::new(Vec::new()),
+        })
+    }
+
+    /// The robots' plans as they stand, from the kbase, so the monitor shows them before the
+    /// next change.
+    pub async fn load_plans(&self) {
+        match self
             .kbase::<_, Vec<RobotPlan>>(kb::SCHEDULE_LIST, &kb::Empty {})
             .await
         {
             Ok(plans) => {
-                let mut live = me.live();
+                let mut live = self.live();
                 for p in plans {
                     live.fleet.apply_plan(p);
                 }
             }
             Err(e) => debug!("no plans from the kbase at start: {e}"),
         }
-        Ok(me)
+    }
+
+    /// A tick of `umr/clock`.
+    pub fn on_clock(&self, tick: &ClockTick) {
+        self.live().clock.on_tick(tick, Instant::now());
+    }
+
+    /// A robot's state (`umr/robot/{id}/state`).
+    pub fn on_state(&self, st: RobotState) {
+        let view = self.live().fleet.apply_state(st).cloned();
+        if let Some(v) = view {
+            let _ = self.events.send(LiveEvent::Robot(Box::new(v)));
+        }
+    }
+
+    /// A robot's plan (`umr/schedule/{id}`).
+    pub fn on_plan(&self, plan: RobotPlan) {
+        let view = self.live().fleet.apply_plan(plan).cloned();
+        if let Some(v) = view {
+            let _ = self.events.send(LiveEvent::Robot(Box::new(v)));
+        }
+    }
+
+    /// A robot manager's liveliness token (`umr/alive/robot-manager/{id}`) vanished.
+    pub fn on_robot_manager_gone(&self, token: &str) {
+        let id = token.rsplit('/').next().unwrap_or("");
+        let view = self.live().fleet.mark_offline(id).cloned();
+        if let Some(v) = view {
+            warn!(robot = %id, "the robot manager is gone; showing it offline");
+            let _ = self.events.send(LiveEvent::Robot(Box::new(v)));
+        }
+    }
+
+    /// A booking changed (`umr/booking/event`): the event says what changed; the kbase has the
+    /// whole record (actual times).
+    pub async fn on_booking_event(&self, ev: &BookingEvent) {
+        let id = ev.booking_id;
+        match self.booking(id).await {
+            Ok(Some(b)) => {
+                let _ = self.events.send(LiveEvent::Booking(Box::new(b)));
+            }
+            Ok(None) => debug!(booking = id, "event for an unknown booking"),
+            Err(e) => warn!(booking = id, "cannot read the changed booking: {e}"),
+        }
+    }
+
+    /// A depth scan, on `umr/robot/{id}/scan`.
+    pub fn on_scan(&self, key: &str, payload: &[u8]) {
+        let Some(robot) = keys::robot_id_of(key) else {
+            return;
+        };
+        match umr_msgs::decode::<Scan>(key, payload) {
+            Ok(scan) => self.live().fleet.apply_scan(robot, &scan),
+            Err(e) => debug!("{e}"),
+        }
     }
 
     fn live(&self) -> std::sync::MutexGuard<'_, Live> {
@@ -292,28 +391,21 @@ impl BusBackend {
         body: &Req,
         agent: &str,
     ) -> BackendResult<Rep> {
-        let unavailable = |why: String| {
-            BackendError::Unavailable(format!(
-                "{agent} did not answer on {key} ({why}); is the {agent} agent running?"
-            ))
-        };
-        let replies = self
-            .session
-            .get(key)
-            .payload(umr_msgs::encode(body))
-            .timeout(self.timeout)
+        let reply = self
+            .link
+            .get(key, umr_msgs::encode(body), self.timeout)
             .await
-            .map_err(|e| unavailable(e.to_string()))?;
-        let reply = replies
-            .recv_async()
-            .await
-            .map_err(|_| unavailable(format!("nothing within {} ms", self.timeout.as_millis())))?;
-        match reply.into_result() {
-            Ok(sample) => umr_msgs::decode::<Rep>(key, sample.payload())
+            .map_err(|why| {
+                BackendError::Unavailable(format!(
+                    "{agent} did not answer on {key} ({why}); is the {agent} agent running?"
+                ))
+            })?;
+        match reply {
+            Ok(payload) => umr_msgs::decode::<Rep>(key, &payload)
                 .map_err(|e| BackendError::Internal(e.to_string())),
             Err(e) => Err(BackendError::Internal(format!(
                 "{key} answered with an error: {}",
-                String::from_utf8_lossy(e.payload())
+                String::from_utf8_lossy(&e)
             ))),
         }
     }
@@ -329,8 +421,11 @@ impl BusBackend {
     }
 }
 
-impl Backend for BusBackend {
+impl<L: Link> Backend for BusBackend<L> {
     fn now(&self) -> SimTime {
+        if let Some(t) = self.link.now() {
+            return t;
+        }
         self.live()
             .clock
             .now(Instant::now())
@@ -419,15 +514,14 @@ impl Backend for BusBackend {
         if !keys::valid_id(robot) {
             return Err(BackendError::NotFound(format!("no robot {robot:?}")));
         }
-        self.session
+        self.link
             .put(
-                keys::robot_teleop(robot),
+                &keys::robot_teleop(robot),
                 umr_msgs::encode(&TeleopRequest {
                     user: user.to_string(),
                     command: cmd,
                 }),
             )
-            .congestion_control(CongestionControl::Block)
             .await
             .map_err(|e| BackendError::Unavailable(format!("cannot send to {robot}: {e}")))
     }

@@ -64,7 +64,10 @@ struct Run {
     face_goal: bool,
     max_speed: f64,
     follower: PathFollower,
+    /// The least distance left along the path when progress was last counted.
     best_left_m: f64,
+    /// The distance left along the path at the last control step.
+    left_m: f64,
     /// The stall timer: the last progress, or the last replan or look.
     progress_at: SimTime,
     /// The last real progress along the path (for `blocked.stuck_s`).
@@ -108,6 +111,9 @@ const CONFIRM_AROUND_M: f64 = 1.5;
 const CONFIRM_M: f64 = 0.1;
 /// Backing-off speed (the safety layer caps it further in directions the camera misses).
 const LOOK_SPEED_M_S: f64 = 0.1;
+/// Room the robot wants free the way it backs off to look again, metres (from 0.43 m to 0.68,
+/// where the camera sees again).
+const LOOK_ROOM_M: f64 = 0.25;
 
 /// A temporary obstacle of the planner.
 struct TempObstacle {
@@ -140,6 +146,10 @@ pub struct NavCore {
     last_cmd: Twist,
     last_scan: Option<SimTime>,
     mode: Mode,
+    /// A goal on another floor than the robot's, waiting (a while) for odometry to show the
+    /// robot there: the end of an elevator ride reaches the planner, which sends the goal, on
+    /// another stream than the odometry from the new floor.
+    pending: Option<Pending>,
     temp: Vec<TempObstacle>,
     info: StepInfo,
     /// Remembered points nearer than this cannot be measured again (the camera's minimum
@@ -179,6 +189,7 @@ impl NavCore {
             last_cmd: Twist::default(),
             last_scan: None,
             mode: Mode::Idle,
+            pending: None,
             temp: Vec::new(),
             info: StepInfo::default(),
             blind_m: 0.6,
@@ -280,6 +291,10 @@ impl NavCore {
     fn on_goal(&mut self, now: SimTime, cmd: NavCommand, out: &mut Outputs) {
         match cmd {
             NavCommand::Cancel { goal_id } => {
+                if self.pending.as_ref().is_some_and(|p| p.goal_id == goal_id) {
+                    self.pending = None;
+                    self.status(out, goal_id, now, NavState::Cancelled);
+                }
                 if let Mode::Goal(run) = &self.mode {
                     if run.goal_id == goal_id {
                         self.mode = Mode::Idle;
@@ -292,7 +307,12 @@ impl NavCore {
                 target,
                 max_speed,
             } => {
-                // A new goal replaces the one under way.
+                // A new goal replaces the one under way (or waiting).
+                if let Some(p) = self.pending.take() {
+                    if p.goal_id != goal_id {
+                        self.status(out, p.goal_id, now, NavState::Cancelled);
+                    }
+                }
                 if let Mode::Goal(run) = &self.mode {
                     if run.goal_id != goal_id {
                         let old = run.goal_id;
@@ -300,32 +320,74 @@ impl NavCore {
                     }
                 }
                 self.mode = Mode::Idle;
-                match self.start_goal(now, goal_id, &target, max_speed) {
-                    Ok(run) => {
-                        out.log(
-                            tracing::Level::INFO,
-                            format!("goal {goal_id}: {:.1} m to go", run.follower.length_m()),
-                        );
-                        self.status(
-                            out,
-                            goal_id,
-                            now,
-                            NavState::Progress {
-                                distance_left_m: run.follower.length_m(),
-                                eta_s: eta_s(run.follower.length_m(), self.cruise(run.max_speed)),
-                            },
-                        );
-                        self.mode = Mode::Goal(Box::new(run));
-                    }
-                    Err(reason) => {
-                        out.log(
-                            tracing::Level::WARN,
-                            format!("goal {goal_id} refused: {reason}"),
-                        );
-                        self.status(out, goal_id, now, NavState::Refused { reason });
-                    }
-                }
+                self.begin(now, goal_id, target, max_speed, true, out);
             }
+        }
+    }
+
+    /// Starts goal `goal_id`, or refuses it; a goal on another floor may wait for the robot
+    /// to arrive there (`may_wait`).
+    fn begin(
+        &mut self,
+        now: SimTime,
+        goal_id: u64,
+        target: NavTarget,
+        max_speed: Option<f64>,
+        may_wait: bool,
+        out: &mut Outputs,
+    ) {
+        match self.start_goal(now, goal_id, &target, max_speed) {
+            Ok(run) => {
+                out.log(
+                    tracing::Level::INFO,
+                    format!("goal {goal_id}: {:.1} m to go", run.follower.length_m()),
+                );
+                self.status(
+                    out,
+                    goal_id,
+                    now,
+                    NavState::Progress {
+                        distance_left_m: run.follower.length_m(),
+                        eta_s: eta_s(run.follower.length_m(), self.cruise(run.max_speed)),
+                    },
+                );
+                self.mode = Mode::Goal(Box::new(run));
+            }
+            Err(GoalError {
+                other_floor: Some(floor),
+                ..
+            }) if may_wait => {
+                out.log(
+                    tracing::Level::INFO,
+                    format!(
+                        "goal {goal_id} is on floor {floor}: it waits up to {FLOOR_WAIT_S} s for the robot to be there"
+                    ),
+                );
+                self.pending = Some(Pending {
+                    goal_id,
+                    target,
+                    max_speed,
+                    floor,
+                    until: now.plus_secs(FLOOR_WAIT_S),
+                });
+            }
+            Err(GoalError { reason, .. }) => {
+                out.log(
+                    tracing::Level::WARN,
+                    format!("goal {goal_id} refused: {reason}"),
+                );
+                self.status(out, goal_id, now, NavState::Refused { reason });
+            }
+        }
+    }
+
+    /// Starts the waiting goal once the robot is on its floor, or refuses it when the wait is
+    /// over.
+    fn check_pending(&mut self, now: SimTime, out: &mut Outputs) {
+        let here = self.odom.as_ref().map(|o| o.floor);
+        let due = |p: &Pending| here == Some(p.floor) || now >= p.until;
+        if let Some(p) = self.pending.take_if(|p| due(p)) {
+            self.begin(now, p.goal_id, p.target, p.max_speed, false, out);
         }
     }
 
@@ -340,11 +402,11 @@ impl NavCore {
         goal_id: u64,
         target: &NavTarget,
         max_speed: Option<f64>,
-    ) -> Result<Run, String> {
+    ) -> Result<Run, GoalError> {
         let Some((floor, est)) = self.estimate() else {
-            return Err(
-                "no odometry received yet: navigation does not know where the robot is".into(),
-            );
+            return Err(GoalError::from(
+                "no odometry received yet: navigation does not know where the robot is".to_string(),
+            ));
         };
         let (goal_floor, goal, face_goal) = match target {
             NavTarget::Location { name } => {
@@ -365,7 +427,7 @@ impl NavCore {
             }
             NavTarget::Pose { floor, pose } => {
                 if self.site.building.floor(*floor).is_none() {
-                    return Err(format!("the building has no floor {floor}"));
+                    return Err(format!("the building has no floor {floor}").into());
                 }
                 (*floor, *pose, true)
             }
@@ -392,9 +454,12 @@ impl NavCore {
             None => (goal, face_goal),
         };
         if goal_floor != floor {
-            return Err(format!(
-                "the goal is on floor {goal_floor} and the robot on floor {floor}: ride an elevator first"
-            ));
+            return Err(GoalError {
+                reason: format!(
+                    "the goal is on floor {goal_floor} and the robot on floor {floor}: ride an elevator first"
+                ),
+                other_floor: Some(goal_floor),
+            });
         }
         let pts = self.plan_points(floor, point(est.pose), point(goal), true)?;
         let max_speed = max_speed
@@ -408,6 +473,7 @@ impl NavCore {
             face_goal,
             max_speed,
             best_left_m: follower.length_m(),
+            left_m: follower.length_m(),
             follower,
             progress_at: now,
             moved_at: now,
@@ -522,6 +588,7 @@ impl NavCore {
 
     /// One control step: localize, update what is seen, decide the velocity, report.
     fn on_scan(&mut self, now: SimTime, scan: Scan, out: &mut Outputs) {
+        self.check_pending(now, out);
         let dt = self
             .last_scan
             .map(|t| now.secs_since(t))
@@ -602,16 +669,19 @@ impl NavCore {
                 }
             }
         }
-        // What the robot knows is as of the scan; the base has gone on at the last command
-        // since (the bus and a loaded machine delay a scan by tens or hundreds of
-        // milliseconds of simulated time at a high real-time factor): move it all back by
-        // that much. Sensing older than `MAX_LAG_S` is not driven on at all.
+        // What the robot knows is as of the odometry; the base has gone on at the last
+        // command since (the bus and a loaded machine delay it by tens or hundreds of
+        // milliseconds of simulated time at a high real-time factor), and goes on at it until
+        // the new command takes hold: steer and check from where it will be then, turned as
+        // it will be. Sensing older than `MAX_LAG_S` is not driven on at all.
         let lag = now.secs_since(scan.stamp).clamp(0.0, 1.0);
-        if lag > 0.0 {
-            let (dx, dy) = (self.last_cmd.vx * lag, self.last_cmd.vy * lag);
+        let ahead = now.secs_since(odom.stamp).clamp(0.0, 1.0);
+        let moved = crate::pose::drift(self.last_cmd, ahead);
+        if ahead > 0.0 {
             for p in &mut local {
-                p.x -= dx;
-                p.y -= dy;
+                let l = to_local(moved, Point::new(p.x, p.y));
+                p.x = l.x;
+                p.y = l.y;
             }
         }
         let stale = lag > MAX_LAG_S;
@@ -627,7 +697,7 @@ impl NavCore {
                     (*twist, self.cfg.base.max_speed_m_s)
                 }
             }
-            Mode::Goal(_) => match self.steer(now, floor, est, out) {
+            Mode::Goal(_) => match self.steer(now, floor, est, moved, out) {
                 Some(w) => w,
                 None => (Twist::default(), self.cfg.base.max_speed_m_s),
             },
@@ -681,12 +751,16 @@ impl NavCore {
         now: SimTime,
         floor: i32,
         est: Estimate,
+        moved: Pose,
         out: &mut Outputs,
     ) -> Option<(Twist, f64)> {
+        // Where the robot is by now: `moved` is how far the base went since the odometry the
+        // estimate is as of (see `on_scan`).
+        let pose = compose(est.pose, moved);
         let Mode::Goal(run) = &mut self.mode else {
             return None;
         };
-        let here = point(est.pose);
+        let here = point(pose);
         if floor != run.floor {
             let id = run.goal_id;
             let detail = format!("the robot left floor {} for floor {floor}", run.floor);
@@ -695,7 +769,7 @@ impl NavCore {
         }
         let t = run.follower.track(here, self.cfg.lookahead_m);
         let to_goal = here.dist(point(run.goal));
-        let heading_err = wrap(run.goal.theta - est.pose.theta);
+        let heading_err = wrap(run.goal.theta - pose.theta);
         let speed_now = self.last_cmd.vx.hypot(self.last_cmd.vy);
         if to_goal < self.cfg.arrive_tolerance_m
             && (!run.face_goal || heading_err.abs() < self.cfg.arrive_tolerance_rad)
@@ -708,7 +782,8 @@ impl NavCore {
             return None;
         }
         // Progress and stalls.
-        if t.distance_left_m < run.best_left_m - 0.15 {
+        run.left_m = t.distance_left_m;
+        if t.distance_left_m < run.best_left_m - PROGRESS_M {
             run.best_left_m = t.distance_left_m;
             run.progress_at = now;
             run.moved_at = now;
@@ -786,7 +861,10 @@ impl NavCore {
                 run.progress_at = now;
             } else {
                 let away = if d > 1e-6 {
-                    (-l.x / d * LOOK_SPEED_M_S, -l.y / d * LOOK_SPEED_M_S)
+                    let (ux, uy) = self
+                        .back_off_way(floor, est.pose, odom, (-l.x / d, -l.y / d))
+                        .unwrap_or((-l.x / d, -l.y / d));
+                    (ux * LOOK_SPEED_M_S, uy * LOOK_SPEED_M_S)
                 } else {
                     (0.0, 0.0)
                 };
@@ -840,19 +918,45 @@ impl NavCore {
             if d > 0.05 {
                 dy.atan2(dx)
             } else {
-                est.pose.theta
+                pose.theta
             }
         } else {
             run.goal.theta
         };
-        let omega = 2.0 * wrap(heading - est.pose.theta);
-        let (s, c) = est.pose.theta.sin_cos();
+        let omega = 2.0 * wrap(heading - pose.theta);
+        let (s, c) = pose.theta.sin_cos();
         let wanted = Twist {
             vx: c * mx + s * my,
             vy: -s * mx + c * my,
             omega,
         };
         Some((wanted, run.max_speed))
+    }
+
+    /// The way to back off in to look again (a unit vector, robot frame): `away` (straight away
+    /// from what is looked at) unless something known — the map's outline or what was seen —
+    /// is within `LOOK_ROOM_M` that way; then the free way nearest to it, turned by up to 90°
+    /// (a robot with a shelf behind it backs off sideways). `None` when none is free.
+    fn back_off_way(
+        &self,
+        floor: i32,
+        est: Pose,
+        odom: Pose,
+        away: (f64, f64),
+    ) -> Option<(f64, f64)> {
+        let mut known: Vec<Point> = self
+            .memory
+            .points()
+            .iter()
+            .map(|p| to_local(odom, p.at))
+            .collect();
+        if let Some(o) = self.site.outline(floor) {
+            o.near(point(est), LOOK_ROOM_M + 1.0, |m| {
+                known.push(to_local(est, m))
+            });
+        }
+        let reach = self.cfg.base.radius_m + self.cfg.safety.stop_gap_m;
+        free_way(&known, away, reach, LOOK_ROOM_M)
     }
 
     /// No progress for a while: mark what blocks the path ahead, replan, or give up.
@@ -1009,8 +1113,13 @@ impl NavCore {
                         crate::follow::PathFollower::new(pts.clone()).length_m()
                     ),
                 );
+                // What the robot gained on the old path since progress was last counted
+                // carries over: a robot creeping past people, replanning at every stall, still
+                // counts its way forward (else it ends "no progress" after `stuck_s`).
+                let gained = (run.best_left_m - run.left_m).clamp(0.0, PROGRESS_M);
                 run.follower = PathFollower::new(pts);
-                run.best_left_m = run.follower.length_m();
+                run.left_m = run.follower.length_m();
+                run.best_left_m = run.left_m + gained;
                 run.progress_at = now;
                 run.no_way_since = None;
                 run.no_way = None;
@@ -1061,6 +1170,9 @@ impl NavCore {
     }
 }
 
+/// Progress along the path is counted in steps of this much, metres.
+const PROGRESS_M: f64 = 0.15;
+
 /// What the robot says to what blocks its way.
 pub const EXCUSE_TEXT: &str = "Excuse me, may I pass?";
 /// An "excuse me" carries the path this much beyond `blocked.path_ahead_m`, metres.
@@ -1073,6 +1185,58 @@ const EXCUSE_EPISODE_S: f64 = 30.0;
 const FLEET_FRESH_S: f64 = 2.0;
 const FLEET_AHEAD_S: f64 = 0.6;
 const FLEET_MARGIN_M: f64 = 0.05;
+/// Of the ways `away` turned by 0, ±30°, ±60° and ±90° (unit vectors, robot frame), the first
+/// along which a disc of radius `reach` can move `room` metres without touching a point of
+/// `known` (robot frame) it is not already touching from behind.
+fn free_way(known: &[Point], away: (f64, f64), reach: f64, room: f64) -> Option<(f64, f64)> {
+    let free = |(ux, uy): (f64, f64)| {
+        known.iter().all(|q| {
+            let s = q.x * ux + q.y * uy;
+            if s <= 0.0 {
+                return true;
+            }
+            let lat = (q.x * uy - q.y * ux).abs();
+            (s - s.min(room)).hypot(lat) >= reach
+        })
+    };
+    let deg = std::f64::consts::PI / 180.0;
+    [0.0, 30.0, -30.0, 60.0, -60.0, 90.0, -90.0]
+        .into_iter()
+        .map(|a: f64| {
+            let (s, c) = (a * deg).sin_cos();
+            (c * away.0 - s * away.1, s * away.0 + c * away.1)
+        })
+        .find(|u| free(*u))
+}
+
+/// How long a goal on another floor waits for odometry to show the robot there, seconds.
+const FLOOR_WAIT_S: f64 = 3.0;
+
+/// A goal waiting for the robot to be on its floor.
+struct Pending {
+    goal_id: u64,
+    target: NavTarget,
+    max_speed: Option<f64>,
+    floor: i32,
+    until: SimTime,
+}
+
+/// Why a goal cannot start: the reason it is refused with, and the goal's floor when that is
+/// all that is wrong.
+struct GoalError {
+    reason: String,
+    other_floor: Option<i32>,
+}
+
+impl From<String> for GoalError {
+    fn from(reason: String) -> Self {
+        GoalError {
+            reason,
+            other_floor: None,
+        }
+    }
+}
+
 /// A scan older than this when it is handled is not driven on (the robot brakes), seconds.
 const MAX_LAG_S: f64 = 0.5;
 /// The map's outline within this distance of the robot goes to the safety layer, metres.
@@ -1178,5 +1342,43 @@ impl Core for NavCore {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: (f64, f64), b: (f64, f64)) -> bool {
+        (a.0 - b.0).hypot(a.1 - b.1) < 1e-9
+    }
+
+    #[test]
+    fn backing_off_goes_round_what_is_behind() {
+        // Looking at something ahead (+x): backing off is -x.
+        let away = (-1.0, 0.0);
+        // Nothing known: straight away.
+        assert!(close(free_way(&[], away, 0.33, 0.25).unwrap(), away));
+        // What is looked at, 0.43 m ahead, does not stop it.
+        let ahead = [Point::new(0.43, 0.0), Point::new(0.43, 0.1)];
+        assert!(close(free_way(&ahead, away, 0.33, 0.25).unwrap(), away));
+        // A shelf 0.4 m behind, across: straight back is shut, and so are ±30° and ±60°
+        // (the shelf is wide); sideways is free.
+        let shelf: Vec<Point> = (-20..=20)
+            .map(|k| Point::new(-0.4, k as f64 * 0.05))
+            .collect();
+        let w = free_way(&shelf, away, 0.33, 0.25).unwrap();
+        assert!(w.0.abs() < 1e-9 && (w.1.abs() - 1.0).abs() < 1e-9, "{w:?}");
+        // A short shelf behind and to the right: it turns left, as little as it can.
+        let short: Vec<Point> = (-10..=0)
+            .map(|k| Point::new(-0.4, k as f64 * 0.05))
+            .collect();
+        let w = free_way(&short, away, 0.33, 0.25).unwrap();
+        assert!(w.1 > 0.0 && w.0 < 0.0, "{w:?}");
+        // Walled in behind and on both sides: none.
+        let mut boxed = shelf.clone();
+        boxed.extend((-20..=20).map(|k| Point::new(k as f64 * 0.05, 0.35)));
+        boxed.extend((-20..=20).map(|k| Point::new(k as f64 * 0.05, -0.35)));
+        assert_eq!(free_way(&boxed, away, 0.33, 0.25), None);
     }
 }

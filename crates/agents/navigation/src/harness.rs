@@ -94,6 +94,25 @@ fn thread_cpu_ns() -> u64 {
 
 impl Score {}
 
+/// How late the bus and a loaded machine make the loop, in simulated seconds: what the sim
+/// publishes reaches navigation `sense_s` late, a command reaches the base `act_s` late, and
+/// every `stall_every_s` navigation gets nothing for `stall_s` (its process was not run; what
+/// came meanwhile arrives at once after). All zero (the default) is the lockstep loop.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Delays {
+    pub sense_s: f64,
+    pub act_s: f64,
+    pub stall_every_s: f64,
+    pub stall_s: f64,
+}
+
+impl Delays {
+    /// Whether navigation is stalled at `t` (seconds since the trial began).
+    fn stalled(&self, t: f64) -> bool {
+        self.stall_every_s > 0.0 && self.stall_s > 0.0 && t % self.stall_every_s < self.stall_s
+    }
+}
+
 /// A placed obstacle the harness knows the shape of (for the true clearance).
 struct Placed {
     floor: i32,
@@ -114,6 +133,12 @@ pub struct Trial {
     radius_m: f64,
     pub score: Score,
     out: Outputs,
+    delays: Delays,
+    /// What the sim published that navigation has not had yet: when it is due, key, payload,
+    /// whether the handling is timed.
+    inbox: std::collections::VecDeque<(SimTime, String, Vec<u8>, bool)>,
+    /// Commands on their way to the base, with when they arrive.
+    commands: std::collections::VecDeque<(SimTime, Twist)>,
 }
 
 /// How a goal ended in [`Trial::drive_to`].
@@ -170,10 +195,18 @@ impl Trial {
                 ..Score::default()
             },
             out,
+            delays: Delays::default(),
+            inbox: Default::default(),
+            commands: Default::default(),
         };
         // Let odometry and the first scans arrive, as a robot that was switched on does.
         t.run_for(0.5);
         Ok(t)
+    }
+
+    /// Makes the loop late from now on (see [`Delays`]).
+    pub fn set_delays(&mut self, delays: Delays) {
+        self.delays = delays;
     }
 
     /// Places a box obstacle (a trolley) in the sim; navigation's map does not have it.
@@ -304,8 +337,9 @@ impl Trial {
             };
             if key == cmd_key {
                 if let Ok(c) = serde_json::from_slice::<CmdVel>(&payload) {
-                    // A refused command is counted by the sim; the test sees it in stats.
-                    let _ = self.world.set_cmd_vel(&self.robot, &c.twist);
+                    // Applied before the next physics step (`tick`), `act_s` late.
+                    let due = self.world.now().plus_secs(self.delays.act_s);
+                    self.commands.push_back((due, c.twist));
                 }
             } else if key == status_key {
                 if let Ok(s) = serde_json::from_slice::<NavStatus>(&payload) {
@@ -370,21 +404,27 @@ impl Trial {
     /// One physics step and whatever it produced.
     fn tick(&mut self) {
         let dt = self.world.config().physics_dt_s;
+        let now = self.world.now();
+        while let Some((_, twist)) = self.commands.pop_front_if(|(at, _)| *at <= now) {
+            // A refused command is counted by the sim; the test sees it in stats.
+            let _ = self.world.set_cmd_vel(&self.robot, &twist);
+        }
         self.world.step(dt);
         let odom_key = keys::robot_odom(&self.robot);
         let scan_key = keys::robot_scan(&self.robot);
         let laser_key = keys::robot_laser(&self.robot);
+        let due = self.world.now().plus_secs(self.delays.sense_s);
         for o in self.world.drain_outputs() {
-            match o {
+            let sensed = match o {
                 SimOutput::Odometry { robot, odom } if robot == self.robot => {
-                    self.feed(odom_key.clone(), encode(&odom), false);
+                    Some((odom_key.clone(), encode(&odom), false))
                 }
                 SimOutput::Scan { robot, scan } if robot == self.robot => {
-                    self.feed(scan_key.clone(), encode(&scan), true);
                     self.measure_clearance();
+                    Some((scan_key.clone(), encode(&scan), true))
                 }
                 SimOutput::Laser { robot, scan } if robot == self.robot => {
-                    self.feed(laser_key.clone(), encode(&scan), true);
+                    Some((laser_key.clone(), encode(&scan), true))
                 }
                 SimOutput::Collision { robot, collision } if robot == self.robot => {
                     self.score.collisions += 1;
@@ -397,8 +437,20 @@ impl Trial {
                     if !self.score.hit.contains(&collision.with) {
                         self.score.hit.push(collision.with);
                     }
+                    None
                 }
-                _ => {}
+                _ => None,
+            };
+            if let Some((key, payload, timed)) = sensed {
+                self.inbox.push_back((due, key, payload, timed));
+            }
+        }
+        if !self.delays.stalled(self.world.elapsed_s()) {
+            let now = self.world.now();
+            while let Some((_, key, payload, timed)) =
+                self.inbox.pop_front_if(|(at, ..)| *at <= now)
+            {
+                self.feed(key, payload, timed);
             }
         }
         self.score.replans = self.core.last_step().replans;

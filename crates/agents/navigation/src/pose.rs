@@ -53,6 +53,25 @@ pub fn to_local(pose: Pose, p: Point) -> Point {
     Point::new(c * dx + s * dy, -s * dx + c * dy)
 }
 
+/// Where a base driving at `twist` (its own frame) for `t_s` seconds gets to, as a pose in its
+/// frame at the start: the velocity turns with the base, so it drives an arc (the chord of
+/// which points along the velocity turned by half the turn).
+pub fn drift(twist: umr_msgs::Twist, t_s: f64) -> Pose {
+    let phi = twist.omega * t_s;
+    let half = phi / 2.0;
+    let chord = if half.abs() < 1e-9 {
+        t_s
+    } else {
+        t_s * half.sin() / half
+    };
+    let (s, c) = half.sin_cos();
+    Pose {
+        x: (c * twist.vx - s * twist.vy) * chord,
+        y: (s * twist.vx + c * twist.vy) * chord,
+        theta: phi,
+    }
+}
+
 pub fn point(p: Pose) -> Point {
     Point::new(p.x, p.y)
 }
@@ -82,6 +101,39 @@ mod tests {
         let p = Point::new(0.4, -1.1);
         let q = to_local(a, to_parent(a, p));
         assert!((q.x - p.x).abs() < 1e-12 && (q.y - p.y).abs() < 1e-12);
+    }
+
+    #[test]
+    fn drift_follows_the_turning_base() {
+        let tw = |vx, vy, omega| umr_msgs::Twist { vx, vy, omega };
+        // Straight on: no turn.
+        let d = drift(tw(0.5, 0.0, 0.0), 0.2);
+        assert!(close(
+            d,
+            Pose {
+                x: 0.1,
+                y: 0.0,
+                theta: 0.0
+            }
+        ));
+        // Turning left while driving ahead: it ends up left of straight ahead, turned.
+        let d = drift(tw(0.5, 0.0, 1.0), 0.4);
+        assert!((d.theta - 0.4).abs() < 1e-12);
+        assert!(d.y > 0.0 && d.x < 0.2);
+        // On the arc: radius 0.5 m, 0.4 rad.
+        let (ax, ay) = (0.5 * 0.4f64.sin(), 0.5 * (1.0 - 0.4f64.cos()));
+        assert!((d.x - ax).hypot(d.y - ay) < 1e-12, "{d:?}");
+        // Sideways (an omnidirectional base), and no time: nothing.
+        let d = drift(tw(0.0, -0.3, 0.0), 1.0);
+        assert!(close(
+            d,
+            Pose {
+                x: 0.0,
+                y: -0.3,
+                theta: 0.0
+            }
+        ));
+        assert!(close(drift(tw(0.7, 0.2, 1.5), 0.0), Pose::default()));
     }
 
     #[test]

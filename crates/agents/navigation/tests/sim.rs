@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use umr_map::{Building, PlannerConfig};
 use umr_msgs::{NavState, NavTarget, Pose, Twist};
-use umr_navigation::harness::{Ending, Trial};
+use umr_navigation::harness::{Delays, Ending, Trial};
 use umr_navigation::{NavConfig, SensorChoice, Site};
 use umr_sim::SimConfig;
 
@@ -380,6 +380,53 @@ fn a_robot_that_cannot_move_gives_up_after_stuck_s() {
     assert!((30.0..36.0).contains(&after), "ended after {after:.1} s");
 }
 
+/// A robot that creeps (at 0.05 m/s it gains less than a progress step within `stall_s`),
+/// stalling and replanning over and over, still counts its way forward: it is not given up as
+/// "no progress" after `stuck_s` while it gets nearer the goal. (Each replan used to start the
+/// count again, and a robot creeping past people ended blocked.)
+#[test]
+fn a_robot_creeping_forward_is_not_given_up_as_stuck() {
+    use umr_msgs::{keys, NavStatus};
+    let mut cfg = NavConfig::default();
+    cfg.blocked.stuck_s = 30.0;
+    let start = pose_of(&office_floor_7(), "7001");
+    let mut h = Held::new(cfg, start, go("7010"));
+    let mut replans = 0;
+    for k in 1..=900 {
+        let out = h.step(k, |_, _, _| {});
+        if let Some(st) = out
+            .published::<NavStatus>(&keys::robot_nav_status("cobot1"))
+            .into_iter()
+            .find(|st| !matches!(st.state, NavState::Progress { .. }))
+        {
+            panic!(
+                "the goal ended after {:.1} s: {:?}",
+                k as f64 * 0.1,
+                st.state
+            );
+        }
+        replans += out
+            .0
+            .iter()
+            .filter(
+                |o| matches!(o, umr_agent::Output::Log { text, .. } if text.contains("replanned")),
+            )
+            .count();
+        // The robot creeps where it is told, at 0.05 m/s at most.
+        if let Some(&(vx, vy)) = h.commands(&out).last() {
+            let v = vx.hypot(vy);
+            if v > 1e-6 {
+                let f = v.min(0.05) / v * 0.1;
+                h.pose.x += vx * f;
+                h.pose.y += vy * f;
+            }
+        }
+    }
+    let moved = (h.pose.x - start.x).hypot(h.pose.y - start.y);
+    assert!(moved > 2.0, "it crept {moved:.2} m");
+    assert!(replans >= 5, "it stalled and replanned {replans} times");
+}
+
 /// The velocities a core at 7001, sent toward 7010, commands over `secs` of empty scans,
 /// with another robot of the fleet reported (on `umr/robot/cobot2/localization`) 0.55 m
 /// along its path if `other` — beside or behind it the camera would not see it. Returns the
@@ -625,4 +672,212 @@ fn bad_goals_are_refused_with_a_reason() {
     // The robot did not move for any of them.
     let (_, at) = t.truth();
     assert!(at.dist(umr_map::Point::new(1.5, 4.0)) < 0.05);
+}
+
+/// From 7005 into 7110, 7005, 7120, 7108 and 7112 and out again (five doors) with the loop
+/// late by `delays`: the trial and how each leg ended.
+fn door_tour(b: &Building, s: &Arc<Site>, cfg: &NavConfig, delays: Delays) -> (Trial, Vec<Ending>) {
+    let mut t = Trial::new(
+        b,
+        s.clone(),
+        SimConfig::default(),
+        cfg.clone(),
+        "cobot1",
+        "7005",
+    )
+    .unwrap();
+    t.set_delays(delays);
+    let ends = ["7110", "7005", "7120", "7108", "7112"]
+        .iter()
+        .enumerate()
+        .map(|(k, room)| t.drive_to(k as u64 + 1, go(room), 200.0))
+        .collect();
+    (t, ends)
+}
+
+/// Into offices and out again through their doors with the loop late, as the bus and a loaded
+/// machine make it at a high real-time factor. Before navigation steered from where the robot
+/// is by then (turned as it will be), it touched door jambs in the first two (3 and 4
+/// contacts).
+#[test]
+fn doors_are_passed_clear_with_a_late_loop() {
+    let b = office_floor_7();
+    let cfg = NavConfig::default();
+    let s = site(&b, &cfg);
+    let late = [
+        // Scans and commands a tenth of a second late, and navigation not run at all for
+        // 0.15 s every two seconds (the longest the sim agent runs a robot on one command
+        // before it waits for the controller).
+        Delays {
+            sense_s: 0.1,
+            act_s: 0.1,
+            stall_every_s: 2.0,
+            stall_s: 0.15,
+        },
+        // Scans 0.2 s late.
+        Delays {
+            sense_s: 0.2,
+            ..Delays::default()
+        },
+        Delays {
+            sense_s: 0.15,
+            act_s: 0.05,
+            stall_every_s: 2.0,
+            stall_s: 0.1,
+        },
+    ];
+    for delays in late {
+        let (t, ends) = door_tour(&b, &s, &cfg, delays);
+        let sc = &t.score;
+        eprintln!(
+            "{delays:?}: ends {ends:?}; sim {:.0} s, collisions {} at {:?}, min clearance {:.3} m at {:?}",
+            t.world.elapsed_s(),
+            sc.collisions,
+            sc.hit_at,
+            sc.min_clearance_m,
+            sc.min_clearance_at
+        );
+        assert!(
+            ends.iter().all(|e| *e == Ending::Status(NavState::Arrived)),
+            "{delays:?}: {ends:?}"
+        );
+        assert_eq!(sc.collisions, 0, "{delays:?}: hit {:?}", sc.hit_at);
+        assert!(sc.min_clearance_m > 0.0);
+    }
+}
+
+/// Feeds `core` odometry on `floor` at `pose` and an empty scan, at `now`.
+fn odom_and_scan(
+    core: &mut umr_navigation::NavCore,
+    now: umr_msgs::SimTime,
+    floor: i32,
+    pose: Pose,
+    out: &mut umr_agent::Outputs,
+) {
+    use umr_agent::Core;
+    let odom = umr_msgs::Odometry {
+        stamp: now,
+        floor,
+        pose,
+        velocity: Twist::default(),
+    };
+    let scan = umr_msgs::Scan {
+        stamp: now,
+        angle_min: -0.5,
+        angle_step: 1.0 / 63.0,
+        range_min_m: 0.5,
+        range_max_m: 4.0,
+        ranges: vec![None; 64],
+    };
+    for (key, payload) in [
+        (
+            umr_msgs::keys::robot_odom("cobot1"),
+            umr_msgs::encode(&odom),
+        ),
+        (
+            umr_msgs::keys::robot_scan("cobot1"),
+            umr_msgs::encode(&scan),
+        ),
+    ] {
+        core.handle(now, umr_agent::Input::Message { key, payload }, out);
+    }
+}
+
+/// The end of an elevator ride reaches the behaviour planner, which sends the goal on the new
+/// floor, on another stream than the odometry from that floor: the goal waits a moment for the
+/// robot to be there, and is refused only if it never is.
+#[test]
+fn a_goal_on_the_floor_the_robot_is_arriving_on_waits_for_it() {
+    use umr_agent::Core;
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../maps/office.toml");
+    let b = umr_map::load(path).expect("the default map loads");
+    let cfg = NavConfig::default();
+    let s = site(&b, &cfg);
+    let lobby = |floor: i32| pose_of(&b, &format!("elevator-A-{floor}"));
+    let statuses = |out: &umr_agent::Outputs| -> Vec<umr_msgs::NavStatus> {
+        out.published(&umr_msgs::keys::robot_nav_status("cobot1"))
+    };
+    for arrives in [true, false] {
+        let mut core = umr_navigation::NavCore::new("cobot1", s.clone(), cfg.clone());
+        let t0 = umr_msgs::SimTime(1_000_000);
+        let mut out = umr_agent::Outputs::new();
+        core.handle(t0, umr_agent::Input::Start, &mut out);
+        odom_and_scan(&mut core, t0, 7, lobby(7), &mut out);
+        let go = umr_msgs::NavCommand::Go {
+            goal_id: 5,
+            target: go("8001"),
+            max_speed: None,
+        };
+        let key = umr_msgs::keys::robot_nav_goal("cobot1");
+        core.handle(
+            t0,
+            umr_agent::Input::Message {
+                key,
+                payload: umr_msgs::encode(&go),
+            },
+            &mut out,
+        );
+        assert!(statuses(&out).is_empty(), "{:?}", statuses(&out));
+        // Still floor 7 for a second.
+        for k in 1..=10 {
+            odom_and_scan(
+                &mut core,
+                t0.plus_secs(k as f64 * 0.1),
+                7,
+                lobby(7),
+                &mut out,
+            );
+        }
+        assert!(statuses(&out).is_empty(), "{:?}", statuses(&out));
+        let floor = if arrives { 8 } else { 7 };
+        for k in 11..=40 {
+            let p = if arrives { lobby(8) } else { lobby(7) };
+            odom_and_scan(&mut core, t0.plus_secs(k as f64 * 0.1), floor, p, &mut out);
+        }
+        let st = statuses(&out);
+        assert!(!st.is_empty());
+        assert_eq!(st[0].goal_id, 5);
+        match (&st[0].state, arrives) {
+            (NavState::Progress { .. }, true) => {
+                assert_eq!(st[0].stamp, t0.plus_secs(1.1), "{st:?}");
+            }
+            (NavState::Refused { reason }, false) => {
+                assert!(reason.contains("ride an elevator first"), "{reason}");
+                assert_eq!(st[0].stamp, t0.plus_secs(3.0), "{st:?}");
+                assert_eq!(st.len(), 1, "{st:?}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+}
+
+/// The same tour over a grid of late loops, printed (`cargo test -p umr-navigation --test sim
+/// sweep_late_loops -- --ignored --nocapture`); docs/navigation.md has its figures.
+#[test]
+#[ignore]
+fn sweep_late_loops() {
+    let b = office_floor_7();
+    let cfg = NavConfig::default();
+    let s = site(&b, &cfg);
+    for sense in [0.05, 0.1, 0.15, 0.2] {
+        for act in [0.0, 0.05, 0.1] {
+            for stall in [0.0, 0.1, 0.15, 0.25] {
+                let d = Delays {
+                    sense_s: sense,
+                    act_s: act,
+                    stall_every_s: 2.0,
+                    stall_s: stall,
+                };
+                let (t, ends) = door_tour(&b, &s, &cfg, d);
+                let ok = ends
+                    .iter()
+                    .filter(|e| **e == Ending::Status(NavState::Arrived))
+                    .count();
+                eprintln!(
+                    "SWEEP sense {sense} act {act} stall {stall}: arrived {ok}/5 collisions {} min {:.3}",
+                    t.score.collisions, t.score.min_clearance_m
+                );
+            }
+        }
+    }
 }

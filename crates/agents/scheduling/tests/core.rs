@@ -235,6 +235,8 @@ fn the_papers_running_example_is_booked_asap_and_stored() {
 #[test]
 fn a_colliding_request_is_refused_with_conflicts_and_proposals_that_fit() {
     let mut w = World::new(1);
+    // A live clock is at some fraction of a second (the proposals are exact times).
+    w.advance(0.25);
     let at = SimTime(T0).plus_secs(3600.0);
     let (first, _, _, _) = fits(&w.book("alice", water(), TimeRequest::At(at)));
     let second = w.book("bob", goto("7101"), TimeRequest::At(at.plus_secs(60.0)));
@@ -359,6 +361,24 @@ fn a_robot_going_offline_moves_its_tasks_or_they_are_abandoned() {
         assert_eq!(s.status, BookingStatus::Scheduled, "#{id}");
         assert_eq!(s.robot.as_deref(), Some("cobot2"), "#{id}");
     }
+}
+
+/// Replans happen at any fraction of a second (a task event, a robot lost); an exact-time
+/// booking must not read as passed because `now` is not on a whole second.
+#[test]
+fn an_exact_time_booking_survives_a_replan_at_a_fraction_of_a_second() {
+    let mut w = World::new(2);
+    w.advance(0.3);
+    let at = SimTime(T0).plus_secs(1800.0);
+    let (a, _, start, _) = fits(&w.book("alice", goto("7705"), TimeRequest::At(at)));
+    assert_eq!(start, at);
+    // A replan 61.4 s later: cobot2 went offline past the grace period.
+    w.set_online("cobot2", false);
+    w.advance(61.1);
+    w.input(Input::Timer { id: 4 });
+    let s = w.stored(a);
+    assert_eq!(s.status, BookingStatus::Scheduled, "{:?}", s.failure_detail);
+    assert_eq!(s.planned_start, Some(at));
 }
 
 #[test]

@@ -36,7 +36,8 @@ pub enum ScenarioCommand {
         #[arg(long)]
         wall_timeout: Option<f64>,
         /// Run every agent core in this process under a virtual clock, deterministic by the
-        /// scenario's seed, as fast as the machine allows (no router, no HTTP, no processes).
+        /// scenario's seed, as fast as the machine allows: an in-memory bus, the interface's
+        /// routes called without a socket, no OS processes.
         #[arg(long)]
         in_process: bool,
         /// The bus of a process run: `tcp` (our router) or `zenoh` (a Zenoh router in the

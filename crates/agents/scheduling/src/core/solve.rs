@@ -5,18 +5,27 @@
 use super::*;
 
 impl SchedulingCore {
+    /// Instance time 0: `now` rounded down to the whole second (ms). Instance times are whole
+    /// seconds from it.
+    fn base_ms(now: SimTime) -> i64 {
+        now.0.div_euclid(1000) * 1000
+    }
+
+    /// A time in instance seconds, rounded down.
     pub(super) fn rel(now: SimTime, t: SimTime) -> i64 {
-        (t.0 - now.0).div_euclid(1000)
+        (t.0 - Self::base_ms(now)).div_euclid(1000)
     }
 
+    /// An instance time back as a time (exactly, for whole seconds).
     pub(super) fn abs(now: SimTime, s: i64) -> SimTime {
-        // Instance times are whole seconds from `now` rounded down; map back exactly.
-        SimTime(now.0.div_euclid(1000) * 1000 + s * 1000)
+        SimTime(Self::base_ms(now) + s * 1000)
     }
 
-    /// A window in instance seconds; empty (end < start) once it has passed.
+    /// A window in instance seconds (its start rounded up, its end down); empty (end < start)
+    /// once it has passed. An exact time on a whole second stays a window of one instant
+    /// whatever the fraction of a second `now` is at.
     pub(super) fn rel_window(now: SimTime, w: (SimTime, SimTime)) -> (i64, i64) {
-        let lo = ((w.0 .0 - now.0).max(0) + 999) / 1000;
+        let lo = ((w.0 .0 - Self::base_ms(now)).max(0) + 999).div_euclid(1000);
         (lo, Self::rel(now, w.1))
     }
 

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use serde::Serialize;
-use umr_msgs::{BookingEvent, BookingStatus, Collision, Odometry, SimTime};
+use umr_msgs::{BookingEvent, BookingStatus, Collision, Localization, Odometry, SimTime};
 
 /// A robot's trajectory: polylines per floor (a floor change starts a new one).
 #[derive(Debug, Clone, Default, Serialize)]
@@ -55,6 +55,12 @@ pub struct Recorder {
     pub collisions: Vec<(String, Collision, f64, bool)>,
     /// Per robot: the last true position and velocity (map frame).
     motion: BTreeMap<String, (f64, f64, f64, f64)>,
+    /// Per robot: the last ground truth (stamp, floor), to place the true position at a
+    /// localization's stamp.
+    truth_at: BTreeMap<String, (SimTime, i32)>,
+    /// Per robot: how far its localization was from the truth, metres, each time it published
+    /// one while moving.
+    pub loc_errors: BTreeMap<String, Vec<f32>>,
     pub min_battery: BTreeMap<String, f64>,
     /// Per robot: the last charge its state reported.
     pub last_battery: BTreeMap<String, f64>,
@@ -84,11 +90,34 @@ impl Recorder {
         );
         self.motion
             .insert(robot.to_string(), (odom.pose.x, odom.pose.y, vx, vy));
+        self.truth_at
+            .insert(robot.to_string(), (odom.stamp, odom.floor));
         self.trajectories.entry(robot.to_string()).or_default().add(
             odom.floor,
             odom.pose.x,
             odom.pose.y,
         );
+    }
+
+    /// A robot's localization: its error against the truth (moved on by the true velocity to
+    /// the localization's stamp, at most `TRUTH_FRESH_S` apart), kept while the robot moves.
+    pub fn localization(&mut self, robot: &str, loc: &Localization) {
+        let (Some(&(x, y, vx, vy)), Some(&(stamp, floor))) =
+            (self.motion.get(robot), self.truth_at.get(robot))
+        else {
+            return;
+        };
+        let dt = loc.stamp.secs_since(stamp);
+        if floor != loc.floor || vx.hypot(vy) < MOVING_M_S || dt.abs() > TRUTH_FRESH_S {
+            return;
+        }
+        let e = (loc.pose.x - (x + vx * dt)).hypot(loc.pose.y - (y + vy * dt));
+        if e.is_finite() {
+            self.loc_errors
+                .entry(robot.to_string())
+                .or_default()
+                .push(e as f32);
+        }
     }
 
     pub fn collision(&mut self, robot: &str, c: Collision) {
@@ -197,6 +226,51 @@ mod tests {
     }
 
     #[test]
+    fn localization_error_is_taken_against_the_truth_at_its_stamp_while_moving() {
+        let mut r = Recorder::default();
+        // Truth at t = 0: (0, 0), facing north, 0.5 m/s.
+        let truth = |vx: f64| Odometry {
+            stamp: SimTime(0),
+            floor: 7,
+            pose: umr_msgs::Pose {
+                x: 0.0,
+                y: 0.0,
+                theta: std::f64::consts::FRAC_PI_2,
+            },
+            velocity: umr_msgs::Twist {
+                vx,
+                vy: 0.0,
+                omega: 0.0,
+            },
+        };
+        let loc = |ms: i64, x: f64, y: f64, floor: i32| Localization {
+            stamp: SimTime(ms),
+            floor,
+            pose: umr_msgs::Pose { x, y, theta: 0.0 },
+            std_xy_m: 0.0,
+            std_theta_rad: 0.0,
+            path: vec![],
+        };
+        r.ground_truth("r", &truth(0.5));
+        // 0.1 s later the truth is 0.05 m further north: an estimate there is exact; one 0.1 m
+        // east of it is 0.1 m off.
+        r.localization("r", &loc(100, 0.0, 0.05, 7));
+        r.localization("r", &loc(100, 0.1, 0.05, 7));
+        // Another floor, or a truth too old: not compared.
+        r.localization("r", &loc(100, 0.0, 0.05, 6));
+        r.localization("r", &loc(1000, 0.0, 0.5, 7));
+        // Standing still: not compared.
+        r.ground_truth("r", &truth(0.0));
+        r.localization("r", &loc(0, 1.0, 0.0, 7));
+        let e = &r.loc_errors["r"];
+        assert_eq!(e.len(), 2, "{e:?}");
+        assert!(e[0].abs() < 1e-6 && (e[1] - 0.1).abs() < 1e-6, "{e:?}");
+        let rep = crate::report::LocErrorReport::of(e).unwrap();
+        assert_eq!(rep.samples, 2);
+        assert!((rep.max_m - 0.1).abs() < 1e-6 && (rep.over_8cm_share - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
     fn booking_history_keeps_changes_only() {
         let mut r = Recorder::default();
         let ev = |s| BookingEvent {
@@ -224,6 +298,9 @@ mod tests {
     }
 }
 
+/// A localization is compared with a ground truth at most this far apart in time, seconds.
+const TRUTH_FRESH_S: f64 = 0.25;
+
 /// What a run watches on the bus, turned into records and the director's observations: one
 /// place for both the process runner and the in-process one.
 #[derive(Debug, Default)]
@@ -242,9 +319,10 @@ pub struct Watch {
 const SILENT_S: f64 = 30.0;
 
 /// The keys a run watches.
-pub const WATCHED: [&str; 6] = [
+pub const WATCHED: [&str; 7] = [
     umr_msgs::keys::CLOCK,
     "umr/robot/*/ground_truth",
+    "umr/robot/*/localization",
     "umr/robot/*/collision",
     umr_msgs::keys::ALL_ROBOT_STATES,
     "umr/robot/*/ui/show",
@@ -317,6 +395,10 @@ impl Watch {
                         y: o.pose.y,
                     },
                 );
+            }
+        } else if key.ends_with("/localization") {
+            if let Ok(l) = decode::<Localization>(key, payload) {
+                self.record.localization(&robot, &l);
             }
         } else if key.ends_with("/collision") {
             if let Ok(c) = decode::<Collision>(key, payload) {

@@ -70,6 +70,39 @@ pub struct RobotReport {
     pub collisions: usize,
     /// When it began charging (or going to charge), each time.
     pub charging_from: Vec<String>,
+    /// How far its localization was from the truth while it moved.
+    pub localization_error: Option<LocErrorReport>,
+}
+
+/// A robot's localization error while moving, against the sim's ground truth, metres.
+#[derive(Debug, Clone, Serialize)]
+pub struct LocErrorReport {
+    pub samples: usize,
+    pub p50_m: f64,
+    pub p95_m: f64,
+    pub p99_m: f64,
+    pub max_m: f64,
+    /// Share of the samples over 0.08 m, the gap the safety layer keeps to mapped things.
+    pub over_8cm_share: f64,
+}
+
+impl LocErrorReport {
+    pub fn of(errors: &[f32]) -> Option<LocErrorReport> {
+        if errors.is_empty() {
+            return None;
+        }
+        let mut e: Vec<f64> = errors.iter().map(|&v| v as f64).collect();
+        e.sort_by(f64::total_cmp);
+        let q = |p: f64| e[((e.len() - 1) as f64 * p).round() as usize];
+        Some(LocErrorReport {
+            samples: e.len(),
+            p50_m: q(0.5),
+            p95_m: q(0.95),
+            p99_m: q(0.99),
+            max_m: q(1.0),
+            over_8cm_share: e.iter().filter(|&&v| v > 0.08).count() as f64 / e.len() as f64,
+        })
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -571,6 +604,11 @@ pub fn build(i: Inputs<'_>) -> Report {
                 .get(r)
                 .map(|v| v.iter().map(|t| fmt(*t)).collect())
                 .unwrap_or_default(),
+            localization_error: i
+                .record
+                .loc_errors
+                .get(r)
+                .and_then(|e| LocErrorReport::of(e)),
         })
         .collect();
     let collisions = i
@@ -654,6 +692,21 @@ impl Report {
             s.prompts_seen,
             s.prompts_answered
         );
+        for r in &self.robots {
+            if let Some(l) = &r.localization_error {
+                o += &format!(
+                    "{}: localization error while moving p50 {:.3} m, p95 {:.3} m, p99 {:.3} m, \
+                     max {:.3} m, {:.2}% over 0.08 m ({} samples)\n",
+                    r.robot,
+                    l.p50_m,
+                    l.p95_m,
+                    l.p99_m,
+                    l.max_m,
+                    l.over_8cm_share * 100.0,
+                    l.samples
+                );
+            }
+        }
         for b in &self.bookings {
             let f = b.final_state.as_ref();
             o += &format!(

@@ -146,7 +146,8 @@ impl Default for DepthCameraConfig {
     }
 }
 
-/// The optional planar laser: a single plane at `height_m`.
+/// The planar laser (CoBot-2's Hokuyo): a single plane at `height_m`. Navigation localizes
+/// with it; `enabled = false` models a robot without one.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LaserConfig {
@@ -162,7 +163,7 @@ pub struct LaserConfig {
 impl Default for LaserConfig {
     fn default() -> Self {
         Self {
-            enabled: false,
+            enabled: true,
             rate_hz: 10.0,
             fov_deg: 240.0,
             rays: 241,

@@ -41,6 +41,9 @@ pub struct BenchOptions {
     pub seed: u64,
     /// A leg not finished in this much simulated time counts as not arrived, seconds.
     pub leg_limit_s: f64,
+    /// The robot has the planar laser and localizes with it (the default); without, it
+    /// localizes with the depth camera alone.
+    pub laser: bool,
 }
 
 impl Default for BenchOptions {
@@ -51,6 +54,7 @@ impl Default for BenchOptions {
             people: 8,
             seed: 1,
             leg_limit_s: 600.0,
+            laser: true,
         }
     }
 }
@@ -95,6 +99,9 @@ pub struct BenchReport {
     /// Loading the planner and the likelihood fields and building the world, seconds.
     pub setup_seconds: f64,
     pub leg_reports: Vec<LegReport>,
+    /// Navigation's log lines, with the simulated second of each.
+    #[serde(skip)]
+    pub log: Vec<(f64, String)>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -128,16 +135,18 @@ pub fn run(building: &Building, opts: &BenchOptions) -> Result<BenchReport, Benc
             return Err(BenchError::NotOnFloor(name.clone(), opts.floor));
         }
     }
-    let cfg = NavConfig::default();
+    let mut cfg = NavConfig::default();
+    cfg.localization.use_laser = opts.laser;
     let site = Arc::new(Site::build(
         b.clone(),
         &crate::site::driving_planner(),
         &cfg,
     ));
-    let sim_cfg = SimConfig {
+    let mut sim_cfg = SimConfig {
         seed: opts.seed,
         ..SimConfig::default()
     };
+    sim_cfg.laser.enabled = opts.laser;
     let mut t = Trial::new(&b, site, sim_cfg, cfg, "cobot1", &opts.tour[0])?;
     for i in 0..opts.people {
         t.add_wanderer(&format!("person{}", i + 1), opts.floor)?;
@@ -196,5 +205,6 @@ pub fn run(building: &Building, opts: &BenchOptions) -> Result<BenchReport, Benc
         wall_seconds: wall.elapsed().as_secs_f64(),
         setup_seconds,
         leg_reports: legs,
+        log: sc.logs.clone(),
     })
 }

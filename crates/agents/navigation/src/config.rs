@@ -146,6 +146,11 @@ pub struct LocalizationConfig {
     /// Likelihood field cell, metres.
     pub field_cell_m: f64,
     pub seed: u64,
+    /// Localize with the planar laser's scans while they come (CoBot-2's Hokuyo: 240° and
+    /// 5.6 m see the walls beside the robot, where the depth camera's 57° and 4 m see nothing
+    /// across an open lobby), and with the depth camera's while they do not. With
+    /// `sensor = "laser"` the laser is used for both anyway.
+    pub use_laser: bool,
 }
 
 impl Default for LocalizationConfig {
@@ -164,6 +169,7 @@ impl Default for LocalizationConfig {
             initial_sigma_rad: 0.02,
             field_cell_m: 0.05,
             seed: 7,
+            use_laser: true,
         }
     }
 }

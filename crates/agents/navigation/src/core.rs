@@ -35,6 +35,8 @@ use crate::site::Site;
 struct Keys {
     odom: String,
     sensor: String,
+    /// The planar laser, when localization uses it beside the depth camera.
+    laser: Option<String>,
     goal: String,
     teleop: String,
     cmd_vel: String,
@@ -145,6 +147,8 @@ pub struct NavCore {
     memory: ObstacleMemory,
     last_cmd: Twist,
     last_scan: Option<SimTime>,
+    /// When a laser scan last localized the robot (the depth camera's scans then do not).
+    last_laser: Option<SimTime>,
     mode: Mode,
     /// A goal on another floor than the robot's, waiting (a while) for odometry to show the
     /// robot there: the end of an elevator ride reaches the planner, which sends the goal, on
@@ -170,6 +174,8 @@ impl NavCore {
             keys: Keys {
                 odom: keys::robot_odom(robot),
                 sensor,
+                laser: (cfg.sensor == SensorChoice::Scan && cfg.localization.use_laser)
+                    .then(|| keys::robot_laser(robot)),
                 goal: keys::robot_nav_goal(robot),
                 teleop: keys::robot_nav_teleop(robot),
                 cmd_vel: keys::robot_cmd_vel(robot),
@@ -188,6 +194,7 @@ impl NavCore {
             memory: ObstacleMemory::new(),
             last_cmd: Twist::default(),
             last_scan: None,
+            last_laser: None,
             mode: Mode::Idle,
             pending: None,
             temp: Vec::new(),
@@ -587,6 +594,20 @@ impl NavCore {
     }
 
     /// One control step: localize, update what is seen, decide the velocity, report.
+    /// A planar laser scan, used to localize (the depth camera's scans feed the safety layer).
+    fn on_laser(&mut self, now: SimTime, scan: Scan) {
+        let Some(odom) = &self.odom else {
+            return;
+        };
+        let (Some(f), Some(field)) = (&mut self.filter, self.site.laser_field(self.floor)) else {
+            return;
+        };
+        self.last_laser = Some(now);
+        if f.wants_scan() {
+            f.update(&scan, field, taken_at(odom, &scan));
+        }
+    }
+
     fn on_scan(&mut self, now: SimTime, scan: Scan, out: &mut Outputs) {
         self.check_pending(now, out);
         let dt = self
@@ -603,9 +624,14 @@ impl NavCore {
         let Some(field) = site.field(self.floor) else {
             return;
         };
+        let taken_at = taken_at(&odom, &scan);
+        let scan_odom = compose(odom.pose, taken_at);
+        let laser_fresh = self
+            .last_laser
+            .is_some_and(|t| now.secs_since(t) <= LASER_FRESH_S);
         if let Some(f) = &mut self.filter {
-            if f.wants_scan() {
-                f.update(&scan, field);
+            if f.wants_scan() && !laser_fresh {
+                f.update(&scan, field, taken_at);
             }
         }
         let Some((floor, est)) = self.estimate() else {
@@ -614,7 +640,7 @@ impl NavCore {
         // Map pose of the odometry frame: turns odometry-frame points into map points.
         let map_from_odom = compose(est.pose, inverse(odom.pose));
         self.memory
-            .insert(now, odom.pose, &scan, &self.cfg.safety, |p| {
+            .insert(now, scan_odom, &scan, &self.cfg.safety, |p| {
                 let m = to_parent(map_from_odom, p);
                 field.distance(m.x, m.y) < 0.15
             });
@@ -1239,6 +1265,9 @@ impl From<String> for GoalError {
 
 /// A scan older than this when it is handled is not driven on (the robot brakes), seconds.
 const MAX_LAG_S: f64 = 0.5;
+/// A scan is placed by the odometry's velocity at most this far from the odometry's instant,
+/// seconds (sensors and odometry are sampled tens of milliseconds apart).
+const MAX_SENSOR_SKEW_S: f64 = 0.2;
 /// The map's outline within this distance of the robot goes to the safety layer, metres.
 const OUTLINE_RANGE_M: f64 = 1.5;
 /// Obstacle points seen on the path become discs this far apart, of this radius.
@@ -1270,6 +1299,20 @@ fn cluster(pts: &[Point], join_m: f64) -> Vec<(Point, f64)> {
         .collect()
 }
 
+/// Where the robot was when `scan` was taken, in the frame of the odometry sample `odom`:
+/// sensors and odometry are sampled apart, and a turning robot has turned between them.
+fn taken_at(odom: &Odometry, scan: &Scan) -> Pose {
+    crate::pose::drift(
+        odom.velocity,
+        scan.stamp
+            .secs_since(odom.stamp)
+            .clamp(-MAX_SENSOR_SKEW_S, MAX_SENSOR_SKEW_S),
+    )
+}
+
+/// Laser scans localize the robot while one came this recently, seconds.
+const LASER_FRESH_S: f64 = 1.0;
+
 fn centre(g: &[Point]) -> Point {
     let n = g.len() as f64;
     Point::new(
@@ -1285,13 +1328,16 @@ impl Core for NavCore {
 
     fn declarations(&self) -> Declarations {
         Declarations {
-            subscriptions: vec![
+            subscriptions: [
                 self.keys.odom.clone(),
                 self.keys.sensor.clone(),
                 self.keys.goal.clone(),
                 self.keys.teleop.clone(),
                 self.keys.fleet.clone(),
-            ],
+            ]
+            .into_iter()
+            .chain(self.keys.laser.clone())
+            .collect(),
             ..Declarations::default()
         }
     }
@@ -1305,6 +1351,8 @@ impl Core for NavCore {
             decode::<Odometry>(&key, &payload).map(|m| self.on_odom(m))
         } else if key == k.sensor {
             decode::<Scan>(&key, &payload).map(|m| self.on_scan(now, m, out))
+        } else if k.laser.as_ref() == Some(&key) {
+            decode::<Scan>(&key, &payload).map(|m| self.on_laser(now, m))
         } else if key == k.goal {
             decode::<NavCommand>(&key, &payload).map(|m| self.on_goal(now, m, out))
         } else if key == k.teleop {

@@ -187,8 +187,11 @@ impl ParticleFilter {
 
     /// Weighs the particles by `scan` (ranges in the robot frame, the sensor at the robot's
     /// centre) against `field`, and resamples when the weights have become uneven.
-    /// Returns false when the scan had no usable reading.
-    pub fn update(&mut self, scan: &Scan, field: &LikelihoodField) -> bool {
+    /// `taken_at` is where the robot was when the scan was taken, in the frame of where the
+    /// particles are (the odometry the filter was last moved to): sensors and odometry are not
+    /// sampled together, and a scan 20 ms off the odometry of a robot turning at 1.4 rad/s is
+    /// 1.6° off. Returns false when the scan had no usable reading.
+    pub fn update(&mut self, scan: &Scan, field: &LikelihoodField, taken_at: Pose) -> bool {
         let n_rays = scan.ranges.len();
         if n_rays == 0 {
             return false;
@@ -218,10 +221,11 @@ impl ParticleFilter {
         let temper = (8.0 / rays.len() as f64).min(1.0);
         let mut logw: Vec<f64> = Vec::with_capacity(self.particles.len());
         for p in &self.particles {
+            let at = compose(p.pose, taken_at);
             let mut l = 0.0;
             for &(a, r) in &rays {
-                let (s, c) = (p.pose.theta + a).sin_cos();
-                let d = field.distance(p.pose.x + r * c, p.pose.y + r * s) as f64;
+                let (s, c) = (at.theta + a).sin_cos();
+                let d = field.distance(at.x + r * c, at.y + r * s) as f64;
                 l += (z_hit * (-d * d * inv2s2).exp() + z_rand).ln();
             }
             logw.push(l * temper + p.weight.max(1e-300).ln());
@@ -403,7 +407,7 @@ mod tests {
             truth = compose(truth, delta);
             pf.predict(delta);
             let scan = cast(&shapes, truth, 64, fov, 4.0);
-            pf.update(&scan, &field);
+            pf.update(&scan, &field, Pose::default());
         }
         let e = pf.estimate();
         let err = (e.pose.x - truth.x).hypot(e.pose.y - truth.y);
@@ -414,6 +418,47 @@ mod tests {
         );
         assert!(wrap(e.pose.theta - truth.theta).abs() < 0.05);
         assert!(e.std_xy_m < 0.2);
+    }
+
+    /// A robot turning on the spot at 1.4 rad/s whose scans are taken 20 ms after the
+    /// odometry the filter was moved to: told where the scan was taken, the filter keeps the
+    /// heading; weighing the scan as if taken at the odometry's instant, it falls behind.
+    #[test]
+    fn a_scan_taken_between_odometry_samples_is_placed_where_it_was_taken() {
+        let (shapes, b) = room();
+        let field = LikelihoodField::build(&shapes, b, 0.05, 1.0);
+        let run = |told: bool| {
+            let start = Pose {
+                x: 3.0,
+                y: 3.0,
+                theta: 0.0,
+            };
+            let mut pf = ParticleFilter::new(&LocalizationConfig::default(), start);
+            let mut truth = start;
+            let step = Pose {
+                x: 0.0,
+                y: 0.0,
+                theta: 1.4 * 0.1,
+            };
+            let late = Pose {
+                x: 0.0,
+                y: 0.0,
+                theta: 1.4 * 0.02,
+            };
+            let mut worst: f64 = 0.0;
+            for _ in 0..45 {
+                truth = compose(truth, step);
+                pf.predict(step);
+                let scan = cast(&shapes, compose(truth, late), 64, 57f64.to_radians(), 4.0);
+                pf.update(&scan, &field, if told { late } else { Pose::default() });
+                worst = worst.max(wrap(pf.estimate().pose.theta - truth.theta).abs());
+            }
+            worst
+        };
+        let told = run(true);
+        let untold = run(false);
+        assert!(told < 0.012, "told: heading off by {told:.3} rad");
+        assert!(untold > 0.015, "untold: heading off by {untold:.3} rad");
     }
 
     #[test]
@@ -436,7 +481,7 @@ mod tests {
                 };
                 truth = compose(truth, d);
                 pf.predict(d);
-                pf.update(&cast(&shapes, truth, 64, 1.0, 4.0), &field);
+                pf.update(&cast(&shapes, truth, 64, 1.0, 4.0), &field, Pose::default());
             }
             pf.estimate()
         };

@@ -29,6 +29,9 @@ pub struct Site {
     pub building: Building,
     pub nav: NavMap,
     fields: HashMap<i32, LikelihoodField>,
+    /// The laser plane's fields, for localizing with the laser while the sensor that feeds the
+    /// safety layer is the depth camera (`localization.use_laser`); empty otherwise.
+    laser_fields: HashMap<i32, LikelihoodField>,
     outlines: HashMap<i32, Outline>,
 }
 
@@ -120,6 +123,7 @@ impl Site {
     pub fn build(building: Building, planner: &PlannerConfig, cfg: &NavConfig) -> Site {
         let nav = NavMap::build(&building, planner);
         let mut fields = HashMap::new();
+        let mut laser_fields = HashMap::new();
         let mut outlines = HashMap::new();
         for f in &building.floors {
             let mut o = Outline::default();
@@ -134,7 +138,19 @@ impl Site {
                 }
             }
             outlines.insert(f.level, o);
-            let shapes: Vec<Shape> = match cfg.sensor {
+            let field = |shapes: Vec<Shape>| {
+                let bounds = bounds_of(shapes.iter().flat_map(|s| {
+                    let r = s.bounds();
+                    [r.min, r.max]
+                }))
+                .unwrap_or(Rect::from_corners(
+                    Point::new(0.0, 0.0),
+                    Point::new(1.0, 1.0),
+                ));
+                LikelihoodField::build(&shapes, bounds, cfg.localization.field_cell_m, 1.0)
+            };
+            let laser = || field(f.obstacles_at_height(LASER_HEIGHT_M));
+            match cfg.sensor {
                 SensorChoice::Scan => {
                     let mut s: Vec<Shape> = f
                         .walls
@@ -148,33 +164,33 @@ impl Site {
                             }
                         }
                     }
-                    s
+                    fields.insert(f.level, field(s));
+                    if cfg.localization.use_laser {
+                        laser_fields.insert(f.level, laser());
+                    }
                 }
-                SensorChoice::Laser => f.obstacles_at_height(LASER_HEIGHT_M),
-            };
-            let bounds = bounds_of(shapes.iter().flat_map(|s| {
-                let r = s.bounds();
-                [r.min, r.max]
-            }))
-            .unwrap_or(Rect::from_corners(
-                Point::new(0.0, 0.0),
-                Point::new(1.0, 1.0),
-            ));
-            fields.insert(
-                f.level,
-                LikelihoodField::build(&shapes, bounds, cfg.localization.field_cell_m, 1.0),
-            );
+                SensorChoice::Laser => {
+                    fields.insert(f.level, laser());
+                }
+            }
         }
         Site {
             building,
             nav,
             fields,
+            laser_fields,
             outlines,
         }
     }
 
+    /// The field of the sensor that feeds the safety layer (`sensor`).
     pub fn field(&self, floor: i32) -> Option<&LikelihoodField> {
         self.fields.get(&floor)
+    }
+
+    /// The laser plane's field, when localization uses the laser beside the depth camera.
+    pub fn laser_field(&self, floor: i32) -> Option<&LikelihoodField> {
+        self.laser_fields.get(&floor)
     }
 
     /// What the robot's body can touch on `floor`, as outline points.

@@ -41,6 +41,13 @@ struct BenchArgs {
     /// Print the figures as one JSON object.
     #[arg(long)]
     json: bool,
+    /// A robot without the planar laser: it localizes with the depth camera alone (for
+    /// comparison; the default robot has one, as CoBot-2 has).
+    #[arg(long)]
+    no_laser: bool,
+    /// Also print navigation's log lines (to stderr), each with its simulated second.
+    #[arg(long)]
+    log: bool,
 }
 
 pub fn run(args: NavArgs) -> anyhow::Result<ExitCode> {
@@ -56,6 +63,7 @@ fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
         floor: args.floor,
         people: args.people,
         seed: args.seed,
+        laser: !args.no_laser,
         ..Default::default()
     };
     if let Some(tour) = args.tour {
@@ -63,6 +71,11 @@ fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
     }
     let r =
         umr_navigation::bench::run(&building, &opts).context("running the navigation benchmark")?;
+    if args.log {
+        for (t, line) in &r.log {
+            eprintln!("{t:8.1} s  {line}");
+        }
+    }
     if args.json {
         println!("{}", serde_json::to_string(&r)?);
     } else {

@@ -105,12 +105,12 @@ async fn scenario(chromium: PathBuf, chromedriver: PathBuf) {
     d.click("#confirm-submit").await;
 
     // View Bookings: the new one is current.
+    assert!(d.appears("#current #booking-1").await);
     let flash = d.text("#flash").await;
     assert!(
         flash.starts_with("Booked #1:") && flash.contains("18:35") && flash.contains("18:45"),
         "{flash}"
     );
-    assert!(d.appears("#current #booking-1").await);
 
     // A second booking at a time from the 10-minute picker, which then gets cancelled.
     d.click("nav a[href='/book']").await;
@@ -124,8 +124,9 @@ async fn scenario(chromium: PathBuf, chromedriver: PathBuf) {
     assert!(d.appears("#current #booking-2").await);
     d.screenshot(&out.join("04-bookings.png")).await;
     d.click("#cancel-2").await;
-    assert_eq!(d.text("#flash").await, "Booking #2 is cancelled.");
+    // The page the cancel leads to (reading the flash at once can read the old page's).
     assert!(d.appears("#past #booking-2").await);
+    assert_eq!(d.text("#flash").await, "Booking #2 is cancelled.");
     assert!(d.appears("#current #booking-1").await);
     assert_eq!(d.text("#past #booking-2 .status").await, "cancelled");
     assert_eq!(

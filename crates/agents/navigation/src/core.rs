@@ -526,21 +526,26 @@ impl NavCore {
         };
         let path = match plan(&blockers) {
             Ok(p) => p,
-            // What the robot saw right around itself before this goal can shut every way out:
-            // its own localization error makes a wall beside it look like an obstacle, and a
-            // robot standing in a doorway then never leaves. For a new goal, try once more
-            // without those; if they are real, the safety layer stops the robot short of them,
-            // they are seen again, and the blocked handling (which never drops them) decides.
+            // What the robot saw before this goal can shut every way out: what it saw right
+            // around itself (its own localization error makes a wall beside it look like an
+            // obstacle, and a robot standing in a doorway then never leaves), and what blocked
+            // an earlier goal (people in a doorway, who have long gone). For a new goal, try
+            // once more without those near it, then without any: if they are real, the safety
+            // layer stops the robot short of them, they are seen again, and the blocked
+            // handling (which never drops them) decides. Only the map itself refuses a goal.
             Err(first) if fresh_goal => {
                 let far: Vec<Blocker> = blockers
                     .iter()
                     .filter(|b| b.floor != floor || b.shape.distance(start) > NEAR_SELF_M)
                     .cloned()
                     .collect();
-                if far.len() == blockers.len() {
-                    return Err(first.to_string());
+                match (far.len() < blockers.len())
+                    .then(|| plan(&far).ok())
+                    .flatten()
+                {
+                    Some(p) => p,
+                    None => plan(&[]).map_err(|_| first.to_string())?,
                 }
-                plan(&far).map_err(|_| first.to_string())?
             }
             Err(e) => return Err(e.to_string()),
         };
@@ -760,7 +765,8 @@ impl NavCore {
         out.publish_lossy(
             self.keys.localization.clone(),
             &Localization {
-                stamp: now,
+                // The estimate is of the robot where the odometry last placed it.
+                stamp: odom.stamp,
                 floor,
                 pose: est.pose,
                 std_xy_m: est.std_xy_m,

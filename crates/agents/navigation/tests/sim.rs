@@ -183,6 +183,39 @@ fn a_blocked_dead_end_is_reported_within_the_configured_time() {
     assert_eq!(t.score.collisions, 0, "hit {:?}", t.score.hit);
 }
 
+/// A way that blocked one goal is tried again by the next: what blocked it (people in a
+/// doorway, a trolley) may have gone. The robot used to refuse every new goal that way for
+/// `obstacle_ttl_s` (120 s) as having "no driveable path", so a task failed at once.
+#[test]
+fn a_way_blocked_before_is_tried_again_by_a_new_goal() {
+    let b = office_floor_7();
+    let mut cfg = NavConfig::default();
+    cfg.blocked.give_up_s = 8.0;
+    let s = site(&b, &cfg);
+    let mut t = Trial::new(&b, s, SimConfig::default(), cfg, "cobot1", "7005").unwrap();
+    // 7005's only door is the opening y = 6.0, x 20.6–21.6: boxes fill it.
+    t.place_box("boxes", 7, (20.55, 6.0), (21.65, 6.3)).unwrap();
+    let end = t.drive_to(1, go("7010"), 200.0);
+    assert!(
+        matches!(end, Ending::Status(NavState::Blocked { .. })),
+        "expected blocked, got {end:?}"
+    );
+    assert!(
+        !t.core.temporary_obstacles().is_empty(),
+        "the boxes were not marked"
+    );
+    // Back into the office, away from the marks; the boxes are taken away meanwhile.
+    let end = t.drive_to(2, go("7005"), 200.0);
+    assert_eq!(end, Ending::Status(NavState::Arrived));
+    t.remove("boxes").unwrap();
+    let end = t.drive_to(3, go("7010"), 200.0);
+    for (t, l) in &t.score.logs {
+        eprintln!("{t:7.1} {l}");
+    }
+    assert_eq!(end, Ending::Status(NavState::Arrived));
+    assert_eq!(t.score.collisions, 0, "hit {:?}", t.score.hit);
+}
+
 /// Something stood in the only doorway and went while the robot, stopped in front of it, was
 /// too near for the camera to see it go (the camera measures nothing nearer than 0.5 m). The
 /// robot must not take the remembered point for an obstacle for ever: it backs off, looks

@@ -190,10 +190,9 @@ mod tests {
         assert!((t.distance_m - 10.5).abs() < 0.11);
     }
 
-    #[test]
-    fn a_collision_is_the_robots_own_only_when_it_drives_into_it() {
-        let mut r = Recorder::default();
-        let odom = |vx: f64| Odometry {
+    /// The truth at t = 0 of a robot at (0, 0) on floor 7 facing north at `vx` m/s.
+    fn north(vx: f64) -> Odometry {
+        Odometry {
             stamp: SimTime(0),
             floor: 7,
             pose: umr_msgs::Pose {
@@ -206,7 +205,12 @@ mod tests {
                 vy: 0.0,
                 omega: 0.0,
             },
-        };
+        }
+    }
+
+    #[test]
+    fn a_collision_is_the_robots_own_only_when_it_drives_into_it() {
+        let mut r = Recorder::default();
         let hit = |x: f64, y: f64| Collision {
             stamp: SimTime(0),
             floor: 7,
@@ -215,11 +219,11 @@ mod tests {
             with: "person:p1".into(),
         };
         // Facing north at 0.5 m/s: a contact to the north is its own, to the south is not.
-        r.ground_truth("r", &odom(0.5));
+        r.ground_truth("r", &north(0.5));
         r.collision("r", hit(0.0, 0.3));
         r.collision("r", hit(0.0, -0.3));
         // Standing: never its own.
-        r.ground_truth("r", &odom(0.0));
+        r.ground_truth("r", &north(0.0));
         r.collision("r", hit(0.0, 0.3));
         assert_eq!(r.collisions.len(), 3);
         assert_eq!(r.own_collisions(), 1);
@@ -229,20 +233,6 @@ mod tests {
     fn localization_error_is_taken_against_the_truth_at_its_stamp_while_moving() {
         let mut r = Recorder::default();
         // Truth at t = 0: (0, 0), facing north, 0.5 m/s.
-        let truth = |vx: f64| Odometry {
-            stamp: SimTime(0),
-            floor: 7,
-            pose: umr_msgs::Pose {
-                x: 0.0,
-                y: 0.0,
-                theta: std::f64::consts::FRAC_PI_2,
-            },
-            velocity: umr_msgs::Twist {
-                vx,
-                vy: 0.0,
-                omega: 0.0,
-            },
-        };
         let loc = |ms: i64, x: f64, y: f64, floor: i32| Localization {
             stamp: SimTime(ms),
             floor,
@@ -251,7 +241,7 @@ mod tests {
             std_theta_rad: 0.0,
             path: vec![],
         };
-        r.ground_truth("r", &truth(0.5));
+        r.ground_truth("r", &north(0.5));
         // 0.1 s later the truth is 0.05 m further north: an estimate there is exact; one 0.1 m
         // east of it is 0.1 m off.
         r.localization("r", &loc(100, 0.0, 0.05, 7));
@@ -260,7 +250,7 @@ mod tests {
         r.localization("r", &loc(100, 0.0, 0.05, 6));
         r.localization("r", &loc(1000, 0.0, 0.5, 7));
         // Standing still: not compared.
-        r.ground_truth("r", &truth(0.0));
+        r.ground_truth("r", &north(0.0));
         r.localization("r", &loc(0, 1.0, 0.0, 7));
         let e = &r.loc_errors["r"];
         assert_eq!(e.len(), 2, "{e:?}");

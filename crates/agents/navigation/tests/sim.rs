@@ -340,14 +340,7 @@ impl Held {
         let mut out = umr_agent::Outputs::new();
         before(self, now, &mut out);
         self.odom(now, &mut out);
-        let scan = umr_msgs::Scan {
-            stamp: now,
-            angle_min: -0.5,
-            angle_step: 1.0 / 63.0,
-            range_min_m: 0.5,
-            range_max_m: 4.0,
-            ranges: vec![None; 64],
-        };
+        let scan = empty_scan(now);
         self.feed(now, umr_msgs::keys::robot_scan("cobot1"), &scan, &mut out);
         out
     }
@@ -779,6 +772,18 @@ fn doors_are_passed_clear_with_a_late_loop() {
     }
 }
 
+/// A depth scan at `now` that sees nothing (64 rays, 57°, 0.5–4 m).
+fn empty_scan(now: umr_msgs::SimTime) -> umr_msgs::Scan {
+    umr_msgs::Scan {
+        stamp: now,
+        angle_min: -0.5,
+        angle_step: 1.0 / 63.0,
+        range_min_m: 0.5,
+        range_max_m: 4.0,
+        ranges: vec![None; 64],
+    }
+}
+
 /// Feeds `core` odometry on `floor` at `pose` and an empty scan, at `now`.
 fn odom_and_scan(
     core: &mut umr_navigation::NavCore,
@@ -794,14 +799,7 @@ fn odom_and_scan(
         pose,
         velocity: Twist::default(),
     };
-    let scan = umr_msgs::Scan {
-        stamp: now,
-        angle_min: -0.5,
-        angle_step: 1.0 / 63.0,
-        range_min_m: 0.5,
-        range_max_m: 4.0,
-        ranges: vec![None; 64],
-    };
+    let scan = empty_scan(now);
     for (key, payload) in [
         (
             umr_msgs::keys::robot_odom("cobot1"),

@@ -598,7 +598,6 @@ impl NavCore {
         };
     }
 
-    /// One control step: localize, update what is seen, decide the velocity, report.
     /// A planar laser scan, used to localize (the depth camera's scans feed the safety layer).
     fn on_laser(&mut self, now: SimTime, scan: Scan) {
         let Some(odom) = &self.odom else {
@@ -613,6 +612,7 @@ impl NavCore {
         }
     }
 
+    /// One control step: localize, update what is seen, decide the velocity, report.
     fn on_scan(&mut self, now: SimTime, scan: Scan, out: &mut Outputs) {
         self.check_pending(now, out);
         let dt = self

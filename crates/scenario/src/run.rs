@@ -95,7 +95,7 @@ fn unassigned_range() -> (u16, u16) {
 }
 
 /// A port p such that p..p+n are all free now, outside the ephemeral range.
-fn free_ports(n: usize) -> anyhow::Result<u16> {
+pub fn free_ports(n: usize) -> anyhow::Result<u16> {
     let (lo, hi) = unassigned_range();
     let span = (hi as u64).saturating_sub(lo as u64 + n as u64).max(1);
     // Spread runs side by side over the range: the process id and the clock pick the start.

@@ -665,6 +665,9 @@ pub async fn status(args: StatusArgs) -> anyhow::Result<ExitCode> {
     let cfg = load_config(&args.config, &args.overrides)?;
     let path = cfg.data_dir().join("launch.json");
     let launcher_alive;
+    // The bus to ask: the one the running launcher uses (it may have been given `--bus`),
+    // unless this command names one itself.
+    let mut bus = cfg.bus.endpoint();
     match std::fs::read(&path) {
         Ok(bytes) => {
             let st: LaunchStatus = serde_json::from_slice(&bytes)
@@ -682,6 +685,9 @@ pub async fn status(args: StatusArgs) -> anyhow::Result<ExitCode> {
                 st.web,
                 st.bus
             );
+            if launcher_alive && args.overrides.bus.is_none() {
+                bus = st.bus.clone();
+            }
             println!(
                 "{:<28} {:>8}  {:<24} {:>8}",
                 "process", "pid", "state", "restarts"
@@ -704,7 +710,7 @@ pub async fn status(args: StatusArgs) -> anyhow::Result<ExitCode> {
             );
         }
     }
-    match umr_bus::open(umr_bus::Config::connect(cfg.bus.endpoint()).name("status")).await {
+    match umr_bus::open(umr_bus::Config::connect(bus.clone()).name("status")).await {
         Ok(s) => {
             let replies = s
                 .liveliness()
@@ -718,12 +724,12 @@ pub async fn status(args: StatusArgs) -> anyhow::Result<ExitCode> {
                 }
             }
             alive.sort();
-            println!("\nalive on the bus at {}:", cfg.bus.endpoint());
+            println!("\nalive on the bus at {bus}:");
             for a in &alive {
                 println!("  {a}");
             }
         }
-        Err(e) => println!("\nthe bus at {} does not answer: {e}", cfg.bus.endpoint()),
+        Err(e) => println!("\nthe bus at {bus} does not answer: {e}"),
     }
     Ok(if launcher_alive {
         ExitCode::SUCCESS

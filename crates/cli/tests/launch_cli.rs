@@ -1,0 +1,221 @@
+//! `umr launch` and `umr status` end to end: the real binary starts every agent of the default
+//! config as its own process, on ports of this test's own, and is then stopped by Ctrl-C or
+//! killed outright.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// The default config with absolute paths and onboard screens on free ports. Its bus address
+/// stays the default's: the launch gives its own with `--bus`.
+fn config(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("config/default.toml")).unwrap();
+    let map = root().join("maps/office.toml").canonicalize().unwrap();
+    let screens = umr_scenario::run::free_ports(2).unwrap();
+    let text = text
+        .replace(
+            "map = \"../maps/office.toml\"",
+            &format!("map = {:?}", map.display().to_string()),
+        )
+        .replace(
+            "onboard_base_port = 8090",
+            &format!("onboard_base_port = {screens}"),
+        );
+    assert!(
+        text.contains(&screens.to_string()),
+        "the default config changed shape"
+    );
+    let path = dir.join("umr.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+struct System {
+    launcher: Child,
+    data: PathBuf,
+    config: PathBuf,
+    bus: String,
+    _dir: tempfile::TempDir,
+}
+
+impl Drop for System {
+    fn drop(&mut self) {
+        let _ = self.launcher.kill();
+        let _ = self.launcher.wait();
+    }
+}
+
+/// Launches the default system and waits until the launcher says every process is up.
+fn launch() -> System {
+    let dir = tempfile::tempdir().unwrap();
+    let config = config(dir.path());
+    let data = dir.path().join("data");
+    let ports = umr_scenario::run::free_ports(2).unwrap();
+    let bus = format!("127.0.0.1:{ports}");
+    let web = format!("127.0.0.1:{}", ports + 1);
+    let launcher = Command::new(env!("CARGO_BIN_EXE_umr"))
+        .arg("launch")
+        .arg(&config)
+        .arg("--data-dir")
+        .arg(&data)
+        .args(["--bus", &bus, "--web", &web, "--rtf", "1"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut sys = System {
+        launcher,
+        data,
+        config,
+        bus,
+        _dir: dir,
+    };
+    let deadline = Instant::now() + Duration::from_secs(240);
+    while !sys.data.join("launch.json").exists() {
+        if let Some(st) = sys.launcher.try_wait().unwrap() {
+            panic!("the launcher exited before the system was up: {st}");
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the system did not come up in 240 s"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    sys
+}
+
+/// The pids the launcher recorded for its processes.
+fn pids(data: &Path) -> Vec<i32> {
+    let st: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(data.join("launch.json")).unwrap()).unwrap();
+    st["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["pid"].as_i64().expect("every process has a pid") as i32)
+        .collect()
+}
+
+/// A process is gone when it no longer exists or is a zombie nobody reaped yet.
+fn gone(pid: i32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Err(_) => true,
+        Ok(stat) => stat
+            .rsplit_once(')')
+            .is_some_and(|(_, rest)| rest.trim_start().starts_with('Z')),
+    }
+}
+
+fn wait_gone(pids: &[i32], within: Duration) -> Vec<i32> {
+    let deadline = Instant::now() + within;
+    loop {
+        let left: Vec<i32> = pids.iter().copied().filter(|p| !gone(*p)).collect();
+        if left.is_empty() || Instant::now() > deadline {
+            return left;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+#[test]
+fn launch_status_and_ctrl_c_stop_every_process() {
+    let mut sys = launch();
+    let pids = pids(&sys.data);
+    // The router, kbase, sim, scheduling, executing manager, interface, and four per robot.
+    assert_eq!(pids.len(), 14, "{pids:?}");
+    assert!(pids.iter().all(|p| !gone(*p)), "{pids:?}");
+
+    // `umr status` with only the config and data folder finds the bus the launch was given.
+    let out = Command::new(env!("CARGO_BIN_EXE_umr"))
+        .arg("status")
+        .arg(&sys.config)
+        .arg("--data-dir")
+        .arg(&sys.data)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains("(running)"), "{text}");
+    assert!(
+        text.contains(&format!("alive on the bus at {}:", sys.bus)),
+        "{text}"
+    );
+    for agent in [
+        "kbase/main",
+        "sim/main",
+        "scheduling/main",
+        "executing-manager/main",
+        "interface/main",
+        "navigation/cobot1",
+        "behavior-planner/cobot2",
+        "robot-manager/cobot2",
+        "onboard-ui/cobot1",
+    ] {
+        assert!(
+            text.contains(&format!("umr/alive/{agent}")),
+            "{agent}: {text}"
+        );
+    }
+
+    // Ctrl-C: every process is asked to stop and the launcher exits cleanly.
+    // SAFETY: kill(2) on our own child.
+    unsafe { libc::kill(sys.launcher.id() as i32, libc::SIGINT) };
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(st) = sys.launcher.try_wait().unwrap() {
+            break st;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the launcher did not stop in 60 s"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let mut stdout = String::new();
+    sys.launcher
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut stdout)
+        .unwrap();
+    assert!(status.success(), "{status}: {stdout}");
+    assert!(
+        stdout.contains("UMR is running. Web UI: http://127.0.0.1:"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("created admin account \"admin\" with password"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("stopped."), "{stdout}");
+    assert_eq!(wait_gone(&pids, Duration::from_secs(5)), Vec::<i32>::new());
+
+    // Now nothing runs: `umr status` says so and exits 3.
+    let out = Command::new(env!("CARGO_BIN_EXE_umr"))
+        .arg("status")
+        .arg(&sys.config)
+        .arg("--data-dir")
+        .arg(&sys.data)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(3), "{text}");
+    assert!(text.contains("(not running)"), "{text}");
+}
+
+#[test]
+fn a_killed_launcher_takes_every_process_with_it() {
+    let mut sys = launch();
+    let pids = pids(&sys.data);
+    assert_eq!(pids.len(), 14, "{pids:?}");
+    // SIGKILL: the launcher cannot ask anything to stop; its children must go by themselves.
+    sys.launcher.kill().unwrap();
+    sys.launcher.wait().unwrap();
+    assert_eq!(wait_gone(&pids, Duration::from_secs(10)), Vec::<i32>::new());
+}

@@ -206,7 +206,11 @@ async fn put_and_delete_reach_matching_subscribers_only(r: Net) {
     let one = b.declare_subscriber("umr/robot/cobot2/**").await.unwrap();
     let other = b.declare_subscriber("umr/clock").await.unwrap();
     let admin = b.declare_subscriber("**").await.unwrap();
+    // Each subscription on its own: one routed says nothing of the others (on Zenoh, the
+    // clock's once missed its put: "timed out waiting for clock").
     until_routed(&a, "umr/robot/cobot2/state", &all).await;
+    until_routed(&a, "umr/clock", &other).await;
+    until_routed(&a, "probe/admin", &admin).await;
 
     a.put("umr/robot/cobot1/state", r#"{"n":1}"#).await.unwrap();
     a.put("umr/robot/cobot2/state", r#"{"n":2}"#).await.unwrap();

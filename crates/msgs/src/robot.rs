@@ -66,6 +66,12 @@ pub enum NavCommand {
         /// Speed cap for this leg (escorting a visitor walks slower), m/s.
         #[serde(default)]
         max_speed: Option<f64>,
+        /// A person has cleared the way around the robot (and said so on its screen) after
+        /// a goal ended [`NavState::Blocked`] with `too_near`: navigation forgets what it
+        /// remembers too near to measure, and the temporary obstacles around it, before
+        /// planning.
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        cleared: bool,
     },
     Cancel {
         goal_id: u64,
@@ -109,6 +115,12 @@ pub enum NavState {
         x: f64,
         y: f64,
         detail: String,
+        /// Part of what blocks the way is too near for the robot's sensors to measure, so
+        /// it cannot tell whether it is still there (a person who stood close and walked on
+        /// is not seen gone). A person can look and clear it: the behaviour planner asks,
+        /// and sends the goal again with `cleared`.
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        too_near: bool,
     },
     Cancelled,
     /// The goal was not accepted (unknown location, unreachable pose).

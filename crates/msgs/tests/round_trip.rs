@@ -117,15 +117,41 @@ fn every_message_round_trips() {
             pose: pose(),
         },
     ] {
-        round_trip(
-            "umr/robot/r/nav/goal",
-            NavCommand::Go {
-                goal_id: 1,
-                target,
-                max_speed: Some(0.5),
-            },
-        );
+        for cleared in [false, true] {
+            round_trip(
+                "umr/robot/r/nav/goal",
+                NavCommand::Go {
+                    goal_id: 1,
+                    target: target.clone(),
+                    max_speed: Some(0.5),
+                    cleared,
+                },
+            );
+        }
     }
+    // Written before `cleared` and `too_near` were: both are false.
+    let old: NavCommand = serde_json::from_str(
+        r#"{"command":"go","goal_id":3,"target":{"target":"location","name":"7705"},"max_speed":null}"#,
+    )
+    .unwrap();
+    assert!(
+        matches!(old, NavCommand::Go { cleared: false, .. }),
+        "{old:?}"
+    );
+    let old: NavStatus = serde_json::from_str(
+        r#"{"goal_id":3,"stamp":5,"state":"blocked","floor":7,"x":1.0,"y":2.0,"detail":"box"}"#,
+    )
+    .unwrap();
+    assert!(
+        matches!(
+            old.state,
+            NavState::Blocked {
+                too_near: false,
+                ..
+            }
+        ),
+        "{old:?}"
+    );
     round_trip("umr/robot/r/nav/goal", NavCommand::Cancel { goal_id: 1 });
     for state in [
         NavState::Progress {
@@ -138,6 +164,14 @@ fn every_message_round_trips() {
             x: 1.0,
             y: 2.0,
             detail: "trolley".into(),
+            too_near: false,
+        },
+        NavState::Blocked {
+            floor: 7,
+            x: 1.0,
+            y: 2.0,
+            detail: "something too near to measure".into(),
+            too_near: true,
         },
         NavState::Cancelled,
         NavState::Refused {

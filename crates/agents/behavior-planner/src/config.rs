@@ -43,6 +43,11 @@ pub struct PlannerConfig {
     /// After a failed trip to the dock, wait this long before trying again.
     #[serde(default = "d_retry")]
     pub charge_retry_s: f64,
+    /// How many times one navigation leg may ask the people around the robot to clear its
+    /// way, when something too near for its sensors to measure blocks it (0: never ask; the
+    /// task then fails at once as a blocked path). Each ask waits `ask_timeout_s`.
+    #[serde(default = "d_helps")]
+    pub helps_per_leg: u32,
 }
 
 fn d_ask() -> f64 {
@@ -75,6 +80,9 @@ fn d_status() -> f64 {
 fn d_retry() -> f64 {
     60.0
 }
+fn d_helps() -> u32 {
+    2
+}
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("behaviour planner config: {0}")]
@@ -97,6 +105,7 @@ impl PlannerConfig {
             teleop_hold_s: d_hold(),
             status_period_s: d_status(),
             charge_retry_s: d_retry(),
+            helps_per_leg: d_helps(),
         }
     }
 

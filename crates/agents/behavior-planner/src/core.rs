@@ -74,6 +74,19 @@ enum Wait {
         timer: u64,
         since: SimTime,
         odometer_m: f64,
+        /// How many times this leg has asked a person to clear the way.
+        helps: u32,
+    },
+    /// The leg ended blocked by something too near to measure: a person is asked to look and
+    /// clear the way (Done), and the leg is driven again.
+    Help {
+        prompt_id: u64,
+        timer: u64,
+        helps: u32,
+        /// Why the leg ended (for the failure if nobody helps).
+        detail: String,
+        /// The progress text before the ask, shown again when the leg goes on.
+        progress: String,
     },
     Ask {
         prompt_id: u64,
@@ -94,6 +107,10 @@ enum Wait {
         goal: Option<u64>,
     },
 }
+
+/// What the robot says and shows when something too near to measure blocks its way.
+pub const HELP_TEXT: &str = "Something is too close for me to see and I cannot go on. \
+If the way around me is clear, please press Done.";
 
 #[derive(Debug, Clone)]
 struct Run {
@@ -568,22 +585,7 @@ impl BehaviorPlanner {
                 Action::Navigate {
                     target, max_speed, ..
                 } => {
-                    let goal_id = self.id();
-                    out.publish(
-                        self.keys.nav_goal.clone(),
-                        &NavCommand::Go {
-                            goal_id,
-                            target,
-                            max_speed,
-                        },
-                    );
-                    let timer = self.timer(now.plus_secs(self.cfg.nav_timeout_s), out);
-                    run.wait = Wait::Nav {
-                        goal_id,
-                        timer,
-                        since: now,
-                        odometer_m: self.odometer_m,
-                    };
+                    run.wait = self.navigate(now, target, max_speed, false, 0, out);
                     break;
                 }
                 Action::Ask { text, buttons } => {
@@ -616,6 +618,95 @@ impl BehaviorPlanner {
             }
         }
         self.phase = Phase::Run(run);
+    }
+
+    /// Sends a navigation goal (`cleared`: a person has cleared the way round the robot) and
+    /// starts the leg's timeout; the leg's wait.
+    fn navigate(
+        &mut self,
+        now: SimTime,
+        target: NavTarget,
+        max_speed: Option<f64>,
+        cleared: bool,
+        helps: u32,
+        out: &mut Outputs,
+    ) -> Wait {
+        let goal_id = self.id();
+        out.publish(
+            self.keys.nav_goal.clone(),
+            &NavCommand::Go {
+                goal_id,
+                target,
+                max_speed,
+                cleared,
+            },
+        );
+        let timer = self.timer(now.plus_secs(self.cfg.nav_timeout_s), out);
+        Wait::Nav {
+            goal_id,
+            timer,
+            since: now,
+            odometer_m: self.odometer_m,
+            helps,
+        }
+    }
+
+    /// The leg ended blocked by something too near to measure (`detail`): ask the people
+    /// around to look and clear the way.
+    fn ask_help(&mut self, now: SimTime, helps: u32, detail: String, out: &mut Outputs) {
+        let buttons = vec![crate::plan::DONE.to_string()];
+        let prompt_id = self.show(HELP_TEXT, &buttons, true, out);
+        let timer = self.timer(now.plus_secs(self.cfg.ask_timeout_s), out);
+        out.log(
+            Level::INFO,
+            format!(
+                "asking for help ({helps} of {}): {detail}",
+                self.cfg.helps_per_leg
+            ),
+        );
+        if let Phase::Run(run) = &mut self.phase {
+            let progress = std::mem::replace(
+                &mut run.progress,
+                format!("Waiting for a person: {HELP_TEXT}"),
+            );
+            run.wait = Wait::Help {
+                prompt_id,
+                timer,
+                helps,
+                detail,
+                progress,
+            };
+        }
+    }
+
+    /// A person has cleared the way: the leg of the current step is driven again.
+    fn helped(&mut self, now: SimTime, out: &mut Outputs) {
+        let Phase::Run(run) = &self.phase else {
+            return;
+        };
+        let Wait::Help {
+            timer,
+            helps,
+            progress,
+            ..
+        } = &run.wait
+        else {
+            return;
+        };
+        let (timer, helps, progress) = (*timer, *helps, progress.clone());
+        let Some(Action::Navigate {
+            target, max_speed, ..
+        }) = run.plan.steps.get(run.index).map(|s| s.action.clone())
+        else {
+            return;
+        };
+        out.cancel_timer(timer);
+        self.show("Thank you!", &[], true, out);
+        let wait = self.navigate(now, target, max_speed, true, helps, out);
+        if let Phase::Run(run) = &mut self.phase {
+            run.wait = wait;
+            run.progress = progress;
+        }
     }
 
     fn ask(
@@ -678,6 +769,7 @@ impl BehaviorPlanner {
                 timer,
                 since,
                 odometer_m,
+                ..
             } => {
                 out.publish(
                     self.keys.nav_goal.clone(),
@@ -697,7 +789,9 @@ impl BehaviorPlanner {
                     );
                 }
             }
-            Wait::Ask { timer, .. } | Wait::Ride { timer, .. } => out.cancel_timer(*timer),
+            Wait::Ask { timer, .. } | Wait::Ride { timer, .. } | Wait::Help { timer, .. } => {
+                out.cancel_timer(*timer)
+            }
             Wait::HandOver { timer, goal, .. } => {
                 out.cancel_timer(*timer);
                 if let Some(goal_id) = goal {
@@ -851,20 +945,25 @@ impl BehaviorPlanner {
                 timer,
                 since,
                 odometer_m,
+                helps,
             } if *goal_id == status.goal_id => {
-                let (timer, since, odometer_m) = (*timer, *since, *odometer_m);
+                let (timer, since, odometer_m, helps) = (*timer, *since, *odometer_m, *helps);
+                let purpose = run.purpose.clone();
+                let leg = |arrived: bool| match purpose {
+                    Purpose::Task { booking_id, .. } => Some(TaskEvent::Leg {
+                        booking_id,
+                        stamp: now,
+                        distance_m: self.odometer_m - odometer_m,
+                        duration_s: now.secs_since(since),
+                        arrived,
+                    }),
+                    _ => None,
+                };
                 let why = match status.state {
                     NavState::Progress { .. } => return,
                     NavState::Arrived => {
                         out.cancel_timer(timer);
-                        if let Purpose::Task { booking_id, .. } = run.purpose {
-                            let leg = TaskEvent::Leg {
-                                booking_id,
-                                stamp: now,
-                                distance_m: self.odometer_m - odometer_m,
-                                duration_s: now.secs_since(since),
-                                arrived: true,
-                            };
+                        if let Some(leg) = leg(true) {
                             out.publish(self.keys.event.clone(), &leg);
                         }
                         return self.step_done(now, out);
@@ -874,8 +973,20 @@ impl BehaviorPlanner {
                         x,
                         y,
                         detail,
-                        ..
-                    } => format!("blocked at ({x:.1}, {y:.1}) on floor {floor}: {detail}"),
+                        too_near,
+                    } => {
+                        let why = format!("blocked at ({x:.1}, {y:.1}) on floor {floor}: {detail}");
+                        if too_near && helps < self.cfg.helps_per_leg {
+                            // The leg so far is over (not arrived); it is driven again once
+                            // a person has cleared the way.
+                            out.cancel_timer(timer);
+                            if let Some(leg) = leg(false) {
+                                out.publish(self.keys.event.clone(), &leg);
+                            }
+                            return self.ask_help(now, helps + 1, why, out);
+                        }
+                        why
+                    }
                     NavState::Refused { reason } => {
                         format!("navigation refused the goal: {reason}")
                     }
@@ -908,6 +1019,11 @@ impl BehaviorPlanner {
         let Phase::Run(run) = &mut self.phase else {
             return;
         };
+        if let Wait::Help { prompt_id, .. } = &run.wait {
+            if *prompt_id == press.prompt_id && press.button == crate::plan::DONE {
+                return self.helped(now, out);
+            }
+        }
         let Wait::Ask {
             prompt_id,
             buttons,
@@ -994,6 +1110,14 @@ impl BehaviorPlanner {
                     self.cfg.nav_timeout_s
                 ),
                 "I could not get there in time, so I am stopping this task.",
+            ),
+            Wait::Help { timer, detail, .. } if *timer == id => (
+                FailureReason::BlockedPath,
+                format!(
+                    "{detail}; nobody cleared the way within {:.0} s",
+                    self.cfg.ask_timeout_s
+                ),
+                "My path is blocked, so I am stopping this task.",
             ),
             Wait::Ask { timer, .. } if *timer == id => (
                 FailureReason::NoResponse,
@@ -1140,6 +1264,7 @@ impl BehaviorPlanner {
                                 pose: Pose { x, y, theta },
                             },
                             max_speed: None,
+                            cleared: false,
                         },
                     );
                     new_goal = Some(goal_id);

@@ -149,6 +149,7 @@ impl World {
                     goal_id,
                     target,
                     max_speed,
+                    ..
                 } => Some((goal_id, target, max_speed)),
                 NavCommand::Cancel { .. } => None,
             })
@@ -218,6 +219,16 @@ impl World {
         self.send(&key, &press)
     }
 
+    /// Presses Done on prompt `prompt_id`.
+    fn press_prompt(&mut self, prompt_id: u64) -> Outputs {
+        let press = UiPress {
+            prompt_id,
+            button: "Done".into(),
+        };
+        let key = self.keys.ui_press.clone();
+        self.send(&key, &press)
+    }
+
     fn battery(&mut self, charge: f64, charging: bool) -> Outputs {
         let key = self.keys.battery.clone();
         let b = BatteryState {
@@ -264,6 +275,7 @@ impl World {
                 Wait::Ask { .. } => "ask",
                 Wait::Ride { .. } => "ride",
                 Wait::HandOver { .. } => "handover",
+                Wait::Help { .. } => "help",
             },
         }
     }
@@ -274,7 +286,7 @@ impl World {
             "nav" => {
                 self.drive_and_arrive(10.0, 20.0);
             }
-            "ask" => {
+            "ask" | "help" => {
                 self.press("Done");
             }
             "ride" => {
@@ -720,6 +732,7 @@ fn a_blocked_path_fails_and_goes_home() {
         x: 4.0,
         y: 5.0,
         detail: "corridor closed".into(),
+        too_near: false,
     });
     let (b, reason, detail) = w.failure().unwrap();
     assert_eq!((b, reason), (6, FailureReason::BlockedPath));
@@ -734,6 +747,148 @@ fn a_blocked_path_fails_and_goes_home() {
         .collect();
     assert_eq!(legs, [true, false]);
     assert_eq!(w.goal_name(), "dock-7");
+}
+
+/// Navigation ends a leg blocked by something too near to measure (`too_near`).
+fn blocked_too_near(w: &mut World) -> Outputs {
+    w.nav_status(NavState::Blocked {
+        floor: 7,
+        x: 4.0,
+        y: 5.0,
+        detail: "no way through".into(),
+        too_near: true,
+    })
+}
+
+/// Transport 7705 → 7005 up to the leg to 7005, which navigation ends `too_near`.
+fn hemmed_in_on_the_way_to_7005(cfg: PlannerConfig) -> World {
+    let mut w = World::with(cfg);
+    w.start(6, transport("7705", "7005"), "alice");
+    w.drive_and_arrive(10.0, 20.0);
+    w.press("Done");
+    w.wait(10.0);
+    assert_eq!(w.goal_name(), "7005");
+    blocked_too_near(&mut w);
+    w
+}
+
+fn cleared_flags(w: &World) -> Vec<bool> {
+    w.nav()
+        .into_iter()
+        .filter_map(|c| match c {
+            NavCommand::Go { cleared, .. } => Some(cleared),
+            NavCommand::Cancel { .. } => None,
+        })
+        .collect()
+}
+
+#[test]
+fn something_too_near_to_measure_is_cleared_by_a_person_and_the_leg_goes_on() {
+    let mut w = hemmed_in_on_the_way_to_7005(PlannerConfig::new(R, "dock-7"));
+    let blocked_goal = w.goal().0;
+    assert!(w.failure().is_none(), "{:?}", w.failure());
+    let ask = w.prompt();
+    assert_eq!(ask.text, HELP_TEXT);
+    assert_eq!(ask.buttons, ["Done"]);
+    assert!(ask.speak);
+    assert_eq!(w.wait_kind(), "help");
+    assert_eq!(
+        w.status().progress.as_deref(),
+        Some(format!("Waiting for a person: {HELP_TEXT}").as_str())
+    );
+    assert_eq!(w.status().booking_id, Some(6));
+    // A press of another prompt's id, or another button, is not an answer.
+    let key = w.keys.ui_press.clone();
+    w.send(
+        &key,
+        &UiPress {
+            prompt_id: ask.prompt_id + 100,
+            button: "Done".into(),
+        },
+    );
+    w.send(
+        &key,
+        &UiPress {
+            prompt_id: ask.prompt_id,
+            button: "Yes".into(),
+        },
+    );
+    assert_eq!(w.wait_kind(), "help");
+    w.wait(30.0);
+    w.press("Done");
+    // The same leg is driven again, as a new goal that tells navigation the way is clear.
+    let (goal, target, _) = w.goal();
+    assert_ne!(goal, blocked_goal);
+    assert_eq!(
+        target,
+        NavTarget::Location {
+            name: "7005".into()
+        }
+    );
+    assert_eq!(cleared_flags(&w), [false, false, true]);
+    assert_eq!(w.wait_kind(), "nav");
+    assert!(!w.status().progress.unwrap().starts_with("Waiting"));
+    w.run_to_idle(10);
+    assert!(w.failure().is_none(), "{:?}", w.failure());
+    assert_eq!(w.done().map(|d| d.0), Some(6));
+    // The legs: to 7705, to 7005 until blocked, to 7005 again.
+    let legs: Vec<bool> = w
+        .events()
+        .into_iter()
+        .filter_map(|e| match e {
+            TaskEvent::Leg { arrived, .. } => Some(arrived),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(legs, [true, false, true]);
+}
+
+#[test]
+fn help_nobody_gives_fails_the_task_as_a_blocked_path() {
+    let mut w = hemmed_in_on_the_way_to_7005(PlannerConfig::new(R, "dock-7"));
+    w.wait(119.0);
+    assert!(w.failure().is_none());
+    w.wait(2.0);
+    let (b, reason, detail) = w.failure().unwrap();
+    assert_eq!((b, reason), (6, FailureReason::BlockedPath));
+    assert!(detail.contains("no way through"), "{detail}");
+    assert!(
+        detail.contains("nobody cleared the way within 120 s"),
+        "{detail}"
+    );
+    assert_eq!(w.goal_name(), "dock-7");
+    // A late press of the old prompt does nothing.
+    let late = w.press_prompt(
+        w.shows()
+            .iter()
+            .rev()
+            .find(|s| s.text == HELP_TEXT)
+            .unwrap()
+            .prompt_id,
+    );
+    assert!(late.published::<NavCommand>(&w.keys.nav_goal).is_empty());
+}
+
+#[test]
+fn help_is_asked_at_most_helps_per_leg_times() {
+    let mut w = hemmed_in_on_the_way_to_7005(PlannerConfig::new(R, "dock-7"));
+    w.press("Done");
+    blocked_too_near(&mut w);
+    assert_eq!(w.wait_kind(), "help");
+    w.press("Done");
+    assert_eq!(cleared_flags(&w), [false, false, true, true]);
+    blocked_too_near(&mut w);
+    let (_, reason, detail) = w.failure().expect("the third block fails the task");
+    assert_eq!(reason, FailureReason::BlockedPath);
+    assert!(detail.contains("no way through"), "{detail}");
+    assert_eq!(w.goal_name(), "dock-7");
+
+    // With no asks allowed, the first such block fails the task at once.
+    let mut cfg = PlannerConfig::new(R, "dock-7");
+    cfg.helps_per_leg = 0;
+    let w = hemmed_in_on_the_way_to_7005(cfg);
+    assert_eq!(w.failure().map(|f| f.1), Some(FailureReason::BlockedPath));
+    assert!(w.shows().iter().all(|s| s.text != HELP_TEXT));
 }
 
 #[test]
@@ -862,6 +1017,7 @@ fn low_battery_while_idle_goes_to_charge_and_retries_later() {
         x: 0.0,
         y: 0.0,
         detail: "door shut".into(),
+        too_near: false,
     });
     assert_eq!(w.status().mode, PlanMode::Idle);
     assert!(w.status().progress.unwrap().contains("door shut"));

@@ -80,6 +80,9 @@ struct Run {
     looks: u32,
     /// What a look found still there (odometry frame): not looked at again.
     confirmed: Vec<Point>,
+    /// Of those, what a look found still there having backed off far enough to see it
+    /// (odometry frame): real, so not "too near to measure" when the goal ends blocked.
+    seen_still: Vec<Point>,
     /// The first time a replan found no way through.
     no_way_since: Option<SimTime>,
     /// Why the last replan found no way.
@@ -240,7 +243,9 @@ impl NavCore {
         );
     }
 
-    /// Ends goal `id` as blocked at `here`, with why.
+    /// Ends goal `id` as blocked at `here`, with why; `too_near`: part of what blocks it is
+    /// too near to measure (see [`NavState::Blocked`]).
+    #[allow(clippy::too_many_arguments)]
     fn end_blocked(
         &mut self,
         out: &mut Outputs,
@@ -249,7 +254,13 @@ impl NavCore {
         floor: i32,
         here: Point,
         detail: String,
+        too_near: bool,
     ) {
+        let detail = if too_near {
+            format!("{detail} (something too near to measure blocks the way)")
+        } else {
+            detail
+        };
         out.log(tracing::Level::WARN, format!("goal {id}: {detail}"));
         self.mode = Mode::Idle;
         self.status(
@@ -261,6 +272,7 @@ impl NavCore {
                 x: here.x,
                 y: here.y,
                 detail,
+                too_near,
             },
         );
     }
@@ -313,6 +325,7 @@ impl NavCore {
                 goal_id,
                 target,
                 max_speed,
+                cleared,
             } => {
                 // A new goal replaces the one under way (or waiting).
                 if let Some(p) = self.pending.take() {
@@ -327,9 +340,39 @@ impl NavCore {
                     }
                 }
                 self.mode = Mode::Idle;
+                if cleared {
+                    self.forget_cleared(goal_id, out);
+                }
                 self.begin(now, goal_id, target, max_speed, true, out);
             }
         }
+    }
+
+    /// A person has cleared the way around the robot: what it remembers too near to measure
+    /// (and could therefore neither confirm nor see gone) goes, with the temporary obstacles
+    /// of the planner around it.
+    fn forget_cleared(&mut self, goal_id: u64, out: &mut Outputs) {
+        let Some(odom) = &self.odom else {
+            return;
+        };
+        let points = self.memory.forget_unmapped_near(
+            Point::new(odom.pose.x, odom.pose.y),
+            self.blind_m + CLEARED_EXTRA_M,
+        );
+        let before = self.temp.len();
+        if let Some((floor, est)) = self.estimate() {
+            let here = point(est.pose);
+            self.temp.retain(|t| {
+                t.blocker.floor != floor || t.blocker.shape.distance(here) > CLEARED_TEMP_M
+            });
+        }
+        out.log(
+            tracing::Level::INFO,
+            format!(
+                "goal {goal_id}: a person cleared the way: forgot {points} point(s) too near to measure and {} temporary obstacle(s)",
+                before - self.temp.len()
+            ),
+        );
     }
 
     /// Starts goal `goal_id`, or refuses it; a goal on another floor may wait for the robot
@@ -487,6 +530,7 @@ impl NavCore {
             look: None,
             looks: 0,
             confirmed: Vec::new(),
+            seen_still: Vec::new(),
             no_way_since: None,
             no_way: None,
             last_report: Some(now),
@@ -796,7 +840,7 @@ impl NavCore {
         if floor != run.floor {
             let id = run.goal_id;
             let detail = format!("the robot left floor {} for floor {floor}", run.floor);
-            self.end_blocked(out, id, now, floor, here, detail);
+            self.end_blocked(out, id, now, floor, here, detail, false);
             return None;
         }
         let t = run.follower.track(here, self.cfg.lookahead_m);
@@ -888,6 +932,9 @@ impl NavCore {
                                 .any(|b| t.blocker.shape.distance(*b) < BLOCKER_SPACING_M)
                     });
                 }
+                if seen {
+                    run.seen_still.extend(still.iter().copied());
+                }
                 run.confirmed.extend(still);
                 run.look = None;
                 run.progress_at = now;
@@ -924,7 +971,24 @@ impl NavCore {
                 "no progress for {:.0} s although a way was planned",
                 now.secs_since(run.moved_at)
             );
-            self.end_blocked(out, id, now, floor, here, detail);
+            let next = next_on_path(run, here);
+            let seen_still = std::mem::take(&mut run.seen_still);
+            let too_near = match (&self.odom, self.estimate()) {
+                (Some(odom), Some((_, e))) => {
+                    let map_from_odom = compose(e.pose, inverse(odom.pose));
+                    unmeasured(
+                        &self.memory,
+                        self.blind_m,
+                        odom.pose,
+                        map_from_odom,
+                        here,
+                        next,
+                    )
+                    .any(|p| seen_still.iter().all(|c| c.dist(p.at) >= CONFIRM_M))
+                }
+                _ => false,
+            };
+            self.end_blocked(out, id, now, floor, here, detail, too_near);
             return None;
         }
         if to_goal > self.cfg.arrive_tolerance_m
@@ -1030,24 +1094,27 @@ impl NavCore {
         // What blocks the way but is too near to be measured may be gone already (a person
         // who stood there and walked on): before giving up, look again. Only what lies ahead,
         // along the way the path leaves, and not what a look found still there.
-        let odom_here = Point::new(odom.pose.x, odom.pose.y);
-        let next = ahead
-            .iter()
-            .find(|p| p.dist(here) > 0.3)
-            .copied()
-            .unwrap_or(point(run.goal));
-        let blind: Vec<Point> = self
-            .memory
-            .points()
-            .iter()
-            .filter(|p| !p.mapped && p.at.dist(odom_here) < self.blind_m)
-            .filter(|p| run.confirmed.iter().all(|c| c.dist(p.at) >= CONFIRM_M))
-            .filter(|p| {
-                let m = to_parent(map_from_odom, p.at);
-                (m.x - here.x) * (next.x - here.x) + (m.y - here.y) * (next.y - here.y) > 0.0
-            })
-            .map(|p| p.at)
-            .collect();
+        let next = next_on_path(run, here);
+        let too_near = unmeasured(
+            &self.memory,
+            self.blind_m,
+            odom.pose,
+            map_from_odom,
+            here,
+            next,
+        )
+        .any(|p| run.seen_still.iter().all(|c| c.dist(p.at) >= CONFIRM_M));
+        let blind: Vec<Point> = unmeasured(
+            &self.memory,
+            self.blind_m,
+            odom.pose,
+            map_from_odom,
+            here,
+            next,
+        )
+        .filter(|p| run.confirmed.iter().all(|c| c.dist(p.at) >= CONFIRM_M))
+        .map(|p| p.at)
+        .collect();
         // A chain of small overlapping discs along what was seen: it follows the obstacle's
         // outline without closing gaps that are really there.
         let clusters = cluster(&pts, BLOCKER_SPACING_M);
@@ -1191,7 +1258,7 @@ impl NavCore {
                         "path blocked{what}, no way through for {:.0} s: {why}",
                         now.secs_since(since)
                     );
-                    self.end_blocked(out, id, now, floor, here, detail);
+                    self.end_blocked(out, id, now, floor, here, detail, too_near);
                     return None;
                 }
                 // Wait, and look again in `retry_s`.
@@ -1201,6 +1268,41 @@ impl NavCore {
         }
     }
 }
+
+/// The first point of the rest of the path more than 0.3 m from `here`, or the goal.
+fn next_on_path(run: &Run, here: Point) -> Point {
+    run.follower
+        .remaining()
+        .iter()
+        .find(|p| p.dist(here) > 0.3)
+        .copied()
+        .unwrap_or(point(run.goal))
+}
+
+/// The remembered points the map does not explain that are too near the robot (at odometry
+/// pose `odom`) to be measured, `blind_m`, on its side toward `next` (map frame; the robot
+/// is at `here`): it can neither confirm them nor see them gone.
+fn unmeasured(
+    memory: &ObstacleMemory,
+    blind_m: f64,
+    odom: Pose,
+    map_from_odom: Pose,
+    here: Point,
+    next: Point,
+) -> impl Iterator<Item = &crate::safety::SeenPoint> {
+    let odom_here = Point::new(odom.x, odom.y);
+    memory.points().iter().filter(move |p| {
+        let m = to_parent(map_from_odom, p.at);
+        !p.mapped
+            && p.at.dist(odom_here) < blind_m
+            && (m.x - here.x) * (next.x - here.x) + (m.y - here.y) * (next.y - here.y) > 0.0
+    })
+}
+
+/// A way cleared by a person: unmapped points within `blind_m` and this much more of the
+/// robot are forgotten, and temporary obstacles within `CLEARED_TEMP_M`, metres.
+const CLEARED_EXTRA_M: f64 = 0.1;
+const CLEARED_TEMP_M: f64 = 1.5;
 
 /// Progress along the path is counted in steps of this much, metres.
 const PROGRESS_M: f64 = 0.15;

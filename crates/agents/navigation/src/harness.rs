@@ -373,13 +373,18 @@ impl Trial {
 
     /// Sends a goal to the core.
     pub fn send_goal(&mut self, goal_id: u64, target: NavTarget, max_speed: Option<f64>) {
-        let key = keys::robot_nav_goal(&self.robot);
-        let payload = encode(&NavCommand::Go {
+        self.send(NavCommand::Go {
             goal_id,
             target,
             max_speed,
+            cleared: false,
         });
-        self.feed(key, payload, false);
+    }
+
+    /// Sends a goal or a cancel to the core.
+    pub fn send(&mut self, cmd: NavCommand) {
+        let key = keys::robot_nav_goal(&self.robot);
+        self.feed(key, encode(&cmd), false);
     }
 
     /// Sends a telepresence drive command to the core (as the behaviour planner forwards it).

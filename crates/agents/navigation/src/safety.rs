@@ -53,6 +53,15 @@ impl ObstacleMemory {
         self.points.clear();
     }
 
+    /// Forgets the points the map does not explain within `within` of `here` (odometry
+    /// frame): a person has cleared them. Returns how many went.
+    pub fn forget_unmapped_near(&mut self, here: Point, within: f64) -> usize {
+        let before = self.points.len();
+        self.points
+            .retain(|p| p.mapped || p.at.dist(here) >= within);
+        before - self.points.len()
+    }
+
     /// Adds the endpoints of `scan` taken at odometry pose `odom`; `mapped(p)` says whether
     /// the odometry-frame point p is explained by the map. Points the scan sees through are
     /// erased; points older than `memory_s` or farther than `range_m` are forgotten.

@@ -160,11 +160,14 @@ fn a_blocked_dead_end_is_reported_within_the_configured_time() {
         x,
         y,
         detail,
+        too_near,
     }) = end
     else {
         panic!("expected blocked, got {end:?}");
     };
     assert_eq!(floor, 7);
+    // What closes the dead end was seen from afar: nobody needs to be asked to clear it.
+    assert!(!too_near, "{detail}");
     assert!(
         (x - 41.0).abs() < 1.5 && (21.0..23.5).contains(&y),
         "blocked at ({x:.2}, {y:.2})"
@@ -297,6 +300,7 @@ impl Held {
             goal_id: 1,
             target: goal,
             max_speed: None,
+            cleared: false,
         };
         h.feed(
             h.t0,
@@ -838,6 +842,7 @@ fn a_goal_on_the_floor_the_robot_is_arriving_on_waits_for_it() {
             goal_id: 5,
             target: go("8001"),
             max_speed: None,
+            cleared: false,
         };
         let key = umr_msgs::keys::robot_nav_goal("cobot1");
         core.handle(
@@ -911,4 +916,84 @@ fn sweep_late_loops() {
             }
         }
     }
+}
+
+/// A robot in 7005 just inside its door, held there, with something 0.55 m ahead in the
+/// doorway that the camera saw once and cannot measure any more (nearer than 0.6 m): the
+/// only way out is shut by what it cannot tell gone. The goal ends blocked `too_near`; a new
+/// goal sent `cleared` (a person looked and pressed Done) forgets it and drives out, while a
+/// new goal without `cleared` still knows it. Returns how the first goal ended, the fastest
+/// northward command and the nearest gap of the 2 s after the second goal.
+fn hemmed_in_then_sent_again(cleared: bool) -> (NavState, f64, f64) {
+    use umr_msgs::{keys, NavStatus};
+    let pose = Pose {
+        x: 21.1,
+        y: 5.4,
+        theta: std::f64::consts::FRAC_PI_2,
+    };
+    let mut h = Held::new(NavConfig::default(), pose, go("7010"));
+    let mut ended = None;
+    for k in 1..=1500 {
+        let out = h.step(k, |h, now, out| {
+            if k == 1 {
+                // Seen once, straight ahead (the rays round 0 rad) at 0.55 m.
+                let mut scan = empty_scan(now);
+                for r in &mut scan.ranges[29..=34] {
+                    *r = Some(0.55);
+                }
+                h.feed(now, keys::robot_scan("cobot1"), &scan, out);
+            }
+        });
+        if let Some(st) = out
+            .published::<NavStatus>(&keys::robot_nav_status("cobot1"))
+            .into_iter()
+            .find(|st| !matches!(st.state, NavState::Progress { .. }))
+        {
+            ended = Some((k, st.state));
+            break;
+        }
+    }
+    let (k, state) = ended.expect("the goal never ended");
+    eprintln!("goal 1 ended after {:.1} s: {state:?}", k as f64 * 0.1);
+    let go2 = umr_msgs::NavCommand::Go {
+        goal_id: 2,
+        target: go("7010"),
+        max_speed: None,
+        cleared,
+    };
+    let mut north = 0.0f64;
+    let mut gap = f64::MAX;
+    for j in 1..=20 {
+        let out = h.step(k + j, |h, now, out| {
+            if j == 1 {
+                h.feed(now, keys::robot_nav_goal("cobot1"), &go2, out);
+            }
+        });
+        north = h.commands(&out).iter().map(|c| c.1).fold(north, f64::max);
+        gap = gap.min(h.core.last_step().nearest_gap_m);
+    }
+    (state, north, gap)
+}
+
+#[test]
+fn a_robot_hemmed_in_by_what_it_cannot_measure_goes_on_once_a_person_cleared_the_way() {
+    let (state, north, gap) = hemmed_in_then_sent_again(true);
+    let NavState::Blocked {
+        too_near, detail, ..
+    } = &state
+    else {
+        panic!("expected blocked, got {state:?}");
+    };
+    assert!(*too_near, "{detail}");
+    assert!(detail.contains("too near to measure"), "{detail}");
+    assert!(
+        north > 0.1,
+        "cleared, it drove north at {north:.3} m/s at most"
+    );
+    assert!(gap > 0.45, "cleared, the nearest thing was {gap:.2} m away");
+
+    // The control: sent again without `cleared`, it still knows the point ahead (and the
+    // safety layer keeps its gap from it).
+    let (_, _, gap) = hemmed_in_then_sent_again(false);
+    assert!(gap < 0.35, "the point ahead was {gap:.2} m away");
 }

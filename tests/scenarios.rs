@@ -133,6 +133,25 @@ fn check_alice_water(r: &serde_json::Value) {
     assert_eq!(b["final"]["robot"], "cobot1");
     assert!(r["summary"]["prompts_answered"].as_u64().unwrap() >= 2);
     assert!(r["summary"]["km_driven"].as_f64().unwrap() > 0.05);
+    check_home(r, "cobot1", "dock-1");
+}
+
+/// `robot` ended the run at its home, location `home` of the default map.
+fn check_home(r: &serde_json::Value, robot: &str, home: &str) {
+    let b = umr_map::load(root().join("maps/office.toml")).expect("the default map");
+    let l = b.location(home).expect("the robot's home");
+    let end = &r["robots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["robot"] == robot)
+        .expect("the robot is in the report")["ended_at"];
+    let (x, y) = (end["x"].as_f64().unwrap(), end["y"].as_f64().unwrap());
+    assert_eq!(end["floor"].as_i64(), Some(l.floor as i64), "{end}");
+    assert!(
+        (x - l.pose.x).hypot(y - l.pose.y) < 0.5,
+        "{robot} ended at ({x:.2}, {y:.2}), not at {home}"
+    );
 }
 
 /// Alice followed the robot live on the Monitor feed: checked, and what she saw is in the
@@ -275,14 +294,89 @@ fn a_worn_battery_aborts_the_task_for_low_battery_and_the_robot_charges() {
     assert!(r["summary"]["km_driven"].as_f64().unwrap() > 0.05);
 }
 
+/// The robot met the trolley, replanned round it (navigation's log says so) and delivered.
+fn blocked_corridor(mode: Mode) {
+    let log = match mode {
+        Mode::InProcess => "agents.log",
+        _ => "data/logs/navigation-cobot1.log",
+    };
+    let (r, files) = run_keeping("blocked-corridor", mode, &[log]);
+    assert_eq!(r["bookings"][0]["final"]["status"], "completed");
+    assert!(
+        files[0].contains("obstacle(s), replanned"),
+        "navigation never replanned round the trolley:\n{}",
+        files[0]
+    );
+    check_home(&r, "cobot1", "dock-1");
+}
+
 #[test]
 fn blocked_corridor_with_a_way_around() {
-    run("blocked-corridor", Mode::InProcess);
+    blocked_corridor(Mode::InProcess);
+}
+
+#[test]
+fn blocked_corridor_with_a_way_around_processes() {
+    blocked_corridor(Mode::Processes);
 }
 
 #[test]
 fn dead_end() {
-    run("dead-end", Mode::InProcess);
+    let r = run("dead-end", Mode::InProcess);
+    check_home(&r, "cobot1", "dock-1");
+}
+
+#[test]
+fn dead_end_processes() {
+    let r = run("dead-end", Mode::Processes);
+    check_home(&r, "cobot1", "dock-1");
+}
+
+/// A run whose expectation fails exits non-zero, and its report says which expectation failed
+/// and why: dead-end's booking expected completed (it fails as blocked).
+#[test]
+fn a_failed_expectation_fails_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("scenarios/dead-end.toml")).unwrap();
+    let config = root().join("config/default.toml").canonicalize().unwrap();
+    let text = text
+        .replace(
+            "config = \"../config/default.toml\"",
+            &format!("config = {:?}", config.display().to_string()),
+        )
+        .replace("status = [\"failed\"]", "status = [\"completed\"]");
+    assert!(
+        text.contains("status = [\"completed\"]"),
+        "dead-end.toml changed shape"
+    );
+    let file = dir.path().join("dead-end-expects-completed.toml");
+    std::fs::write(&file, text).unwrap();
+    let report = dir.path().join("report.json");
+    let res = Command::new(env!("CARGO_BIN_EXE_umr"))
+        .args(["scenario", "run"])
+        .arg(&file)
+        .arg("--in-process")
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .arg("--report")
+        .arg(&report)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    assert_eq!(res.status.code(), Some(1), "{stdout}");
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    assert_eq!(r["passed"], false);
+    let failed: Vec<&serde_json::Value> = r["expectations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["ok"] == false)
+        .collect();
+    assert_eq!(failed.len(), 1, "{failed:?}");
+    let what = failed[0]["what"].as_str().unwrap();
+    assert!(what.contains("visit"), "{what}");
+    let detail = failed[0]["detail"].as_str().unwrap();
+    assert!(detail.contains("failed"), "{detail}");
 }
 
 fn check_two_floor(r: &serde_json::Value) {
@@ -311,7 +405,14 @@ fn two_floor_delivery_through_the_elevator_processes() {
 
 #[test]
 fn an_ask_nobody_answers() {
-    run("ask-unanswered", Mode::InProcess);
+    let r = run("ask-unanswered", Mode::InProcess);
+    check_home(&r, "cobot1", "dock-1");
+}
+
+#[test]
+fn an_ask_nobody_answers_processes() {
+    let r = run("ask-unanswered", Mode::Processes);
+    check_home(&r, "cobot1", "dock-1");
 }
 
 #[test]
@@ -373,6 +474,16 @@ fn paper_41_tasks_in_process() {
     let s = &r["summary"];
     assert_eq!(s["requested"], 41);
     assert!(s["legs"].as_u64().unwrap() >= 41);
+    // The paper's Figures 6 and 7 (each checked to be an SVG by `run`).
+    let figs: Vec<&str> = r["figures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f.as_str().unwrap())
+        .collect();
+    for name in ["trajectories-floor-7.svg", "legs.svg"] {
+        assert!(figs.iter().any(|f| f.ends_with(name)), "{name}: {figs:?}");
+    }
 }
 
 #[test]

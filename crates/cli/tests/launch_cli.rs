@@ -195,6 +195,28 @@ fn launch_status_and_ctrl_c_stop_every_process() {
     );
     assert!(stdout.contains("stopped."), "{stdout}");
     assert_eq!(wait_gone(&pids, Duration::from_secs(5)), Vec::<i32>::new());
+    // Each process logged to its own file, and said it stopped.
+    for name in [
+        "router",
+        "kbase",
+        "sim",
+        "scheduling",
+        "executing-manager",
+        "interface",
+        "navigation-cobot1",
+        "navigation-cobot2",
+        "onboard-ui-cobot1",
+        "onboard-ui-cobot2",
+        "behavior-planner-cobot1",
+        "behavior-planner-cobot2",
+        "robot-manager-cobot1",
+        "robot-manager-cobot2",
+    ] {
+        let log = sys.data.join("logs").join(format!("{name}.log"));
+        let text =
+            std::fs::read_to_string(&log).unwrap_or_else(|e| panic!("{}: {e}", log.display()));
+        assert!(!text.trim().is_empty(), "{} is empty", log.display());
+    }
 
     // Now nothing runs: `umr status` says so and exits 3.
     let out = Command::new(env!("CARGO_BIN_EXE_umr"))
@@ -218,4 +240,46 @@ fn a_killed_launcher_takes_every_process_with_it() {
     sys.launcher.kill().unwrap();
     sys.launcher.wait().unwrap();
     assert_eq!(wait_gone(&pids, Duration::from_secs(10)), Vec::<i32>::new());
+}
+
+/// A port that is taken is refused before anything starts, naming the setting; an agent name
+/// that does not exist is refused naming the known ones.
+#[test]
+fn a_port_in_use_and_an_unknown_agent_are_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = config(dir.path());
+    let port = umr_scenario::run::free_ports(2).unwrap();
+    let _taken = std::net::TcpListener::bind(("127.0.0.1", port)).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_umr"))
+        .arg("launch")
+        .arg(&config)
+        .arg("--data-dir")
+        .arg(dir.path().join("data"))
+        .args(["--web", &format!("127.0.0.1:{port}")])
+        .args(["--bus", &format!("127.0.0.1:{}", port + 1)])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains(&format!("web.listen 127.0.0.1:{port}: port in use")),
+        "{err}"
+    );
+    assert!(
+        !dir.path().join("data/launch.json").exists(),
+        "nothing was started"
+    );
+
+    let out = Command::new(env!("CARGO_BIN_EXE_umr"))
+        .args(["agent", "navigator", "--config"])
+        .arg(&config)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("navigator"), "{err}");
+    assert!(
+        err.contains("navigation"),
+        "the known agents are named: {err}"
+    );
 }

@@ -23,6 +23,11 @@ const KEEP_EVERY_M: f64 = 0.2;
 const JUMP_M: f64 = 3.0;
 
 impl Trajectory {
+    /// Where the robot was last seen: (floor, x, y), map frame (its true pose).
+    pub fn last(&self) -> Option<(i32, f64, f64)> {
+        self.last
+    }
+
     pub fn add(&mut self, floor: i32, x: f64, y: f64) {
         match self.last {
             Some((f, lx, ly)) if f == floor => {

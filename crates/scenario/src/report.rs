@@ -72,6 +72,16 @@ pub struct RobotReport {
     pub charging_from: Vec<String>,
     /// How far its localization was from the truth while it moved.
     pub localization_error: Option<LocErrorReport>,
+    /// Where it was at the end of the run (its true position).
+    pub ended_at: Option<EndedAt>,
+}
+
+/// A robot's true position at the end of a run, map frame.
+#[derive(Debug, Clone, Serialize)]
+pub struct EndedAt {
+    pub floor: i32,
+    pub x: f64,
+    pub y: f64,
 }
 
 /// A robot's localization error while moving, against the sim's ground truth, metres.
@@ -609,6 +619,12 @@ pub fn build(i: Inputs<'_>) -> Report {
                 .loc_errors
                 .get(r)
                 .and_then(|e| LocErrorReport::of(e)),
+            ended_at: i
+                .record
+                .trajectories
+                .get(r)
+                .and_then(|t| t.last())
+                .map(|(floor, x, y)| EndedAt { floor, x, y }),
         })
         .collect();
     let collisions = i

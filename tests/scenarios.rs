@@ -215,9 +215,22 @@ fn the_zenoh_backend_is_refused_where_it_is_not_built() {
 /// page's feed (the interface's own routes and backend, on the in-memory bus).
 #[test]
 fn alice_water_in_process() {
-    let (r, files) = run_keeping("alice-water", Mode::InProcess, &["agents.log"]);
+    let (r, files) = run_keeping(
+        "alice-water",
+        Mode::InProcess,
+        &["agents.log", "events.log"],
+    );
     check_alice_water(&r);
     check_followed(&r);
+    // And shows them on its screen, the asks with a Done button.
+    for shown in [
+        "cobot1 shows \"Going to 7705 to pick up a bottle of water and bring it to 7005\" []",
+        "cobot1 shows \"Please place a bottle of water on me to deliver\" [\"Done\"]",
+        "cobot1 shows \"Going to 7005 to deliver a bottle of water\" []",
+        "cobot1 shows \"Please press 'Done' to release me from my task\" [\"Done\"]",
+    ] {
+        assert!(files[1].contains(shown), "not shown: {shown}\n{}", files[1]);
+    }
     // The robot says the paper's messages aloud (its onboard UI core's speech, logged).
     let said: Vec<&str> = files[0]
         .lines()
@@ -320,16 +333,19 @@ fn blocked_corridor_with_a_way_around_processes() {
     blocked_corridor(Mode::Processes);
 }
 
+/// Runs scenario `name` (its expectations hold) and checks that cobot1 ended at its dock.
+fn run_and_home(name: &str, mode: Mode) {
+    check_home(&run(name, mode), "cobot1", "dock-1");
+}
+
 #[test]
 fn dead_end() {
-    let r = run("dead-end", Mode::InProcess);
-    check_home(&r, "cobot1", "dock-1");
+    run_and_home("dead-end", Mode::InProcess);
 }
 
 #[test]
 fn dead_end_processes() {
-    let r = run("dead-end", Mode::Processes);
-    check_home(&r, "cobot1", "dock-1");
+    run_and_home("dead-end", Mode::Processes);
 }
 
 /// A run whose expectation fails exits non-zero, and its report says which expectation failed
@@ -405,14 +421,12 @@ fn two_floor_delivery_through_the_elevator_processes() {
 
 #[test]
 fn an_ask_nobody_answers() {
-    let r = run("ask-unanswered", Mode::InProcess);
-    check_home(&r, "cobot1", "dock-1");
+    run_and_home("ask-unanswered", Mode::InProcess);
 }
 
 #[test]
 fn an_ask_nobody_answers_processes() {
-    let r = run("ask-unanswered", Mode::Processes);
-    check_home(&r, "cobot1", "dock-1");
+    run_and_home("ask-unanswered", Mode::Processes);
 }
 
 #[test]
@@ -426,14 +440,30 @@ fn two_robots_share_a_busy_morning() {
     }
 }
 
+/// cobot1, stopped mid-task and started again, is back: its robot manager publishes its state
+/// to the end of the run, and it is idle (not still in the task it was stopped in).
+fn check_robot_killed(r: &serde_json::Value) {
+    let cobot1 = &r["robots"][0];
+    assert_eq!(cobot1["robot"], "cobot1");
+    assert_eq!(cobot1["last_status"], "idle", "{cobot1}");
+    let t = |v: &serde_json::Value| {
+        umr_interface::timefmt::parse_rfc3339(v.as_str().expect("a time")).expect("RFC 3339")
+    };
+    let (last, end) = (t(&cobot1["last_state_at"]), t(&r["sim_end"]));
+    assert!(
+        end.secs_since(last) < 5.0,
+        "cobot1's last state came at {last:?}, the run ended at {end:?}"
+    );
+}
+
 #[test]
 fn a_robot_killed_mid_task_processes() {
-    run("robot-killed", Mode::Processes);
+    check_robot_killed(&run("robot-killed", Mode::Processes));
 }
 
 #[test]
 fn a_robot_killed_mid_task_in_process() {
-    run("robot-killed", Mode::InProcess);
+    check_robot_killed(&run("robot-killed", Mode::InProcess));
 }
 
 #[test]

@@ -50,25 +50,89 @@ impl Drop for System {
     }
 }
 
-/// Launches the default system and waits until the launcher says every process is up.
-fn launch() -> System {
-    let dir = tempfile::tempdir().unwrap();
-    let config = config(dir.path());
-    let data = dir.path().join("data");
+/// Starts `umr launch` on `config` with data folder `data`, on free ports; returns the
+/// launcher and its bus address.
+fn spawn_launcher(config: &Path, data: &Path) -> (Child, String) {
     let ports = umr_scenario::run::free_ports(2).unwrap();
     let bus = format!("127.0.0.1:{ports}");
     let web = format!("127.0.0.1:{}", ports + 1);
     let launcher = Command::new(env!("CARGO_BIN_EXE_umr"))
         .arg("launch")
-        .arg(&config)
+        .arg(config)
         .arg("--data-dir")
-        .arg(&data)
+        .arg(data)
         .args(["--bus", &bus, "--web", &web, "--rtf", "1"])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
+    (launcher, bus)
+}
+
+impl System {
+    /// `umr status` with the config and data folder only: its exit code and what it printed.
+    fn status(&self) -> (Option<i32>, String) {
+        let out = Command::new(env!("CARGO_BIN_EXE_umr"))
+            .arg("status")
+            .arg(&self.config)
+            .arg("--data-dir")
+            .arg(&self.data)
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+        )
+    }
+
+    /// Waits until the launcher says every process is up.
+    fn wait_up(&mut self) {
+        let deadline = Instant::now() + Duration::from_secs(240);
+        while !self.data.join("launch.json").exists() {
+            if let Some(st) = self.launcher.try_wait().unwrap() {
+                panic!("the launcher exited before the system was up: {st}");
+            }
+            assert!(
+                Instant::now() < deadline,
+                "the system did not come up in 240 s"
+            );
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    }
+
+    /// Ctrl-C: waits for the launcher to exit; its exit status and what it printed.
+    fn interrupt(&mut self) -> (std::process::ExitStatus, String) {
+        // SAFETY: kill(2) on our own child.
+        unsafe { libc::kill(self.launcher.id() as i32, libc::SIGINT) };
+        let deadline = Instant::now() + Duration::from_secs(60);
+        let status = loop {
+            if let Some(st) = self.launcher.try_wait().unwrap() {
+                break st;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "the launcher did not stop in 60 s"
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        };
+        let mut stdout = String::new();
+        self.launcher
+            .stdout
+            .take()
+            .unwrap()
+            .read_to_string(&mut stdout)
+            .unwrap();
+        (status, stdout)
+    }
+}
+
+/// Launches the default system and waits until the launcher says every process is up.
+fn launch() -> System {
+    let dir = tempfile::tempdir().unwrap();
+    let config = config(dir.path());
+    let data = dir.path().join("data");
+    let (launcher, bus) = spawn_launcher(&config, &data);
     let mut sys = System {
         launcher,
         data,
@@ -76,17 +140,7 @@ fn launch() -> System {
         bus,
         _dir: dir,
     };
-    let deadline = Instant::now() + Duration::from_secs(240);
-    while !sys.data.join("launch.json").exists() {
-        if let Some(st) = sys.launcher.try_wait().unwrap() {
-            panic!("the launcher exited before the system was up: {st}");
-        }
-        assert!(
-            Instant::now() < deadline,
-            "the system did not come up in 240 s"
-        );
-        std::thread::sleep(Duration::from_millis(200));
-    }
+    sys.wait_up();
     sys
 }
 
@@ -132,15 +186,8 @@ fn launch_status_and_ctrl_c_stop_every_process() {
     assert!(pids.iter().all(|p| !gone(*p)), "{pids:?}");
 
     // `umr status` with only the config and data folder finds the bus the launch was given.
-    let out = Command::new(env!("CARGO_BIN_EXE_umr"))
-        .arg("status")
-        .arg(&sys.config)
-        .arg("--data-dir")
-        .arg(&sys.data)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{text}");
+    let (code, text) = sys.status();
+    assert_eq!(code, Some(0), "{text}");
     assert!(text.contains("(running)"), "{text}");
     assert!(
         text.contains(&format!("alive on the bus at {}:", sys.bus)),
@@ -164,26 +211,7 @@ fn launch_status_and_ctrl_c_stop_every_process() {
     }
 
     // Ctrl-C: every process is asked to stop and the launcher exits cleanly.
-    // SAFETY: kill(2) on our own child.
-    unsafe { libc::kill(sys.launcher.id() as i32, libc::SIGINT) };
-    let deadline = Instant::now() + Duration::from_secs(60);
-    let status = loop {
-        if let Some(st) = sys.launcher.try_wait().unwrap() {
-            break st;
-        }
-        assert!(
-            Instant::now() < deadline,
-            "the launcher did not stop in 60 s"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    };
-    let mut stdout = String::new();
-    sys.launcher
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut stdout)
-        .unwrap();
+    let (status, stdout) = sys.interrupt();
     assert!(status.success(), "{status}: {stdout}");
     assert!(
         stdout.contains("UMR is running. Web UI: http://127.0.0.1:"),
@@ -194,6 +222,20 @@ fn launch_status_and_ctrl_c_stop_every_process() {
         "{stdout}"
     );
     assert!(stdout.contains("stopped."), "{stdout}");
+    // The status table: a row per process, each up, with its log file.
+    let rows: Vec<&str> = stdout
+        .lines()
+        .skip_while(|l| !l.starts_with("process "))
+        .skip(1)
+        .take_while(|l| !l.trim().is_empty())
+        .collect();
+    assert_eq!(rows.len(), 14, "{stdout}");
+    for row in &rows {
+        let cols: Vec<&str> = row.split_whitespace().collect();
+        assert_eq!(cols.len(), 4, "{row}");
+        assert_eq!(cols[2], "up", "{row}");
+        assert!(cols[3].ends_with(".log"), "{row}");
+    }
     assert_eq!(wait_gone(&pids, Duration::from_secs(5)), Vec::<i32>::new());
     // Each process logged to its own file, and said it stopped.
     for name in [
@@ -219,15 +261,8 @@ fn launch_status_and_ctrl_c_stop_every_process() {
     }
 
     // Now nothing runs: `umr status` says so and exits 3.
-    let out = Command::new(env!("CARGO_BIN_EXE_umr"))
-        .arg("status")
-        .arg(&sys.config)
-        .arg("--data-dir")
-        .arg(&sys.data)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(3), "{text}");
+    let (code, text) = sys.status();
+    assert_eq!(code, Some(3), "{text}");
     assert!(text.contains("(not running)"), "{text}");
 }
 
@@ -240,6 +275,19 @@ fn a_killed_launcher_takes_every_process_with_it() {
     sys.launcher.kill().unwrap();
     sys.launcher.wait().unwrap();
     assert_eq!(wait_gone(&pids, Duration::from_secs(10)), Vec::<i32>::new());
+
+    // Launched again on the same data folder, it comes up with the accounts it made: the admin
+    // password is not made (nor printed) again.
+    std::fs::remove_file(sys.data.join("launch.json")).unwrap();
+    let (launcher, bus) = spawn_launcher(&sys.config, &sys.data);
+    sys.launcher = launcher;
+    sys.bus = bus;
+    sys.wait_up();
+    let (status, stdout) = sys.interrupt();
+    assert!(status.success(), "{status}: {stdout}");
+    assert!(stdout.contains("UMR is running."), "{stdout}");
+    assert!(!stdout.contains("password"), "{stdout}");
+    assert!(!stdout.contains("created"), "{stdout}");
 }
 
 /// A port that is taken is refused before anything starts, naming the setting; an agent name

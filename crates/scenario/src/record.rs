@@ -69,6 +69,8 @@ pub struct Recorder {
     pub min_battery: BTreeMap<String, f64>,
     /// Per robot: the last charge its state reported.
     pub last_battery: BTreeMap<String, f64>,
+    /// Per robot: the status of its last state, and when that came.
+    pub last_status: BTreeMap<String, (umr_msgs::RobotStatus, SimTime)>,
     /// Per robot: when it began charging, each time (its state turned to charging).
     pub charging_from: BTreeMap<String, Vec<SimTime>>,
     /// Per robot: whether its last state said charging.
@@ -409,6 +411,9 @@ impl Watch {
         } else if key.ends_with("/state") {
             if let Ok(st) = decode::<umr_msgs::RobotState>(key, payload) {
                 self.record.battery(&st.robot, st.battery);
+                self.record
+                    .last_status
+                    .insert(st.robot.clone(), (st.status, now));
                 self.record
                     .charging(&st.robot, st.status == RobotStatus::Charging, now);
                 let rest = match st.status {

@@ -74,6 +74,10 @@ pub struct RobotReport {
     pub localization_error: Option<LocErrorReport>,
     /// Where it was at the end of the run (its true position).
     pub ended_at: Option<EndedAt>,
+    /// The status of the last state its robot manager published, and when that came (a robot
+    /// whose processes were stopped says nothing more).
+    pub last_status: Option<umr_msgs::RobotStatus>,
+    pub last_state_at: Option<String>,
 }
 
 /// A robot's true position at the end of a run, map frame.
@@ -625,6 +629,8 @@ pub fn build(i: Inputs<'_>) -> Report {
                 .get(r)
                 .and_then(|t| t.last())
                 .map(|(floor, x, y)| EndedAt { floor, x, y }),
+            last_status: i.record.last_status.get(r).map(|s| s.0),
+            last_state_at: i.record.last_status.get(r).map(|s| fmt(s.1)),
         })
         .collect();
     let collisions = i

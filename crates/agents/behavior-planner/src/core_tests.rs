@@ -329,6 +329,17 @@ impl World {
         })
     }
 
+    /// Whether each navigation leg reported so far arrived.
+    fn legs(&self) -> Vec<bool> {
+        self.events()
+            .into_iter()
+            .filter_map(|e| match e {
+                TaskEvent::Leg { arrived, .. } => Some(arrived),
+                _ => None,
+            })
+            .collect()
+    }
+
     fn done(&self) -> Option<(u64, f64)> {
         self.events().into_iter().find_map(|e| match e {
             TaskEvent::Done {
@@ -737,15 +748,7 @@ fn a_blocked_path_fails_and_goes_home() {
     let (b, reason, detail) = w.failure().unwrap();
     assert_eq!((b, reason), (6, FailureReason::BlockedPath));
     assert!(detail.contains("corridor closed"), "{detail}");
-    let legs: Vec<bool> = w
-        .events()
-        .into_iter()
-        .filter_map(|e| match e {
-            TaskEvent::Leg { arrived, .. } => Some(arrived),
-            _ => None,
-        })
-        .collect();
-    assert_eq!(legs, [true, false]);
+    assert_eq!(w.legs(), [true, false]);
     assert_eq!(w.goal_name(), "dock-7");
 }
 
@@ -832,15 +835,7 @@ fn something_too_near_to_measure_is_cleared_by_a_person_and_the_leg_goes_on() {
     assert!(w.failure().is_none(), "{:?}", w.failure());
     assert_eq!(w.done().map(|d| d.0), Some(6));
     // The legs: to 7705, to 7005 until blocked, to 7005 again.
-    let legs: Vec<bool> = w
-        .events()
-        .into_iter()
-        .filter_map(|e| match e {
-            TaskEvent::Leg { arrived, .. } => Some(arrived),
-            _ => None,
-        })
-        .collect();
-    assert_eq!(legs, [true, false, true]);
+    assert_eq!(w.legs(), [true, false, true]);
 }
 
 #[test]

@@ -984,7 +984,7 @@ impl NavCore {
                         here,
                         next,
                     )
-                    .any(|p| seen_still.iter().all(|c| c.dist(p.at) >= CONFIRM_M))
+                    .any(|p| apart(&seen_still, p.at))
                 }
                 _ => false,
             };
@@ -1095,7 +1095,7 @@ impl NavCore {
         // who stood there and walked on): before giving up, look again. Only what lies ahead,
         // along the way the path leaves, and not what a look found still there.
         let next = next_on_path(run, here);
-        let too_near = unmeasured(
+        let near: Vec<Point> = unmeasured(
             &self.memory,
             self.blind_m,
             odom.pose,
@@ -1103,18 +1103,13 @@ impl NavCore {
             here,
             next,
         )
-        .any(|p| run.seen_still.iter().all(|c| c.dist(p.at) >= CONFIRM_M));
-        let blind: Vec<Point> = unmeasured(
-            &self.memory,
-            self.blind_m,
-            odom.pose,
-            map_from_odom,
-            here,
-            next,
-        )
-        .filter(|p| run.confirmed.iter().all(|c| c.dist(p.at) >= CONFIRM_M))
         .map(|p| p.at)
         .collect();
+        let too_near = near.iter().any(|p| apart(&run.seen_still, *p));
+        let blind: Vec<Point> = near
+            .into_iter()
+            .filter(|p| apart(&run.confirmed, *p))
+            .collect();
         // A chain of small overlapping discs along what was seen: it follows the obstacle's
         // outline without closing gaps that are really there.
         let clusters = cluster(&pts, BLOCKER_SPACING_M);
@@ -1297,6 +1292,11 @@ fn unmeasured(
             && p.at.dist(odom_here) < blind_m
             && (m.x - here.x) * (next.x - here.x) + (m.y - here.y) * (next.y - here.y) > 0.0
     })
+}
+
+/// Whether `p` is farther than `CONFIRM_M` from every point of `points`.
+fn apart(points: &[Point], p: Point) -> bool {
+    points.iter().all(|c| c.dist(p) >= CONFIRM_M)
 }
 
 /// A way cleared by a person: unmapped points within `blind_m` and this much more of the

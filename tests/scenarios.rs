@@ -136,6 +136,11 @@ fn check_alice_water(r: &serde_json::Value) {
     check_home(r, "cobot1", "dock-1");
 }
 
+/// A time of the report (RFC 3339).
+fn time(v: &serde_json::Value) -> umr_msgs::SimTime {
+    umr_interface::timefmt::parse_rfc3339(v.as_str().expect("a time")).expect("RFC 3339")
+}
+
 /// `robot` ended the run at its home, location `home` of the default map.
 fn check_home(r: &serde_json::Value, robot: &str, home: &str) {
     let b = umr_map::load(root().join("maps/office.toml")).expect("the default map");
@@ -284,10 +289,7 @@ fn a_worn_battery_aborts_the_task_for_low_battery_and_the_robot_charges() {
         "{b}"
     );
     // It was under way when the charge gave out, then went to its dock and charged there.
-    let t = |v: &serde_json::Value| {
-        umr_interface::timefmt::parse_rfc3339(v.as_str().expect("a time")).expect("RFC 3339")
-    };
-    let ended = t(&b["final"]["actual_end"]);
+    let ended = time(&b["final"]["actual_end"]);
     let cobot1 = &r["robots"][0];
     assert_eq!(cobot1["robot"], "cobot1");
     let low = cobot1["min_battery"].as_f64().unwrap();
@@ -297,7 +299,7 @@ fn a_worn_battery_aborts_the_task_for_low_battery_and_the_robot_charges() {
             .as_array()
             .unwrap()
             .iter()
-            .any(|c| t(c) >= ended),
+            .any(|c| time(c) >= ended),
         "cobot1 went to charge once the task was aborted at {ended:?}: {cobot1}"
     );
     assert!(
@@ -446,10 +448,7 @@ fn check_robot_killed(r: &serde_json::Value) {
     let cobot1 = &r["robots"][0];
     assert_eq!(cobot1["robot"], "cobot1");
     assert_eq!(cobot1["last_status"], "idle", "{cobot1}");
-    let t = |v: &serde_json::Value| {
-        umr_interface::timefmt::parse_rfc3339(v.as_str().expect("a time")).expect("RFC 3339")
-    };
-    let (last, end) = (t(&cobot1["last_state_at"]), t(&r["sim_end"]));
+    let (last, end) = (time(&cobot1["last_state_at"]), time(&r["sim_end"]));
     assert!(
         end.secs_since(last) < 5.0,
         "cobot1's last state came at {last:?}, the run ended at {end:?}"

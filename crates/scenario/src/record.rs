@@ -23,11 +23,6 @@ const KEEP_EVERY_M: f64 = 0.2;
 const JUMP_M: f64 = 3.0;
 
 impl Trajectory {
-    /// Where the robot was last seen: (floor, x, y), map frame (its true pose).
-    pub fn last(&self) -> Option<(i32, f64, f64)> {
-        self.last
-    }
-
     pub fn add(&mut self, floor: i32, x: f64, y: f64) {
         match self.last {
             Some((f, lx, ly)) if f == floor => {
@@ -58,11 +53,8 @@ pub struct Recorder {
     /// Each collision with the robot's speed then (m/s) and whether the robot was moving
     /// toward what it touched (its own doing).
     pub collisions: Vec<(String, Collision, f64, bool)>,
-    /// Per robot: the last true position and velocity (map frame).
-    motion: BTreeMap<String, (f64, f64, f64, f64)>,
-    /// Per robot: the last ground truth (stamp, floor), to place the true position at a
-    /// localization's stamp.
-    truth_at: BTreeMap<String, (SimTime, i32)>,
+    /// Per robot: its last ground truth.
+    truth: BTreeMap<String, Truth>,
     /// Per robot: how far its localization was from the truth, metres, each time it published
     /// one while moving.
     pub loc_errors: BTreeMap<String, Vec<f32>>,
@@ -82,7 +74,24 @@ pub struct Recorder {
     pub prompts: Vec<(SimTime, String, String)>,
 }
 
+/// A robot's true pose as the sim last published it: stamp, floor, position and velocity
+/// (map frame).
+#[derive(Debug, Clone, Copy)]
+pub struct Truth {
+    pub stamp: SimTime,
+    pub floor: i32,
+    pub x: f64,
+    pub y: f64,
+    pub vx: f64,
+    pub vy: f64,
+}
+
 impl Recorder {
+    /// Robot `robot`'s last ground truth.
+    pub fn truth(&self, robot: &str) -> Option<&Truth> {
+        self.truth.get(robot)
+    }
+
     pub fn clock(&mut self, now: SimTime) {
         self.first.get_or_insert(now);
         self.last = Some(now);
@@ -95,10 +104,17 @@ impl Recorder {
             cos * odom.velocity.vx - sin * odom.velocity.vy,
             sin * odom.velocity.vx + cos * odom.velocity.vy,
         );
-        self.motion
-            .insert(robot.to_string(), (odom.pose.x, odom.pose.y, vx, vy));
-        self.truth_at
-            .insert(robot.to_string(), (odom.stamp, odom.floor));
+        self.truth.insert(
+            robot.to_string(),
+            Truth {
+                stamp: odom.stamp,
+                floor: odom.floor,
+                x: odom.pose.x,
+                y: odom.pose.y,
+                vx,
+                vy,
+            },
+        );
         self.trajectories.entry(robot.to_string()).or_default().add(
             odom.floor,
             odom.pose.x,
@@ -109,8 +125,14 @@ impl Recorder {
     /// A robot's localization: its error against the truth (moved on by the true velocity to
     /// the localization's stamp, at most `TRUTH_FRESH_S` apart), kept while the robot moves.
     pub fn localization(&mut self, robot: &str, loc: &Localization) {
-        let (Some(&(x, y, vx, vy)), Some(&(stamp, floor))) =
-            (self.motion.get(robot), self.truth_at.get(robot))
+        let Some(&Truth {
+            stamp,
+            floor,
+            x,
+            y,
+            vx,
+            vy,
+        }) = self.truth.get(robot)
         else {
             return;
         };
@@ -128,7 +150,11 @@ impl Recorder {
     }
 
     pub fn collision(&mut self, robot: &str, c: Collision) {
-        let (x, y, vx, vy) = self.motion.get(robot).copied().unwrap_or_default();
+        let (x, y, vx, vy) = self
+            .truth
+            .get(robot)
+            .map(|t| (t.x, t.y, t.vx, t.vy))
+            .unwrap_or_default();
         let speed = vx.hypot(vy);
         let toward = (c.x - x) * vx + (c.y - y) * vy > 0.0;
         let own = speed > MOVING_M_S && toward;

@@ -623,12 +623,11 @@ pub fn build(i: Inputs<'_>) -> Report {
                 .loc_errors
                 .get(r)
                 .and_then(|e| LocErrorReport::of(e)),
-            ended_at: i
-                .record
-                .trajectories
-                .get(r)
-                .and_then(|t| t.last())
-                .map(|(floor, x, y)| EndedAt { floor, x, y }),
+            ended_at: i.record.truth(r).map(|t| EndedAt {
+                floor: t.floor,
+                x: t.x,
+                y: t.y,
+            }),
             last_status: i.record.last_status.get(r).map(|s| s.0),
             last_state_at: i.record.last_status.get(r).map(|s| fmt(s.1)),
         })

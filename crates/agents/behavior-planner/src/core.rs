@@ -267,6 +267,30 @@ impl BehaviorPlanner {
         out.publish(self.keys.event.clone(), &event);
     }
 
+    /// Reports a task's navigation leg, begun at `since` with the odometer at `odometer_m`, as
+    /// over (`arrived` or not). Trips home and to the dock report none.
+    fn end_leg(
+        &self,
+        purpose: &Purpose,
+        now: SimTime,
+        (since, odometer_m): (SimTime, f64),
+        arrived: bool,
+        out: &mut Outputs,
+    ) {
+        if let Purpose::Task { booking_id, .. } = purpose {
+            self.event(
+                TaskEvent::Leg {
+                    booking_id: *booking_id,
+                    stamp: now,
+                    distance_m: self.odometer_m - odometer_m,
+                    duration_s: now.secs_since(since),
+                    arrived,
+                },
+                out,
+            );
+        }
+    }
+
     fn take_run(&mut self) -> Option<Box<Run>> {
         match std::mem::replace(&mut self.phase, Phase::Idle) {
             Phase::Run(run) => Some(run),
@@ -776,18 +800,7 @@ impl BehaviorPlanner {
                     &NavCommand::Cancel { goal_id: *goal_id },
                 );
                 out.cancel_timer(*timer);
-                if let Purpose::Task { booking_id, .. } = run.purpose {
-                    self.event(
-                        TaskEvent::Leg {
-                            booking_id,
-                            stamp: now,
-                            distance_m: self.odometer_m - odometer_m,
-                            duration_s: now.secs_since(*since),
-                            arrived: false,
-                        },
-                        out,
-                    );
-                }
+                self.end_leg(&run.purpose, now, (*since, *odometer_m), false, out);
             }
             Wait::Ask { timer, .. } | Wait::Ride { timer, .. } | Wait::Help { timer, .. } => {
                 out.cancel_timer(*timer)
@@ -947,25 +960,13 @@ impl BehaviorPlanner {
                 odometer_m,
                 helps,
             } if *goal_id == status.goal_id => {
-                let (timer, since, odometer_m, helps) = (*timer, *since, *odometer_m, *helps);
+                let (timer, leg, helps) = (*timer, (*since, *odometer_m), *helps);
                 let purpose = run.purpose.clone();
-                let leg = |arrived: bool| match purpose {
-                    Purpose::Task { booking_id, .. } => Some(TaskEvent::Leg {
-                        booking_id,
-                        stamp: now,
-                        distance_m: self.odometer_m - odometer_m,
-                        duration_s: now.secs_since(since),
-                        arrived,
-                    }),
-                    _ => None,
-                };
                 let why = match status.state {
                     NavState::Progress { .. } => return,
                     NavState::Arrived => {
                         out.cancel_timer(timer);
-                        if let Some(leg) = leg(true) {
-                            out.publish(self.keys.event.clone(), &leg);
-                        }
+                        self.end_leg(&purpose, now, leg, true, out);
                         return self.step_done(now, out);
                     }
                     NavState::Blocked {
@@ -980,9 +981,7 @@ impl BehaviorPlanner {
                             // The leg so far is over (not arrived); it is driven again once
                             // a person has cleared the way.
                             out.cancel_timer(timer);
-                            if let Some(leg) = leg(false) {
-                                out.publish(self.keys.event.clone(), &leg);
-                            }
+                            self.end_leg(&purpose, now, leg, false, out);
                             return self.ask_help(now, helps + 1, why, out);
                         }
                         why

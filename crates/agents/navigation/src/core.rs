@@ -348,6 +348,27 @@ impl NavCore {
         }
     }
 
+    /// Whether the goal under way, at `here`, has unmapped points too near to measure on its
+    /// side toward the path that no look has seen still there (see [`unmeasured`]).
+    fn too_near_unseen(&self, here: Point) -> bool {
+        let (Mode::Goal(run), Some(odom), Some((_, est))) =
+            (&self.mode, &self.odom, self.estimate())
+        else {
+            return false;
+        };
+        let map_from_odom = compose(est.pose, inverse(odom.pose));
+        let next = next_on_path(run, here);
+        unmeasured(
+            &self.memory,
+            self.blind_m,
+            odom.pose,
+            map_from_odom,
+            here,
+            next,
+        )
+        .any(|p| apart(&run.seen_still, p.at))
+    }
+
     /// A person has cleared the way around the robot: what it remembers too near to measure
     /// (and could therefore neither confirm nor see gone) goes, with the temporary obstacles
     /// of the planner around it.
@@ -971,23 +992,7 @@ impl NavCore {
                 "no progress for {:.0} s although a way was planned",
                 now.secs_since(run.moved_at)
             );
-            let next = next_on_path(run, here);
-            let seen_still = std::mem::take(&mut run.seen_still);
-            let too_near = match (&self.odom, self.estimate()) {
-                (Some(odom), Some((_, e))) => {
-                    let map_from_odom = compose(e.pose, inverse(odom.pose));
-                    unmeasured(
-                        &self.memory,
-                        self.blind_m,
-                        odom.pose,
-                        map_from_odom,
-                        here,
-                        next,
-                    )
-                    .any(|p| apart(&seen_still, p.at))
-                }
-                _ => false,
-            };
+            let too_near = self.too_near_unseen(here);
             self.end_blocked(out, id, now, floor, here, detail, too_near);
             return None;
         }

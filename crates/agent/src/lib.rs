@@ -1,13 +1,24 @@
 //! The shape of every UMR agent: a **core** that takes an [`Input`] and the time and returns
-//! [`Output`]s, with no I/O and no clock of its own (quinn-proto's shape), and a thin runtime
-//! that wires a core to the bus.
+//! [`Output`]s, with no I/O and no clock of its own (quinn-proto's shape). The runtime that
+//! wires a core to the bus is another crate (`umr-runtime`): a core crate depends on this
+//! contract, never on tokio or the bus.
+//!
+//! Beside the contract: [`decode`] (bus payloads into messages, bad ones logged),
+//! [`settings`] (an agent's `[agents.NAME]` table, one parser for all), [`clock`] (timers in
+//! simulated time, and following the sim's clock from wall time passed in), and [`testbed`]
+//! (cores wired by an in-memory bus under a virtual clock: the in-process system and tests).
 //!
 //! Because a core never touches a socket or reads a clock, the same core runs (a) as its own
 //! process on the bus and (b) together with every other core in one process under a virtual
 //! clock, which is what makes the deterministic system tests possible.
 
 pub mod clock;
-pub mod runtime;
+pub mod decode;
+pub mod settings;
+pub mod testbed;
+
+pub use decode::decode_or_log;
+pub use settings::{Settings, SettingsError};
 
 use serde::Serialize;
 use umr_msgs::{encode, SimTime};
@@ -114,6 +125,19 @@ pub trait Core: Send {
     fn declarations(&self) -> Declarations;
     /// Handles one input at time `now`, appending what to do to `out`.
     fn handle(&mut self, now: SimTime, input: Input, out: &mut Outputs);
+}
+
+/// A boxed core is a core: a registry hands out `Box<dyn Core>` for any agent by name.
+impl<C: Core + ?Sized> Core for Box<C> {
+    fn name(&self) -> (&str, &str) {
+        (**self).name()
+    }
+    fn declarations(&self) -> Declarations {
+        (**self).declarations()
+    }
+    fn handle(&mut self, now: SimTime, input: Input, out: &mut Outputs) {
+        (**self).handle(now, input, out)
+    }
 }
 
 /// A list of outputs with helpers for the common cases.

@@ -3,12 +3,15 @@
 //!
 //! - [`admin`]: what the inspection tools ask the bus about itself, on either backend;
 //! - [`endpoint`]: where a session connects, and with which backend (TCP router or Zenoh);
-//! - [`keyexpr`]: key expressions, their canonical form and their matching;
+//! - [`keyexpr`]: key expressions, their canonical form and their matching (the pure
+//!   `umr-keyexpr` crate, re-exported);
 //! - [`frame`]: the wire format (length-prefixed frames, versioned hello);
 //! - `connection`: framed reads and batched writes over a stream;
 //! - [`router`]: the router process's core (accept loop, tables, routing);
-//! - [`session`]: the client session every agent uses, shaped like the `zenoh` crate's;
-//! - [`typed`]: typed publish/subscribe of `umr_msgs` messages.
+//! - [`session`]: the client session every agent uses, shaped like the `zenoh` crate's.
+//!
+//! The bus knows nothing of UMR's messages: payloads are bytes (typed publish and subscribe
+//! of `umr_msgs` messages is `umr_runtime::typed`).
 //!
 //! With the `zenoh` cargo feature, the same [`Session`] runs on the `zenoh` crate when its
 //! endpoint is `zenoh:...`, and [`ZenohRouter`] routes in-process like `zenohd`.
@@ -27,11 +30,10 @@ pub mod admin;
 mod connection;
 pub mod endpoint;
 pub mod frame;
-pub mod keyexpr;
+pub use umr_keyexpr as keyexpr;
 mod queue;
 pub mod router;
 pub mod session;
-pub mod typed;
 
 pub use endpoint::{Endpoint, EndpointError, ZenohEndpoints, ZenohMode, ZENOH_BUILT};
 pub use frame::{CongestionControl, SampleKind, PROTOCOL_VERSION};

@@ -147,7 +147,6 @@ on_both_backends!(
     a_killed_process_loses_its_liveliness_token,
     drop_policy_keeps_the_newest_for_a_slow_subscriber_and_counts_the_rest,
     block_policy_delivers_everything_to_a_slow_subscriber,
-    typed_subscribers_skip_and_count_malformed_payloads,
     the_tools_see_subscriber_counts
 );
 
@@ -932,37 +931,6 @@ async fn router_reports_keys_publishers_and_subscriber_counts() {
     let r2 = within("count", replies.recv_async()).await.unwrap();
     let count: serde_json::Value = serde_json::from_slice(r2.result().unwrap().payload()).unwrap();
     assert_eq!(count["subscribers"], 2);
-}
-
-async fn typed_subscribers_skip_and_count_malformed_payloads(r: Net) {
-    let a = session(&r, "a").await;
-    let sub = umr_bus::typed::subscribe::<serde_json::Value>(&a, "typed/x")
-        .await
-        .unwrap();
-    within("typed route", async {
-        loop {
-            a.put("typed/x", "not json").await.unwrap();
-            if sub.malformed() > 0 {
-                break;
-            }
-            tokio::time::sleep(Duration::from_millis(20)).await;
-            // Drain whatever decoded, if anything did.
-            let _ = tokio::time::timeout(Duration::from_millis(1), sub.recv_async()).await;
-        }
-    })
-    .await;
-    umr_bus::typed::put_msg(
-        &a,
-        "typed/x",
-        &serde_json::json!({"ok": 1}),
-        CongestionControl::Block,
-    )
-    .await
-    .unwrap();
-    let got = within("typed sample", sub.recv_async()).await.unwrap();
-    assert_eq!(got.msg["ok"], 1);
-    assert_eq!(got.key.as_str(), "typed/x");
-    assert!(sub.malformed() >= 1);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

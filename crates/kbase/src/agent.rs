@@ -9,9 +9,9 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use serde::Deserialize;
-use umr_agent::runtime::{run, shutdown_signal, ClockMode};
 use umr_agent::{Core, Declarations, Input, Output, Outputs};
 use umr_msgs::{keys, ClockTick, RobotState, SimTime};
+use umr_runtime::{run, shutdown_signal, ClockMode};
 
 use crate::core::KbaseCore;
 use crate::store::{Store, StoreOptions};

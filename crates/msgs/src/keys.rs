@@ -17,6 +17,9 @@ pub const ALL_SCHEDULES: &str = "umr/schedule/*";
 pub const ALL_ALIVE: &str = "umr/alive/**";
 /// The robot managers' tokens: which robots are online.
 pub const ALL_ROBOT_MANAGERS_ALIVE: &str = "umr/alive/robot-manager/*";
+/// In place of a robot id in a `robot_*` builder: every robot's key of that kind
+/// (`robot_cmd_vel(ANY_ROBOT)` is `umr/robot/*/cmd_vel`).
+pub const ANY_ROBOT: &str = "*";
 
 /// Queryables of the scheduling agent.
 pub const SCHEDULING_QUOTE: &str = "umr/scheduling/quote";
@@ -48,7 +51,10 @@ pub fn valid_id(id: &str) -> bool {
 }
 
 fn robot(id: &str, leaf: &str) -> String {
-    debug_assert!(valid_id(id), "robot id `{id}` is not a valid key chunk");
+    debug_assert!(
+        id == ANY_ROBOT || valid_id(id),
+        "robot id `{id}` is not a valid key chunk"
+    );
     format!("umr/robot/{id}/{leaf}")
 }
 
@@ -171,6 +177,13 @@ pub fn robot_id_of(key: &str) -> Option<&str> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn any_robot_makes_the_fleet_wide_key() {
+        assert_eq!(robot_cmd_vel(ANY_ROBOT), "umr/robot/*/cmd_vel");
+        assert_eq!(robot_state(ANY_ROBOT), ALL_ROBOT_STATES);
+        assert_eq!(robot_id_of(&robot_camera(ANY_ROBOT)), None);
+    }
 
     #[test]
     fn ids_are_single_chunks() {

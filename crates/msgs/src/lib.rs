@@ -15,6 +15,7 @@ pub mod sensors;
 pub mod sim;
 pub mod task;
 pub mod time;
+pub mod timefmt;
 
 pub use launch::*;
 pub use plan::*;

@@ -1,5 +1,6 @@
-//! The in-process mode: every agent core of the system in one process, wired by a
-//! deterministic in-memory bus, under a virtual clock that the sim advances in fixed steps.
+//! The in-process mode: every agent core of the system in one process, on the agents' one
+//! in-memory testbed ([`umr_agent::testbed`]) under a virtual clock that the sim advances in
+//! fixed steps, each core built as `umr agent` builds it ([`umr_system::build_core`]).
 //! After each step every message is delivered — each core handles its inputs in a fixed
 //! order until nothing is left — before the next step. So a core's answer never lags the
 //! world, and a run is the same every time for the same seed. There is no socket and no OS
@@ -7,18 +8,19 @@
 //! bus and its own HTTP routes, called as a service, so bookings, cancels, the final View
 //! Bookings and the Monitor page's live feed go through the site's API as in a process run.
 //! Killing the interface forgets its sessions; killing the router loses every message for as
-//! long as a restart takes ([`System::router_outage`]). Only the sim, which is the clock,
+//! long as a restart takes ([`Testbed::router_outage`]). Only the sim, which is the clock,
 //! cannot be killed.
 
-use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use anyhow::Context;
-use umr_agent::{Core, Input, Output, Outputs, QueryId, RequestId};
-use umr_bus::KeyExpr;
+use umr_agent::testbed::Testbed;
+use umr_agent::{Core, Input, Outputs};
 use umr_msgs::kbase::{KbaseReply, NavLeg};
+use umr_msgs::timefmt::format_rfc3339 as fmt;
 use umr_msgs::{keys, LaunchCommand, SimTime};
 
 use crate::director::{Action, Director};
@@ -29,127 +31,26 @@ use crate::inweb::{self, Follower, Interface};
 use crate::record::{Ending, Watch};
 use crate::report::{self, BookResult, Report};
 
-/// Who sent a `get`, to route its replies.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Asker {
-    Core(usize),
-    Director,
-}
-
-struct PendingGet {
-    asker: Asker,
-    request: RequestId,
-    remaining: usize,
-    deadline: SimTime,
-    /// Replies for the director.
-    replies: Vec<Vec<u8>>,
-    done: bool,
-}
-
-struct Slot {
-    /// The agent and instance, e.g. ("navigation", "cobot1").
-    name: (String, String),
-    core: Option<Box<dyn Core>>,
-    subs: Vec<KeyExpr>,
-    queryables: Vec<KeyExpr>,
-    live_subs: Vec<KeyExpr>,
-    timers: HashMap<u64, SimTime>,
-    /// Local query id → global get id.
-    queries: HashMap<QueryId, u64>,
-    next_query: u64,
-}
-
-/// The in-memory bus and the cores on it.
+/// The whole system's cores on the in-memory testbed, beside the sim.
 pub struct System {
     cfg: umr_config::SystemConfig,
-    slots: Vec<Slot>,
-    sim: umr_sim::SimAgent,
-    sim_subs: Vec<KeyExpr>,
-    sim_queryables: Vec<KeyExpr>,
-    queue: VecDeque<(usize, Input)>,
-    gets: BTreeMap<u64, PendingGet>,
-    next_get: u64,
-    now: SimTime,
-    /// What the director watches: (key, payload) in order.
-    watched: Vec<(String, Vec<u8>)>,
-    watch: Vec<KeyExpr>,
-    /// Liveliness tokens watched from outside (the interface): (token, alive) in order.
-    watched_live: Vec<(String, bool)>,
-    watch_live: Vec<KeyExpr>,
-    /// The router is down until then: nothing is delivered, every `get` ends unanswered.
-    router_down_until: Option<SimTime>,
-    /// Messages lost while the router was down.
-    pub dropped_while_down: u64,
+    bed: Testbed<umr_sim::SimAgent>,
     /// How long a killed router is down, simulated seconds.
     pub router_restart_s: f64,
-    /// Where a sample on each key published so far goes (matching keys against every
-    /// subscription is the costliest part of a run otherwise); cleared when a core is added.
-    routes: HashMap<String, Route>,
-    /// Agent log lines: (time, agent, text).
-    pub log: Vec<(SimTime, String, String)>,
 }
 
-/// The subscribers of one key.
-struct Route {
-    slots: Vec<usize>,
-    sim: bool,
-    watch: bool,
-}
-
-fn ke(s: &str) -> KeyExpr {
-    KeyExpr::new(s).unwrap_or_else(|e| panic!("key expression {s:?} of our own: {e}"))
-}
-
-fn any_intersects(list: &[KeyExpr], key: &KeyExpr) -> bool {
-    list.iter().any(|k| k.intersects(key))
-}
-
-/// Builds agent `name`/`instance` from the config.
+/// Builds agent `name`/`instance` from the config, as `umr agent` would; a robot's onboard UI
+/// speaks into the log.
 fn build_core(
     cfg: &umr_config::SystemConfig,
     building: &umr_map::Building,
     name: &str,
     instance: &str,
 ) -> anyhow::Result<Box<dyn Core>> {
-    Ok(match name {
-        "kbase" => {
-            let ac = umr_kbase::AgentConfig::from_system(cfg).map_err(anyhow::Error::msg)?;
-            Box::new(umr_kbase::agent::agent_from_config(&ac)?)
-        }
-        "scheduling" => Box::new(umr_scheduling::core_from_config(cfg)?),
-        "executing-manager" => Box::new(umr_executing_manager::core_from_config(cfg)?),
-        "robot-manager" => {
-            let settings = cfg.agent("robot-manager").settings;
-            let mc = umr_robot_manager::ManagerConfig::from_settings(instance, &settings)
-                .map_err(|e| anyhow::anyhow!("robot-manager/{instance}: {e}"))?;
-            Box::new(umr_robot_manager::RobotManager::new(mc))
-        }
-        "behavior-planner" => {
-            let rc = cfg
-                .robot(instance)
-                .ok_or_else(|| anyhow::anyhow!("no robot {instance}"))?;
-            let settings = cfg.agent("behavior-planner").settings;
-            let pc =
-                umr_behavior_planner::PlannerConfig::from_settings(instance, &rc.dock, &settings)
-                    .map_err(|e| anyhow::anyhow!("behavior-planner/{instance}: {e}"))?;
-            Box::new(umr_behavior_planner::BehaviorPlanner::new(
-                pc,
-                umr_behavior_planner::Site::from_building(building),
-            ))
-        }
-        "navigation" => {
-            let nc =
-                umr_navigation::runtime::config_from_settings(&cfg.agent("navigation").settings)?;
-            let site = Arc::new(umr_navigation::Site::build(
-                building.clone(),
-                &umr_navigation::site::driving_planner(),
-                &nc,
-            ));
-            Box::new(umr_navigation::NavCore::new(instance, site, nc))
-        }
-        "onboard-ui" => Box::new(Speaking(umr_onboard_ui::OnboardUi::new(instance))),
-        other => anyhow::bail!("agent {other} does not run in process"),
-    })
+    if name == "onboard-ui" {
+        return Ok(Box::new(Speaking(umr_onboard_ui::OnboardUi::new(instance))));
+    }
+    umr_system::build_core(cfg, building, name, instance)
 }
 
 /// A robot's onboard UI core whose speaker is the agents' log: what the robot says aloud is
@@ -177,18 +78,14 @@ impl Core for Speaking {
 /// core: [`crate::inweb`] runs it. The onboard UIs' cores run, so what a robot shows and says
 /// is handled as on the robot, but nothing serves their pages).
 fn agent_list(cfg: &umr_config::SystemConfig) -> Vec<(String, String)> {
-    let mut v: Vec<(String, String)> = ["kbase", "scheduling", "executing-manager"]
+    use umr_system::cores::{ROBOT_CORES, SERVER_CORES};
+    let mut v: Vec<(String, String)> = SERVER_CORES
         .iter()
         .filter(|a| !cfg.agent(a).disabled)
         .map(|a| (a.to_string(), "main".to_string()))
         .collect();
     for r in &cfg.robots {
-        for a in [
-            "robot-manager",
-            "behavior-planner",
-            "navigation",
-            "onboard-ui",
-        ] {
+        for a in ROBOT_CORES {
             if !cfg.agent(a).disabled {
                 v.push((a.to_string(), r.id.clone()));
             }
@@ -205,482 +102,66 @@ impl System {
         watch: &[&str],
         watch_live: &[&str],
     ) -> anyhow::Result<System> {
-        let building = umr_map::load(cfg.map_path()).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let building = umr_system::cores::load_map(&cfg)?;
         let sim = umr_sim::from_system(&cfg, SimTime(0))?;
         let now = sim.world().now();
-        let mut sys = System {
-            slots: Vec::new(),
-            sim,
-            sim_subs: umr_sim::agent::subscriptions()
-                .iter()
-                .map(|s| ke(s))
-                .collect(),
-            sim_queryables: umr_sim::agent::queryables().iter().map(|s| ke(s)).collect(),
-            queue: VecDeque::new(),
-            gets: BTreeMap::new(),
-            next_get: 1,
-            now,
-            watched: Vec::new(),
-            watch: watch.iter().map(|s| ke(s)).collect(),
-            watched_live: Vec::new(),
-            watch_live: watch_live.iter().map(|s| ke(s)).collect(),
-            router_down_until: None,
-            dropped_while_down: 0,
-            router_restart_s: 0.0,
-            routes: HashMap::new(),
-            log: Vec::new(),
-            cfg,
-        };
-        for (name, instance) in agent_list(&sys.cfg) {
-            let core = build_core(&sys.cfg, &building, &name, &instance)
+        let mut bed = Testbed::new(sim, now, watch, watch_live);
+        let mut slots = Vec::new();
+        for (name, instance) in agent_list(&cfg) {
+            let core = build_core(&cfg, &building, &name, &instance)
                 .with_context(|| format!("building {name}/{instance}"))?;
-            sys.add(name, instance, core);
+            slots.push(bed.add(core));
         }
-        // Start in order, then tell each who is alive.
-        for i in 0..sys.slots.len() {
-            sys.queue.push_back((i, Input::Start));
-        }
-        sys.pump();
-        for i in 0..sys.slots.len() {
-            sys.announce(i, true);
-        }
-        sys.pump();
-        Ok(sys)
-    }
-
-    fn add(&mut self, name: String, instance: String, core: Box<dyn Core>) -> usize {
-        self.routes.clear();
-        let d = core.declarations();
-        let slot = Slot {
-            name: (name, instance),
-            subs: d.subscriptions.iter().map(|s| ke(s)).collect(),
-            queryables: d.queryables.iter().map(|s| ke(s)).collect(),
-            live_subs: d.liveliness_subscriptions.iter().map(|s| ke(s)).collect(),
-            core: Some(core),
-            timers: HashMap::new(),
-            queries: HashMap::new(),
-            next_query: 0,
-        };
-        if let Some(i) = self
-            .slots
-            .iter()
-            .position(|s| s.name == slot.name && s.core.is_none())
-        {
-            self.slots[i] = slot;
-            i
-        } else {
-            self.slots.push(slot);
-            self.slots.len() - 1
-        }
-    }
-
-    /// Tells every liveliness subscriber that slot `i`'s token appeared or vanished (and, when
-    /// it appears, tells `i` of every token alive that it subscribes to).
-    fn announce(&mut self, i: usize, alive: bool) {
-        if self.router_down_until.is_some() {
-            // Nobody hears it; the others learn who is alive when the router is back.
-            return;
-        }
-        let (a, inst) = self.slots[i].name.clone();
-        let token = keys::alive(&a, &inst);
-        let tk = ke(&token);
-        if any_intersects(&self.watch_live, &tk) {
-            self.watched_live.push((token.clone(), alive));
-        }
-        for j in 0..self.slots.len() {
-            if j != i
-                && self.slots[j].core.is_some()
-                && any_intersects(&self.slots[j].live_subs, &tk)
-            {
-                self.queue.push_back((
-                    j,
-                    Input::Liveliness {
-                        key: token.clone(),
-                        alive,
-                    },
-                ));
-            }
-        }
-        if alive {
-            for j in 0..self.slots.len() {
-                if j == i || self.slots[j].core.is_none() {
-                    continue;
-                }
-                let (b, binst) = &self.slots[j].name;
-                let other = keys::alive(b, binst);
-                if any_intersects(&self.slots[i].live_subs, &ke(&other)) {
-                    self.queue.push_back((
-                        i,
-                        Input::Liveliness {
-                            key: other,
-                            alive: true,
-                        },
-                    ));
-                }
-            }
-        }
+        bed.start(&slots);
+        Ok(System {
+            cfg,
+            bed,
+            router_restart_s: 0.0,
+        })
     }
 
     pub fn now(&self) -> SimTime {
-        self.now
-    }
-
-    fn publish(&mut self, key: &str, payload: &[u8]) {
-        if self.router_down_until.is_some() {
-            self.dropped_while_down += 1;
-            return;
-        }
-        if !self.routes.contains_key(key) {
-            let Ok(k) = KeyExpr::new(key) else {
-                self.log.push((
-                    self.now,
-                    "bus".into(),
-                    format!("publish on a bad key {key:?}"),
-                ));
-                return;
-            };
-            let route = Route {
-                slots: (0..self.slots.len())
-                    .filter(|&j| any_intersects(&self.slots[j].subs, &k))
-                    .collect(),
-                sim: any_intersects(&self.sim_subs, &k),
-                watch: any_intersects(&self.watch, &k),
-            };
-            self.routes.insert(key.to_string(), route);
-        }
-        let route = &self.routes[key];
-        for &j in &route.slots {
-            if self.slots[j].core.is_some() {
-                self.queue.push_back((
-                    j,
-                    Input::Message {
-                        key: key.to_string(),
-                        payload: payload.to_vec(),
-                    },
-                ));
-            }
-        }
-        let (sim, watch) = (route.sim, route.watch);
-        if sim {
-            self.sim.on_sample(key, payload);
-        }
-        if watch {
-            self.watched.push((key.to_string(), payload.to_vec()));
-        }
-    }
-
-    fn start_get(
-        &mut self,
-        asker: Asker,
-        request: RequestId,
-        selector: &str,
-        payload: &[u8],
-        timeout_ms: u64,
-    ) -> u64 {
-        let gid = self.next_get;
-        self.next_get += 1;
-        let mut pg = PendingGet {
-            asker,
-            request,
-            remaining: 0,
-            deadline: self.now.plus_secs(timeout_ms as f64 / 1000.0),
-            replies: Vec::new(),
-            done: false,
-        };
-        let sel = match KeyExpr::new(selector) {
-            Ok(k) if self.router_down_until.is_none() => Some(k),
-            _ => None,
-        };
-        let Some(sel) = sel else {
-            // A bad selector, or no router to carry it: it ends unanswered.
-            pg.done = true;
-            self.gets.insert(gid, pg);
-            self.finish_get(gid);
-            return gid;
-        };
-        if any_intersects(&self.sim_queryables, &sel) {
-            let reply = match self.sim.on_query(selector, payload) {
-                Ok(b) | Err(b) => b,
-            };
-            self.deliver_reply(&mut pg, selector, reply);
-        }
-        for j in 0..self.slots.len() {
-            if self.slots[j].core.is_some() && any_intersects(&self.slots[j].queryables, &sel) {
-                let s = &mut self.slots[j];
-                s.next_query += 1;
-                let qid = QueryId(s.next_query);
-                s.queries.insert(qid, gid);
-                pg.remaining += 1;
-                self.queue.push_back((
-                    j,
-                    Input::Query {
-                        id: qid,
-                        key: selector.to_string(),
-                        payload: payload.to_vec(),
-                    },
-                ));
-            }
-        }
-        let none_left = pg.remaining == 0;
-        self.gets.insert(gid, pg);
-        if none_left {
-            self.finish_get(gid);
-        }
-        gid
-    }
-
-    fn deliver_reply(&mut self, pg: &mut PendingGet, key: &str, payload: Vec<u8>) {
-        match pg.asker {
-            Asker::Director => pg.replies.push(payload),
-            Asker::Core(j) => self.queue.push_back((
-                j,
-                Input::Reply {
-                    request: pg.request,
-                    key: key.to_string(),
-                    payload,
-                },
-            )),
-        }
-    }
-
-    fn finish_get(&mut self, gid: u64) {
-        if let Some(pg) = self.gets.get_mut(&gid) {
-            if pg.done && pg.remaining > 0 {
-                return;
-            }
-            pg.done = true;
-            if let Asker::Core(j) = pg.asker {
-                let request = pg.request;
-                self.queue.push_back((j, Input::RequestDone { request }));
-            }
-            if pg.asker != Asker::Director {
-                self.gets.remove(&gid);
-            }
-        }
-    }
-
-    fn execute(&mut self, i: usize, out: Vec<Output>) {
-        for o in out {
-            match o {
-                Output::Publish { key, payload, .. } => self.publish(&key, &payload),
-                Output::Reply {
-                    query,
-                    key,
-                    payload,
-                } => {
-                    if let Some(gid) = self.slots[i].queries.get(&query).copied() {
-                        if let Some(mut pg) = self.gets.remove(&gid) {
-                            if !pg.done {
-                                self.deliver_reply(&mut pg, &key, payload);
-                            }
-                            self.gets.insert(gid, pg);
-                        }
-                    }
-                }
-                Output::ReplyDone { query } => {
-                    if let Some(gid) = self.slots[i].queries.remove(&query) {
-                        if let Some(pg) = self.gets.get_mut(&gid) {
-                            if !pg.done {
-                                pg.remaining = pg.remaining.saturating_sub(1);
-                                if pg.remaining == 0 {
-                                    self.finish_get(gid);
-                                }
-                            }
-                        }
-                    }
-                }
-                Output::Get {
-                    request,
-                    selector,
-                    payload,
-                    timeout_ms,
-                } => {
-                    self.start_get(Asker::Core(i), request, &selector, &payload, timeout_ms);
-                }
-                Output::SetTimer { id, at } => {
-                    self.slots[i].timers.insert(id, at);
-                }
-                Output::CancelTimer { id } => {
-                    self.slots[i].timers.remove(&id);
-                }
-                Output::Log { level, text } => {
-                    let (a, inst) = &self.slots[i].name;
-                    self.log
-                        .push((self.now, format!("{a}/{inst}"), format!("{level} {text}")));
-                }
-            }
-        }
-    }
-
-    /// Delivers everything queued, and what that causes, until nothing is left.
-    pub fn pump(&mut self) {
-        let mut guard = 0u64;
-        while let Some((i, input)) = self.queue.pop_front() {
-            guard += 1;
-            if guard > 5_000_000 {
-                self.log
-                    .push((self.now, "bus".into(), "message storm: pump stopped".into()));
-                self.queue.clear();
-                break;
-            }
-            let now = self.now;
-            let Some(core) = self.slots[i].core.as_mut() else {
-                continue;
-            };
-            let mut out = Outputs::new();
-            core.handle(now, input, &mut out);
-            self.execute(i, out.0);
-        }
-    }
-
-    /// Fires every timer due by now (in time order), pumping after each.
-    fn fire_timers(&mut self) {
-        loop {
-            let mut due: Option<(SimTime, usize, u64)> = None;
-            for (i, s) in self.slots.iter().enumerate() {
-                if s.core.is_none() {
-                    continue;
-                }
-                for (&id, &at) in &s.timers {
-                    if at <= self.now && due.is_none_or(|d| (at, i, id) < d) {
-                        due = Some((at, i, id));
-                    }
-                }
-            }
-            let Some((_, i, id)) = due else { break };
-            self.slots[i].timers.remove(&id);
-            self.queue.push_back((i, Input::Timer { id }));
-            self.pump();
-        }
-        // Gets whose time ran out.
-        let now = self.now;
-        self.end_gets(|g| g.deadline <= now);
-    }
-
-    /// Ends the pending gets that `which` picks, unanswered by whoever has not answered yet.
-    fn end_gets(&mut self, which: impl Fn(&PendingGet) -> bool) {
-        let ended: Vec<u64> = self
-            .gets
-            .iter()
-            .filter(|(_, g)| !g.done && which(g))
-            .map(|(id, _)| *id)
-            .collect();
-        for gid in ended {
-            if let Some(g) = self.gets.get_mut(&gid) {
-                g.remaining = 0;
-            }
-            self.finish_get(gid);
-            self.pump();
-        }
-    }
-
-    /// The bus router dies now and is back `down_s` later, as a killed router is restarted by
-    /// the launcher: meanwhile every message is lost and every `get` (and those pending now)
-    /// ends unanswered; the cores and the sim run on. When it is back every session has
-    /// declared itself again, so each liveliness subscriber hears every token alive.
-    pub fn router_outage(&mut self, down_s: f64) {
-        self.router_down_until = Some(self.now.plus_secs(down_s));
-        self.end_gets(|_| true);
-    }
-
-    /// Whether the router is down.
-    pub fn router_down(&self) -> bool {
-        self.router_down_until.is_some()
-    }
-
-    /// The router is back: every liveliness subscriber hears every token alive.
-    fn router_back(&mut self) {
-        self.router_down_until = None;
-        self.log.push((
-            self.now,
-            "bus".into(),
-            format!(
-                "the router is back; {} messages were lost while it was down",
-                self.dropped_while_down
-            ),
-        ));
-        self.dropped_while_down = 0;
-        let alive: Vec<(usize, String)> = (0..self.slots.len())
-            .filter(|&i| self.slots[i].core.is_some())
-            .map(|i| {
-                let (a, inst) = &self.slots[i].name;
-                (i, keys::alive(a, inst))
-            })
-            .collect();
-        for (i, token) in &alive {
-            let tk = ke(token);
-            if any_intersects(&self.watch_live, &tk) {
-                self.watched_live.push((token.clone(), true));
-            }
-            for j in 0..self.slots.len() {
-                if j != *i
-                    && self.slots[j].core.is_some()
-                    && any_intersects(&self.slots[j].live_subs, &tk)
-                {
-                    self.queue.push_back((
-                        j,
-                        Input::Liveliness {
-                            key: token.clone(),
-                            alive: true,
-                        },
-                    ));
-                }
-            }
-        }
-        self.pump();
+        self.bed.now()
     }
 
     /// Advances the world by `dt_s` simulated seconds and delivers everything it causes.
     pub fn step(&mut self, dt_s: f64) {
         let mut pubs = Vec::new();
-        self.sim.advance(dt_s, 0.0, &mut pubs);
-        self.now = self.sim.world().now();
-        if self.router_down_until.is_some_and(|t| t <= self.now) {
-            self.router_back();
-        }
-        for p in pubs {
-            self.publish(&p.key, &p.payload);
-        }
-        self.pump();
-        self.fire_timers();
+        let sim = self.bed.world_mut();
+        sim.advance(dt_s, 0.0, &mut pubs);
+        let now = sim.world().now();
+        let samples = pubs.into_iter().map(|p| (p.key, p.payload)).collect();
+        self.bed.advance(now, samples);
     }
 
-    /// A `get` from outside (the director): every reply's payload, once all repliers are done
-    /// (everything is delivered at once, so this returns right away).
+    /// A `get` from outside (the director): every reply's payload.
     pub fn ask(&mut self, selector: &str, payload: &[u8]) -> Vec<Vec<u8>> {
-        let gid = self.start_get(Asker::Director, RequestId(0), selector, payload, 10_000);
-        self.pump();
-        self.gets
-            .remove(&gid)
-            .map(|g| g.replies)
-            .unwrap_or_default()
+        self.bed.ask(selector, payload)
     }
 
     /// Publishes from outside (the director) and delivers.
     pub fn put(&mut self, key: &str, payload: &[u8]) {
-        self.publish(key, payload);
-        self.pump();
+        self.bed.put(key, payload)
     }
 
     /// What the director watches that was published since the last call.
     pub fn take_watched(&mut self) -> Vec<(String, Vec<u8>)> {
-        std::mem::take(&mut self.watched)
+        self.bed.take_watched()
     }
 
     /// The watched liveliness tokens that appeared (`true`) or vanished since the last call.
     pub fn take_liveliness(&mut self) -> Vec<(String, bool)> {
-        std::mem::take(&mut self.watched_live)
+        self.bed.take_liveliness()
     }
 
-    fn slot_of(&self, label: &str) -> Option<usize> {
-        self.slots.iter().position(|s| {
-            let (a, i) = &s.name;
-            if i == "main" {
-                a == label
-            } else {
-                format!("{a}/{i}") == label
-            }
-        })
+    /// Whether the router is down.
+    pub fn router_down(&self) -> bool {
+        self.bed.router_down()
+    }
+
+    /// Agent log lines: (time, agent, text).
+    pub fn log(&self) -> &[(SimTime, String, String)] {
+        &self.bed.log
     }
 
     /// A launcher command, in process: `kill` drops the core and builds it again from the
@@ -694,63 +175,59 @@ impl System {
             LaunchCommand::List => return "in process: no launcher to list".into(),
         };
         if label == "router" {
-            return match (kill, start) {
-                (true, true) => {
-                    self.router_outage(self.router_restart_s);
-                    format!(
-                        "the router is down for {:.1} s, as long as the launcher takes to \
-                         restart it and the agents to reconnect",
-                        self.router_restart_s
-                    )
-                }
-                (true, false) => {
-                    self.router_outage(f64::from(u32::MAX));
-                    "the router is down until started".into()
-                }
-                _ => {
-                    if self.router_down() {
-                        self.router_back();
-                    }
-                    "the router is up".into()
-                }
-            };
+            return self.router_command(kill, start);
         }
         if label == "interface" || label == "sim" {
             return format!("in process the {label} is not a core of the system; nothing done");
         }
-        let Some(i) = self.slot_of(label) else {
+        let Some(i) = self.bed.slot_of(label) else {
             return format!("no process {label}");
         };
-        if kill && self.slots[i].core.is_some() {
-            self.slots[i].core = None;
-            self.slots[i].timers.clear();
-            self.slots[i].queries.clear();
-            self.announce(i, false);
-            self.pump();
+        if kill {
+            self.bed.kill(i);
         }
-        if start && self.slots[i].core.is_none() {
-            let (a, inst) = self.slots[i].name.clone();
-            let building = match umr_map::load(self.cfg.map_path()) {
-                Ok(b) => b,
-                Err(e) => return format!("cannot load the map: {e}"),
-            };
-            match build_core(&self.cfg, &building, &a, &inst) {
-                Ok(core) => {
-                    let i = self.add(a, inst, core);
-                    self.queue.push_back((i, Input::Start));
-                    self.pump();
-                    self.announce(i, true);
-                    self.pump();
-                }
-                Err(e) => return format!("cannot start {label}: {e:#}"),
+        if start && !self.bed.is_alive(i) {
+            if let Err(e) = self.restart(i) {
+                return format!("cannot start {label}: {e:#}");
             }
         }
         format!("{cmd:?} done")
     }
-}
 
-pub(crate) fn fmt(t: SimTime) -> String {
-    umr_interface::timefmt::format_rfc3339(t)
+    /// Builds slot `i`'s core again from the config and starts it.
+    fn restart(&mut self, i: usize) -> anyhow::Result<()> {
+        let (a, inst) = self.bed.name_of(i);
+        let (a, inst) = (a.to_string(), inst.to_string());
+        let building = umr_system::cores::load_map(&self.cfg)?;
+        let core = build_core(&self.cfg, &building, &a, &inst)?;
+        let i = self.bed.add(core);
+        self.bed.start(&[i]);
+        Ok(())
+    }
+
+    /// `kill`, `stop` or `start` of the router.
+    fn router_command(&mut self, kill: bool, start: bool) -> String {
+        match (kill, start) {
+            (true, true) => {
+                self.bed.router_outage(self.router_restart_s);
+                format!(
+                    "the router is down for {:.1} s, as long as the launcher takes to \
+                     restart it and the agents to reconnect",
+                    self.router_restart_s
+                )
+            }
+            (true, false) => {
+                self.bed.router_outage(f64::from(u32::MAX));
+                "the router is down until started".into()
+            }
+            _ => {
+                if self.bed.router_down() {
+                    self.bed.router_back();
+                }
+                "the router is up".into()
+            }
+        }
+    }
 }
 
 /// How long a killed router is gone beyond the launcher's first restart back-off: the agents'
@@ -937,7 +414,7 @@ pub fn run(sc: Scenario, out: &Path) -> anyhow::Result<Report> {
     };
     legs.reverse();
     let mut logs = String::new();
-    for (t, who, text) in &inweb::lock(&sys).log {
+    for (t, who, text) in inweb::lock(&sys).log() {
         logs += &format!("{} {who}: {text}\n", fmt(*t));
     }
     std::fs::write(out.join("agents.log"), logs)?;

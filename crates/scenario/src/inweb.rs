@@ -190,7 +190,7 @@ impl Follower {
         if self.body.take().is_some() {
             log.errors.push(format!(
                 "{}: the interface went away",
-                crate::inprocess::fmt(now)
+                umr_msgs::timefmt::format_rfc3339(now)
             ));
         }
         self.parser = SseParser::default();
@@ -205,7 +205,7 @@ impl Follower {
         now: SimTime,
         log: &mut FollowLog,
     ) -> Vec<String> {
-        let at = crate::inprocess::fmt(now);
+        let at = umr_msgs::timefmt::format_rfc3339(now);
         let mut lines = Vec::new();
         if self.body.is_none() {
             if now < self.retry_at {

@@ -45,9 +45,9 @@ pub struct SimAgent {
 /// Keys the agent subscribes to.
 pub fn subscriptions() -> [String; 3] {
     [
-        "umr/robot/*/cmd_vel".to_string(),
-        "umr/robot/*/elevator".to_string(),
-        "umr/robot/*/nav/excuse".to_string(),
+        keys::robot_cmd_vel(keys::ANY_ROBOT),
+        keys::robot_elevator(keys::ANY_ROBOT),
+        keys::robot_nav_excuse(keys::ANY_ROBOT),
     ]
 }
 
@@ -55,7 +55,7 @@ pub fn subscriptions() -> [String; 3] {
 pub fn queryables() -> [String; 2] {
     [
         keys::SIM_CONTROL.to_string(),
-        "umr/robot/*/camera".to_string(),
+        keys::robot_camera(keys::ANY_ROBOT),
     ]
 }
 

@@ -17,6 +17,7 @@ pub mod people;
 pub mod robot;
 pub mod sensors;
 mod tag;
+mod testbed;
 mod world;
 
 pub use agent::{from_system, run_agent, SimAgent};

@@ -88,6 +88,12 @@ fn d_helps() -> u32 {
 #[error("behaviour planner config: {0}")]
 pub struct ConfigError(pub String);
 
+impl umr_agent::Settings for PlannerConfig {
+    fn check(&self) -> Result<(), String> {
+        self.validate().map_err(|e| e.0)
+    }
+}
+
 impl PlannerConfig {
     /// Defaults for robot `robot` living at `home`.
     pub fn new(robot: &str, home: &str) -> Self {
@@ -112,28 +118,6 @@ impl PlannerConfig {
     /// The config of robot `robot` with home (and dock) `home`, tuned by the
     /// `[agents.behavior-planner]` settings of the launch config (any field but `robot` and
     /// `home`; unknown keys are refused by name).
-    pub fn from_settings(
-        robot: &str,
-        home: &str,
-        settings: &toml::Table,
-    ) -> Result<Self, ConfigError> {
-        let mut table = settings.clone();
-        for key in ["robot", "home"] {
-            if table.contains_key(key) {
-                return Err(ConfigError(format!(
-                    "`{key}` comes from the robot's own section, not the agent's settings"
-                )));
-            }
-        }
-        table.insert("robot".into(), toml::Value::String(robot.into()));
-        table.insert("home".into(), toml::Value::String(home.into()));
-        let cfg: Self = toml::Value::Table(table)
-            .try_into()
-            .map_err(|e: toml::de::Error| ConfigError(e.message().to_string()))?;
-        cfg.validate()?;
-        Ok(cfg)
-    }
-
     /// Checks that the home and the dock are places of `site`.
     pub fn check_places(&self, site: &crate::Site) -> Result<(), ConfigError> {
         for (what, place) in [("home", self.home.as_str()), ("dock", self.dock())] {

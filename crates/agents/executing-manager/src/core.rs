@@ -13,13 +13,14 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use serde::Deserialize;
+use umr_agent::decode_or_log;
 use umr_agent::{Core, Declarations, Input, Output, Outputs, RequestId};
 use umr_msgs::kbase::{BookingChange, KbaseReply, KbaseRequest, NavLeg, TravelFit, UpdateBooking};
 use umr_msgs::{
     decode, keys, BookingEvent, BookingStatus, FailureReason, PlannedCharge, PlannedTask,
     RobotPlan, RobotState, RobotStatus, SimTime, TaskCommand, TaskEvent,
 };
-use umr_scheduling::{decode_or_log, Calibration, TravelTable};
+use umr_travel::{Calibration, TravelTable};
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -12,33 +12,19 @@ pub mod core;
 
 pub use crate::core::{ExecSettings, ExecutingCore};
 
-/// The executing manager's core a system config describes.
-pub fn core_from_config(system: &umr_config::SystemConfig) -> anyhow::Result<ExecutingCore> {
-    let settings: ExecSettings = umr_scheduling::toml_settings(
-        &system.agent("executing-manager").settings,
-        "executing-manager",
-    )?;
-    settings
-        .validate()
-        .map_err(|e| anyhow::anyhow!("[agents.executing-manager]: {e}"))?;
-    let travel = umr_scheduling::TravelTable::from_map(&system.map_path())?;
-    let robots: Vec<String> = system.robots.iter().map(|r| r.id.clone()).collect();
-    Ok(ExecutingCore::new(travel, &robots, settings))
+impl umr_agent::Settings for ExecSettings {
+    fn check(&self) -> Result<(), String> {
+        self.validate()
+    }
 }
 
-/// Runs the executing manager on the bus as the system config says, following the sim clock, until
-/// `stop`.
-pub async fn run_from_config(
-    system: &umr_config::SystemConfig,
-    session: umr_bus::Session,
-    stop: impl std::future::Future<Output = ()>,
-) -> anyhow::Result<()> {
-    let core = core_from_config(system)?;
-    umr_agent::runtime::run(
-        core,
-        session,
-        umr_agent::runtime::ClockMode::FollowSim,
-        stop,
-    )
-    .await
+/// The executing manager's core of `settings` (the config's `[agents.executing-manager]`
+/// table) for `robots`, timing departures by the map's travel table.
+pub fn build_core(
+    settings: &toml::Table,
+    travel: umr_travel::TravelTable,
+    robots: &[String],
+) -> anyhow::Result<ExecutingCore> {
+    let settings: ExecSettings = umr_agent::settings::parse("executing-manager", settings, &[])?;
+    Ok(ExecutingCore::new(travel, robots, settings))
 }

@@ -7,8 +7,8 @@ use umr_kbase::core::KbaseCore;
 use umr_kbase::store::Store;
 use umr_msgs::kbase::{Assignment, Booking, CreateBooking, KbaseReply, ListLegs, NavLeg};
 use umr_msgs::*;
-use umr_scheduling::travel::Spot;
-use umr_scheduling::TravelTable;
+use umr_travel::Spot;
+use umr_travel::TravelTable;
 
 const T0: i64 = 1_797_273_300_000;
 

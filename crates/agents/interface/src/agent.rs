@@ -123,7 +123,7 @@ pub async fn run_from_system(system: &umr_config::SystemConfig) -> anyhow::Resul
     let session = umr_bus::open(umr_bus::Config::connect(system.bus.endpoint()).name("interface"))
         .await
         .context("interface: cannot reach the bus")?;
-    run_agent(cfg, session, umr_agent::runtime::shutdown_signal()).await
+    run_agent(cfg, session, umr_runtime::shutdown_signal()).await
 }
 
 #[cfg(test)]

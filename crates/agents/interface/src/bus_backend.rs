@@ -23,7 +23,6 @@ use serde::Serialize;
 use tokio::sync::broadcast;
 use tracing::{debug, warn};
 use umr_agent::clock::FollowedClock;
-use umr_bus::typed::subscribe;
 use umr_bus::{CongestionControl, SampleKind, Session};
 use umr_msgs::kbase::{self as kb, KbaseErrorKind, KbaseReply};
 use umr_msgs::{
@@ -31,6 +30,7 @@ use umr_msgs::{
     CancelRequest, ClockTick, FailureReason, QuoteReply, RobotPlan, RobotState, Scan, SimTime,
     Teleop, TeleopRequest, Validate,
 };
+use umr_runtime::typed::subscribe;
 
 use crate::backend::{
     Backend, BackendError, BackendResult, BookingRecord, FloorMap, LiveEvent, LocationInfo,
@@ -429,7 +429,7 @@ impl<L: Link> Backend for BusBackend<L> {
         self.live()
             .clock
             .now(Instant::now())
-            .unwrap_or_else(umr_agent::runtime::wall_now)
+            .unwrap_or_else(umr_runtime::wall_now)
     }
 
     async fn authenticate(&self, username: &str, password: &str) -> BackendResult<Option<User>> {

@@ -19,7 +19,8 @@ pub mod fleet;
 pub mod http;
 pub mod memory;
 pub mod pages;
-pub mod timefmt;
+/// Times as people read and type them (`umr_msgs::timefmt`: the scenario files use them too).
+pub use umr_msgs::timefmt;
 
 pub use agent::{run_agent, run_from_system, InterfaceConfig};
 pub use backend::{

@@ -362,9 +362,10 @@ async fn the_site_over_the_bus_with_the_real_kbase() {
         change: kb::BookingChange::Executing { actual_start: t0 },
     };
     let _: kb::Booking = kbase_get(&robot, kb::BOOKINGS_UPDATE, umr_msgs::encode(&upd)).await;
-    let teleops = umr_bus::typed::subscribe::<TeleopRequest>(&robot, keys::robot_teleop("cobot2"))
-        .await
-        .unwrap();
+    let teleops =
+        umr_runtime::typed::subscribe::<TeleopRequest>(&robot, keys::robot_teleop("cobot2"))
+            .await
+            .unwrap();
     let mut st = robot_state("cobot2", 40.0, 8.0, 2000);
     st.status = RobotStatus::Executing;
     st.booking_id = Some(tid);

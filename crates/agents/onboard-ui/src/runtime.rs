@@ -7,10 +7,10 @@ use std::sync::Arc;
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use tracing::{info, warn};
-use umr_agent::runtime::{run, ClockMode};
 use umr_agent::{Core, Declarations, Input, Output, Outputs};
 use umr_bus::{CongestionControl, Session};
 use umr_msgs::SimTime;
+use umr_runtime::{run, ClockMode};
 
 use crate::core::OnboardUi;
 use crate::speech::Speaker;

@@ -43,6 +43,12 @@ fn d_silence() -> f64 {
 #[error("robot manager config: {0}")]
 pub struct ConfigError(pub String);
 
+impl umr_agent::Settings for ManagerConfig {
+    fn check(&self) -> Result<(), String> {
+        self.validate().map_err(|e| e.0)
+    }
+}
+
 impl ManagerConfig {
     pub fn new(robot: &str) -> Self {
         Self {
@@ -55,21 +61,6 @@ impl ManagerConfig {
 
     /// The config of robot `robot`, tuned by the `[agents.robot-manager]` settings of the
     /// launch config (unknown keys are refused by name).
-    pub fn from_settings(robot: &str, settings: &toml::Table) -> Result<Self, ConfigError> {
-        if settings.contains_key("robot") {
-            return Err(ConfigError(
-                "`robot` comes from the robot's own section, not the agent's settings".into(),
-            ));
-        }
-        let mut table = settings.clone();
-        table.insert("robot".into(), toml::Value::String(robot.into()));
-        let cfg: Self = toml::Value::Table(table)
-            .try_into()
-            .map_err(|e: toml::de::Error| ConfigError(e.message().to_string()))?;
-        cfg.validate()?;
-        Ok(cfg)
-    }
-
     pub fn validate(&self) -> Result<(), ConfigError> {
         if !keys::valid_id(&self.robot) {
             return Err(ConfigError(format!(
@@ -632,12 +623,12 @@ mod tests {
         assert!(out.0.iter().any(|o| matches!(o, Output::Log { level, text } if *level == Level::WARN && text.contains("umr/robot/cobot2/task"))));
         assert!(ManagerConfig::new("a b").validate().is_err());
         let t: toml::Table = toml::from_str("state_period_s = 0.5").unwrap();
-        assert_eq!(
-            ManagerConfig::from_settings(R, &t).unwrap().state_period_s,
-            0.5
-        );
+        let parse = |t: &toml::Table| {
+            umr_agent::settings::parse::<ManagerConfig>("robot-manager", t, &[("robot", R)])
+        };
+        assert_eq!(parse(&t).unwrap().state_period_s, 0.5);
         let t: toml::Table = toml::from_str("state_period = 0.5").unwrap();
-        let err = ManagerConfig::from_settings(R, &t).unwrap_err();
+        let err = parse(&t).unwrap_err();
         assert!(err.to_string().contains("state_period"), "{err}");
     }
 }

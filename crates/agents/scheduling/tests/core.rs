@@ -7,8 +7,8 @@ use umr_kbase::core::KbaseCore;
 use umr_kbase::store::Store;
 use umr_msgs::kbase::{Booking, KbaseReply};
 use umr_msgs::*;
-use umr_scheduling::travel::Spot;
 use umr_scheduling::{RobotSetup, SchedulingCore, Settings, TravelTable};
+use umr_travel::Spot;
 
 fn table() -> TravelTable {
     let names = ["dock-1", "dock-2", "7705", "7005", "7101"];
@@ -532,7 +532,7 @@ fn its_declarations_are_valid_key_expressions() {
         .chain(&d.queryables)
         .chain(&d.liveliness_subscriptions)
     {
-        umr_bus::KeyExpr::new(k.as_str()).unwrap_or_else(|e| panic!("{k}: {e}"));
+        umr_keyexpr::KeyExpr::new(k.as_str()).unwrap_or_else(|e| panic!("{k}: {e}"));
     }
 }
 
@@ -925,6 +925,6 @@ fn bad_settings_are_refused_by_name() {
     assert!(s.validate().unwrap_err().contains("fit_refresh_s"));
     // Unknown keys are refused by name, nested tables too.
     let table: toml::Table = toml::from_str("[battery]\nreserv = 0.2\n").unwrap();
-    let e = umr_scheduling::toml_settings::<Settings>(&table, "scheduling").unwrap_err();
+    let e = umr_agent::settings::parse::<Settings>("scheduling", &table, &[]).unwrap_err();
     assert!(e.to_string().contains("reserv"), "{e}");
 }

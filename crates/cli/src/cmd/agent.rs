@@ -90,39 +90,7 @@ pub async fn run(args: AgentArgs) -> anyhow::Result<ExitCode> {
     let session = umr_bus::open(bus_cfg)
         .await
         .with_context(|| format!("{}: cannot reach the bus", args.name))?;
-    let stop = umr_agent::runtime::shutdown_signal();
-    match args.name.as_str() {
-        "kbase" => {
-            let ac =
-                umr_kbase::agent::AgentConfig::from_system(&cfg).map_err(anyhow::Error::msg)?;
-            umr_kbase::agent::run_agent_on(ac, session, stop).await?
-        }
-        "scheduling" => umr_scheduling::run_from_config(&cfg, session, stop).await?,
-        "executing-manager" => umr_executing_manager::run_from_config(&cfg, session, stop).await?,
-        "robot-manager" => umr_robot_manager::run_from_config(&cfg, &robot, session, stop).await?,
-        "behavior-planner" => {
-            umr_behavior_planner::run_from_config(&cfg, &robot, session, stop).await?
-        }
-        "onboard-ui" => {
-            let c = umr_onboard_ui::runtime::OnboardUiConfig::from_system(&cfg, &robot)?;
-            umr_onboard_ui::runtime::run_agent(c, session, stop).await?
-        }
-        "sim" => {
-            let agent = sim_from_config(&cfg)?;
-            umr_sim::run_agent(agent, session, stop).await?
-        }
-        "navigation" => umr_navigation::run_from_config(&cfg, &robot, session, stop).await?,
-        "interface" => {
-            let c = umr_interface::agent::InterfaceConfig::from_system(&cfg)?;
-            umr_interface::agent::run_agent(c, session, stop).await?
-        }
-        other => anyhow::bail!("unknown agent {other:?}"),
-    }
+    let stop = umr_runtime::shutdown_signal();
+    umr_system::run_agent(&cfg, &args.name, &robot, session, stop).await?;
     Ok(ExitCode::SUCCESS)
-}
-
-/// The sim of a system config: its map, its robots at their docks, the config's clock, seed,
-/// sensor rate and wandering people; `[agents.sim]` may set any other `SimConfig` field.
-pub fn sim_from_config(cfg: &SystemConfig) -> anyhow::Result<umr_sim::SimAgent> {
-    umr_sim::from_system(cfg, umr_agent::runtime::wall_now())
 }

@@ -286,7 +286,7 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<ExitCode> {
             Ok(())
         };
 
-    let stop = umr_agent::runtime::shutdown_signal();
+    let stop = umr_runtime::shutdown_signal();
     tokio::pin!(stop);
 
     // On the Zenoh backend, the router runs here, in-process, before any agent.

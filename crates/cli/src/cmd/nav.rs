@@ -59,7 +59,7 @@ pub fn run(args: NavArgs) -> anyhow::Result<ExitCode> {
 fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
     let building = umr_map::load(&args.map)
         .with_context(|| format!("loading the map {}", args.map.display()))?;
-    let mut opts = umr_navigation::bench::BenchOptions {
+    let mut opts = umr_navsim::bench::BenchOptions {
         floor: args.floor,
         people: args.people,
         seed: args.seed,
@@ -69,8 +69,7 @@ fn bench(args: BenchArgs) -> anyhow::Result<ExitCode> {
     if let Some(tour) = args.tour {
         opts.tour = tour;
     }
-    let r =
-        umr_navigation::bench::run(&building, &opts).context("running the navigation benchmark")?;
+    let r = umr_navsim::bench::run(&building, &opts).context("running the navigation benchmark")?;
     if args.log {
         for (t, line) in &r.log {
             eprintln!("{t:8.1} s  {line}");

@@ -1,15 +1,14 @@
-//! The robot side in the rapier sim, in process and in lockstep: the sim agent's core, the
-//! real navigation core, the robot manager and the behaviour planner, joined by a tiny
-//! in-memory bus, with a scripted person who presses the Done button a few seconds after each
+//! The robot side in the rapier sim, in process and in lockstep: the sim agent, the real
+//! navigation core, the robot manager and the behaviour planner on the agents' in-memory
+//! testbed, with a scripted person who presses the Done button a few seconds after each
 //! prompt appears. Each test books one task through the robot manager's `task` key and follows
 //! it to its end — in the building of `fixtures/two_floors.toml`.
 
-use std::collections::{BTreeMap, VecDeque};
 use std::sync::Arc;
 
-use umr_agent::{Core, Input, Output, Outputs};
+use umr_agent::testbed::Testbed;
+use umr_agent::{Core, Input};
 use umr_behavior_planner::{BehaviorPlanner, PlannerConfig, Site};
-use umr_bus::KeyExpr;
 use umr_msgs::{
     decode, encode, keys, ElevatorRide, FailureReason, PlanMode, PlanStatus, SimTime, TaskCommand,
     TaskEvent, TaskSpec, UiPress, UiShow,
@@ -21,18 +20,11 @@ use umr_sim::{SimAgent, SimConfig, World};
 const R: &str = "cobot1";
 const DT_S: f64 = 0.05;
 
-struct Node {
-    core: Box<dyn Core>,
-    subs: Vec<KeyExpr>,
-    timers: BTreeMap<u64, SimTime>,
-}
-
 /// The world and the robot's agents.
 struct Lab {
-    sim: SimAgent,
-    sim_subs: Vec<KeyExpr>,
-    nodes: Vec<Node>,
-    queue: VecDeque<(String, Vec<u8>)>,
+    bed: Testbed<SimAgent>,
+    /// The planner's slot.
+    planner: usize,
     /// Presses the person will make: (when, press).
     presses: Vec<(SimTime, UiPress)>,
     /// Whether the person answers at all.
@@ -40,11 +32,8 @@ struct Lab {
     events: Vec<TaskEvent>,
     shows: Vec<UiShow>,
     rides: Vec<ElevatorRide>,
+    statuses: Vec<PlanStatus>,
     warnings: Vec<String>,
-}
-
-fn ke(s: &str) -> KeyExpr {
-    KeyExpr::new(s).unwrap()
 }
 
 impl Lab {
@@ -73,37 +62,30 @@ impl Lab {
                 Site::from_building(&building),
             )),
         ];
+        let sim = SimAgent::new(world);
+        let now = sim.world().now();
+        let watched = [
+            keys::robot_task_event(R),
+            keys::robot_ui_show(R),
+            keys::robot_elevator(R),
+            keys::robot_plan_status(R),
+        ];
+        let watched: Vec<&str> = watched.iter().map(String::as_str).collect();
+        let mut bed = Testbed::new(sim, now, &watched, &[]);
+        let slots: Vec<usize> = cores.into_iter().map(|c| bed.add(c)).collect();
+        bed.start(&slots);
         let mut lab = Lab {
-            sim: SimAgent::new(world),
-            sim_subs: umr_sim::agent::subscriptions()
-                .iter()
-                .map(|s| ke(s))
-                .collect(),
-            nodes: cores
-                .into_iter()
-                .map(|core| Node {
-                    subs: core
-                        .declarations()
-                        .subscriptions
-                        .iter()
-                        .map(|s| ke(s))
-                        .collect(),
-                    core,
-                    timers: BTreeMap::new(),
-                })
-                .collect(),
-            queue: VecDeque::new(),
+            bed,
+            planner: slots[2],
             presses: vec![],
             helpful: true,
             events: vec![],
             shows: vec![],
             rides: vec![],
+            statuses: vec![],
             warnings: vec![],
         };
-        for i in 0..lab.nodes.len() {
-            lab.feed(i, Input::Start);
-        }
-        lab.route();
+        lab.observe();
         // Let odometry and the battery reach everyone before the first booking.
         for _ in 0..(2.0 / DT_S) as usize {
             lab.step();
@@ -112,53 +94,32 @@ impl Lab {
     }
 
     fn now(&self) -> SimTime {
-        self.sim.world().now()
+        self.bed.now()
     }
 
-    fn feed(&mut self, i: usize, input: Input) {
-        let now = self.now();
-        let mut out = Outputs::new();
-        self.nodes[i].core.handle(now, input, &mut out);
-        for o in out.take() {
-            match o {
-                Output::Publish { key, payload, .. } => self.queue.push_back((key, payload)),
-                Output::SetTimer { id, at } => {
-                    self.nodes[i].timers.insert(id, at);
-                }
-                Output::CancelTimer { id } => {
-                    self.nodes[i].timers.remove(&id);
-                }
-                Output::Log { level, text } if level <= tracing::Level::WARN => {
-                    self.warnings.push(text)
-                }
-                _ => {}
+    fn sim(&mut self) -> &mut SimAgent {
+        self.bed.world_mut()
+    }
+
+    /// Publishes on the testbed, as another agent would, and takes in what follows.
+    fn put(&mut self, key: &str, payload: &[u8]) {
+        self.bed.put(key, payload);
+        self.observe();
+    }
+
+    /// What the test watches, the person's reaction to the screen, and the agents' warnings.
+    fn observe(&mut self) {
+        for (key, payload) in self.bed.take_watched() {
+            self.watched(&key, &payload);
+        }
+        for (_, _, text) in self.bed.log.drain(..) {
+            if text.starts_with("WARN") || text.starts_with("ERROR") {
+                self.warnings.push(text);
             }
         }
     }
 
-    fn route(&mut self) {
-        while let Some((key, payload)) = self.queue.pop_front() {
-            let k = ke(&key);
-            self.observe(&key, &payload);
-            if self.sim_subs.iter().any(|s| s.intersects(&k)) {
-                self.sim.on_sample(&key, &payload);
-            }
-            for i in 0..self.nodes.len() {
-                if self.nodes[i].subs.iter().any(|s| s.intersects(&k)) {
-                    self.feed(
-                        i,
-                        Input::Message {
-                            key: key.clone(),
-                            payload: payload.clone(),
-                        },
-                    );
-                }
-            }
-        }
-    }
-
-    /// What the test watches, and the person's reaction to the screen.
-    fn observe(&mut self, key: &str, payload: &[u8]) {
+    fn watched(&mut self, key: &str, payload: &[u8]) {
         if key == keys::robot_task_event(R) {
             self.events.push(decode(key, payload).unwrap());
         } else if key == keys::robot_ui_show(R) {
@@ -173,17 +134,18 @@ impl Lab {
             self.shows.push(show);
         } else if key == keys::robot_elevator(R) {
             self.rides.push(decode(key, payload).unwrap());
+        } else if key == keys::robot_plan_status(R) {
+            self.statuses.push(decode(key, payload).unwrap());
         }
     }
 
     fn step(&mut self) {
         let mut pubs = Vec::new();
-        self.sim.advance(DT_S, 0.0, &mut pubs);
-        for p in pubs {
-            self.queue.push_back((p.key, p.payload));
-        }
-        self.route();
-        let now = self.now();
+        self.sim().advance(DT_S, 0.0, &mut pubs);
+        let now = self.sim().world().now();
+        let samples = pubs.into_iter().map(|p| (p.key, p.payload)).collect();
+        self.bed.advance(now, samples);
+        self.observe();
         let due: Vec<UiPress> = self
             .presses
             .iter()
@@ -192,21 +154,8 @@ impl Lab {
             .collect();
         self.presses.retain(|(at, _)| *at > now);
         for p in due {
-            self.queue.push_back((keys::robot_ui_press(R), encode(&p)));
+            self.put(&keys::robot_ui_press(R), &encode(&p));
         }
-        for i in 0..self.nodes.len() {
-            let fired: Vec<u64> = self.nodes[i]
-                .timers
-                .iter()
-                .filter(|(_, at)| **at <= now)
-                .map(|(id, _)| *id)
-                .collect();
-            for id in fired {
-                self.nodes[i].timers.remove(&id);
-                self.feed(i, Input::Timer { id });
-            }
-        }
-        self.route();
     }
 
     fn book(&mut self, booking_id: u64, spec: TaskSpec) {
@@ -217,8 +166,7 @@ impl Lab {
             planned_start: self.now(),
             planned_end: self.now(),
         };
-        self.queue.push_back((keys::robot_task(R), encode(&cmd)));
-        self.route();
+        self.put(&keys::robot_task(R), &encode(&cmd));
     }
 
     fn outcome(&self, booking_id: u64) -> Option<&TaskEvent> {
@@ -246,22 +194,9 @@ impl Lab {
 
     /// The planner's status now (asked by firing its status timer).
     fn plan_status(&mut self) -> PlanStatus {
-        // The planner is the last node.
-        let mut out = Outputs::new();
-        let now = self.now();
-        let n = self.nodes.len() - 1;
-        self.nodes[n]
-            .core
-            .handle(now, Input::Timer { id: 0 }, &mut out);
-        let status = out
-            .published::<PlanStatus>(&keys::robot_plan_status(R))
-            .pop();
-        for o in out.take() {
-            if let Output::SetTimer { id, at } = o {
-                self.nodes[n].timers.insert(id, at);
-            }
-        }
-        status.expect("the planner reports its status")
+        self.bed.input(self.planner, Input::Timer { id: 0 });
+        self.observe();
+        self.statuses.pop().expect("the planner reports its status")
     }
 
     /// Idle, or charging at the dock: no plan step running.
@@ -275,7 +210,7 @@ impl Lab {
     }
 
     fn truth(&self) -> (i32, f64, f64) {
-        let (f, p) = self.sim.world().ground_truth(R).unwrap();
+        let (f, p) = self.bed.world().world().ground_truth(R).unwrap();
         (f, p.x, p.y)
     }
 
@@ -426,10 +361,10 @@ fn low_battery_in_the_sim_sends_the_robot_to_charge() {
     assert!(lab.near(1, 1.0, 1.0), "at the dock: {:?}", lab.truth());
     assert!(lab.texts().iter().any(|t| t.ends_with("Going to charge")));
     let end = lab.now().plus_secs(3600.0);
-    while lab.now() < end && lab.sim.world().battery(R).unwrap().charge < 0.95 {
+    while lab.now() < end && lab.bed.world().world().battery(R).unwrap().charge < 0.95 {
         lab.step();
     }
-    assert!(lab.sim.world().battery(R).unwrap().charge >= 0.95);
+    assert!(lab.bed.world().world().battery(R).unwrap().charge >= 0.95);
     // The planner hears it with the next battery reading.
     let end = lab.now().plus_secs(10.0);
     while lab.now() < end && lab.plan_status().mode != PlanMode::Idle {
@@ -464,8 +399,7 @@ fn telepresence_in_the_sim_drives_for_its_user_only() {
             user: user.into(),
             command,
         };
-        lab.queue.push_back((keys::robot_teleop(R), encode(&req)));
-        lab.route();
+        lab.put(&keys::robot_teleop(R), &encode(&req));
     };
     let drive = umr_msgs::Teleop::Drive {
         twist: umr_msgs::Twist {
@@ -519,7 +453,7 @@ fn a_blocked_doorway_in_the_sim_ends_the_task_and_the_robot_goes_home() {
     let mut lab = lab();
     // A trolley in the only doorway between the two halves of floor 1 (the map has none).
     let cmd = br#"{"command":"place_obstacle","id":"trolley","floor":1,"shape":"disc","x":6.0,"y":3.1,"radius":0.5}"#;
-    lab.sim.on_query(keys::SIM_CONTROL, cmd).unwrap();
+    lab.sim().on_query(keys::SIM_CONTROL, cmd).unwrap();
     lab.book(
         7,
         TaskSpec::Transport {
@@ -548,8 +482,7 @@ fn an_abort_in_the_sim_stops_the_robot_and_sends_it_home() {
         booking_id: 8,
         reason: "cancelled by alice".into(),
     };
-    lab.queue.push_back((keys::robot_task(R), encode(&abort)));
-    lab.route();
+    lab.put(&keys::robot_task(R), &encode(&abort));
     match lab.run_to_end(8, 300.0) {
         TaskEvent::Failed { reason, .. } => assert_eq!(reason, FailureReason::Aborted),
         other => panic!("{other:?}"),

@@ -13,7 +13,7 @@ use umr_msgs::{NavState, NavTarget};
 use umr_sim::SimConfig;
 
 use crate::harness::{Ending, Trial};
-use crate::{NavConfig, Site};
+use umr_navigation::{NavConfig, Site};
 
 /// The default tour of floor 7: from the dock across the floor and back, through offices on
 /// every corridor, the kitchen, the lab and the café.
@@ -139,7 +139,7 @@ pub fn run(building: &Building, opts: &BenchOptions) -> Result<BenchReport, Benc
     cfg.localization.use_laser = opts.laser;
     let site = Arc::new(Site::build(
         b.clone(),
-        &crate::site::driving_planner(),
+        &umr_navigation::site::driving_planner(),
         &cfg,
     ));
     let mut sim_cfg = SimConfig {

@@ -6,12 +6,12 @@ use std::sync::Arc;
 
 use umr_map::{Building, PlannerConfig};
 use umr_msgs::{NavState, NavTarget, Pose, Twist};
-use umr_navigation::harness::{Delays, Ending, Trial};
 use umr_navigation::{NavConfig, SensorChoice, Site};
+use umr_navsim::harness::{Delays, Ending, Trial};
 use umr_sim::SimConfig;
 
 fn office_floor_7() -> Building {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../maps/office.toml");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/office.toml");
     let mut b = umr_map::load(path).expect("the default map loads");
     b.floors.retain(|f| f.level == 7);
     for e in &mut b.elevators {
@@ -824,7 +824,7 @@ fn odom_and_scan(
 #[test]
 fn a_goal_on_the_floor_the_robot_is_arriving_on_waits_for_it() {
     use umr_agent::Core;
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../maps/office.toml");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/office.toml");
     let b = umr_map::load(path).expect("the default map loads");
     let cfg = NavConfig::default();
     let s = site(&b, &cfg);

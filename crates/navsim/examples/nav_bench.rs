@@ -13,8 +13,8 @@ fn main() -> std::process::ExitCode {
             return std::process::ExitCode::FAILURE;
         }
     };
-    let opts = umr_navigation::bench::BenchOptions::default();
-    match umr_navigation::bench::run(&building, &opts) {
+    let opts = umr_navsim::bench::BenchOptions::default();
+    match umr_navsim::bench::run(&building, &opts) {
         Ok(r) => {
             println!(
                 "{}",

@@ -1,12 +1,13 @@
-//! Reading and writing the times users type and see: "HH:MM" on the sim clock's current day,
-//! RFC 3339 timestamps, and the 10-minute steps of the booking page's picker.
+//! Reading and writing the times users type and see — on the web site, in scenario files and
+//! reports: "HH:MM" on the sim clock's current day, RFC 3339 timestamps, and the 10-minute
+//! steps of the booking page's picker.
 //!
 //! [`SimTime`] is milliseconds since the Unix epoch (UTC) of the simulated world. People read
 //! and type times in the building's [`Zone`] (a fixed offset from UTC, the system config's
 //! `utc_offset_hours`): "18:40" is 18:40 there, on the day the sim clock is in now. The API
 //! writes RFC 3339 in UTC (`…Z`), which needs no zone to read.
 
-use umr_msgs::SimTime;
+use crate::SimTime;
 
 const MS_PER_DAY: i64 = 86_400_000;
 

@@ -6,6 +6,9 @@
 //! travel-time fit (`duration = intercept + distance / speed`, from the KBase's record of its
 //! navigation legs) turns the same lengths into that robot's table ([`TravelTable::calibrated`]);
 //! [`Calibration`] keeps one table per robot.
+//!
+//! The scheduling agent plans on these tables and the executing manager times each robot's
+//! departure by them: both depend on this crate, neither on the other.
 
 use std::collections::{BTreeMap, HashMap};
 

@@ -3,10 +3,10 @@
 
 use std::time::Duration;
 
-use umr_agent::runtime::{run, ClockMode};
 use umr_agent::{Core, Declarations, Input, Outputs, RequestId};
 use umr_bus::{Router, RouterConfig};
 use umr_msgs::{keys, ClockTick, SimTime};
+use umr_runtime::{run, ClockMode};
 
 /// Echoes `t/in` to `t/out`, answers `t/q`, asks `t/peer` when told, and reports a timer.
 struct Echo {

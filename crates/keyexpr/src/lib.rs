@@ -10,7 +10,10 @@
 //! expressions that mean the same set of keys are equal strings: `a/**/**` is `a/**`,
 //! `a/**/*` is `a/*/**`, `$*$*` is `$*` and a chunk that is only `$*` is `*`.
 //! [`KeyExpr::intersects`] and [`KeyExpr::includes`] agree with Zenoh 1.10 on the conformance
-//! file `shared/bus/keyexpr-cases.json` (see the tests).
+//! file `tests/data/keyexpr-cases.json` (see the tests).
+//!
+//! This crate is pure (no I/O): the bus routes by it, and so does the in-memory testbed of
+//! `umr-agent`, which must not link the bus.
 
 use std::fmt;
 use std::sync::Arc;

@@ -13,7 +13,8 @@ use umr_msgs::{
     RobotStatus, SimTime, TaskCommand, TaskEvent, TaskSpec, Twist, UiShow,
 };
 use umr_onboard_ui::OnboardUiConfig;
-use umr_robot_manager::ManagerConfig;
+use umr_robot_manager::{ManagerConfig, RobotManager};
+use umr_runtime::ClockMode;
 
 const R: &str = "cobot1";
 
@@ -65,15 +66,17 @@ async fn running_example_over_the_bus() {
         let mut rx = rx;
         let _ = rx.wait_for(|s| *s).await;
     };
-    let planner = tokio::spawn(umr_behavior_planner::run_agent(
-        PlannerConfig::new(R, "dock-1"),
-        site,
+    let planner = umr_behavior_planner::build_core(PlannerConfig::new(R, "dock-1"), site).unwrap();
+    let planner = tokio::spawn(umr_runtime::run(
+        planner,
         open(&addr).await,
+        ClockMode::FollowSim,
         stop(stop_rx.clone()),
     ));
-    let manager = tokio::spawn(umr_robot_manager::run_agent(
-        ManagerConfig::new(R),
+    let manager = tokio::spawn(umr_runtime::run(
+        RobotManager::new(ManagerConfig::new(R)),
         open(&addr).await,
+        ClockMode::FollowSim,
         stop(stop_rx.clone()),
     ));
     let ui = tokio::spawn(umr_onboard_ui::run_agent(

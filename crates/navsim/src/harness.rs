@@ -15,7 +15,7 @@ use umr_msgs::{
 };
 use umr_sim::{SimConfig, SimError, SimOutput, World};
 
-use crate::{NavConfig, NavCore, Site};
+use umr_navigation::{NavConfig, NavCore, Site};
 
 /// Scores of a run so far.
 #[derive(Debug, Clone, Default, PartialEq)]

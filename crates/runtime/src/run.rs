@@ -16,8 +16,8 @@ use tracing::{debug, error, info, warn};
 use umr_bus::{CongestionControl, Query, SampleKind, Session};
 use umr_msgs::{keys, ClockTick, SimTime};
 
-use crate::clock::{FollowedClock, Timers};
-use crate::{Core, Delivery, Input, Output, Outputs, QueryId, RequestId};
+use umr_agent::clock::{FollowedClock, Timers};
+use umr_agent::{Core, Delivery, Input, Output, Outputs, QueryId, RequestId};
 
 /// Where a core's time comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

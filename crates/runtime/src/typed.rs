@@ -11,9 +11,9 @@ use serde::Serialize;
 use tracing::warn;
 use umr_msgs::Validate;
 
-use crate::frame::{CongestionControl, SampleKind};
-use crate::keyexpr::{IntoKeyExpr, KeyExpr};
-use crate::session::{BusError, RecvError, Session, Subscriber};
+use umr_bus::{
+    BusError, CongestionControl, IntoKeyExpr, KeyExpr, RecvError, SampleKind, Session, Subscriber,
+};
 
 /// Publishes `msg` as JSON on `key`.
 pub async fn put_msg<T: Serialize>(

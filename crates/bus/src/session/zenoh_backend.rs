@@ -1,7 +1,8 @@
 //! The Zenoh backend (cargo feature `zenoh`): the session API of [`super`] on the `zenoh` crate.
 //!
-//! A session opened on a `zenoh:...` endpoint keeps the same [`Session`], [`Subscriber`],
-//! [`Queryable`], [`Replies`] and [`LivelinessToken`] types; underneath, each declaration is a
+//! A session opened on a `zenoh:...` endpoint keeps the same [`Session`](super::Session),
+//! [`Subscriber`](super::Subscriber), [`Queryable`](super::Queryable),
+//! [`Replies`](super::Replies) and [`LivelinessToken`](super::LivelinessToken) types; underneath, each declaration is a
 //! Zenoh declaration whose callback feeds the same bounded queues as the TCP backend's (so
 //! `capacity`, `dropped`, `recv_async` and `try_recv` behave alike). Dropping ours drops Zenoh's,
 //! which undeclares it. A get asks every matching queryable (`QueryTarget::All`) without
@@ -12,14 +13,25 @@
 //! multi-thread tokio runtime (it blocks in place when a session closes); opening on a
 //! current-thread runtime is refused with an error saying so.
 
-use std::sync::Weak;
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, Weak};
+use std::time::Duration;
 
+use bytes::Bytes;
+use tracing::{debug, warn};
 use zenoh::qos::CongestionControl as ZCongestion;
 use zenoh::query::{ConsolidationMode, QueryTarget};
 use zenoh::sample::SampleKind as ZKind;
 
-use super::*;
+use super::config::Config;
+use super::error::BusError;
+use super::queryable::Query;
+use super::sample::{Reply, ReplyError, Sample};
+use super::state::{lock, now_ns, Inner};
 use crate::endpoint::{ZenohEndpoints, ZenohMode};
+use crate::frame::{CongestionControl, SampleKind};
+use crate::keyexpr::KeyExpr;
+use crate::queue::{PushError, Queue};
 
 /// A Zenoh declaration held for as long as ours lives.
 pub(super) type Decl = Box<dyn Send>;
@@ -91,7 +103,7 @@ fn check_runtime() -> Result<(), BusError> {
     Ok(())
 }
 
-pub(super) async fn open(config: Config, ep: ZenohEndpoints) -> Result<Session, BusError> {
+pub(super) async fn open(config: Config, ep: ZenohEndpoints) -> Result<Arc<Inner>, BusError> {
     check_runtime()?;
     let zconfig = zenoh_config(&ep, &config.name, config.connect_timeout)?;
     let z = zenoh::open(zconfig).await.map_err(|e| BusError::Connect {
@@ -100,28 +112,15 @@ pub(super) async fn open(config: Config, ep: ZenohEndpoints) -> Result<Session, 
     })?;
     let zid = z.zid().to_le_bytes();
     let session_id = u64::from_le_bytes(zid[..8].try_into().expect("16-byte zid"));
-    let (tx, _) = watch::channel(false);
+    // Nothing is queued for sending on Zenoh: a one-frame outgoing queue.
     let inner = Arc::new(Inner {
-        out: Queue::new(1),
-        config,
-        state: Mutex::new(State::default()),
-        connected: tx,
-        is_connected: AtomicBool::new(false),
-        closed: AtomicBool::new(false),
-        next_id: AtomicU32::new(1),
-        session_id: AtomicU64::new(session_id),
-        dropped_disconnected: AtomicU64::new(0),
-        runtime: Mutex::new(None),
-        writer: Mutex::new(None),
         zenoh: Some(z),
+        ..Inner::new(config, 1, session_id)
     });
     update_connected(&inner, ep.mode).await;
     let monitor = tokio::spawn(monitor(Arc::downgrade(&inner), ep.mode));
     *lock(&inner.runtime) = Some(monitor);
-    Ok(Session {
-        _owner: Arc::new(Owner(inner.clone())),
-        inner,
-    })
+    Ok(inner)
 }
 
 /// Connected = a router (or, for a peer, another peer) is reachable; a router always is.

@@ -180,6 +180,24 @@ mod tag {
     pub const REPLY: u8 = 0x32;
     pub const FINAL: u8 = 0x33;
     pub const LIVELINESS: u8 = 0x40;
+
+    /// The name of the message a tag starts, for logs and errors; `None` for an unknown tag.
+    pub fn name(tag: u8) -> Option<&'static str> {
+        Some(match tag {
+            HELLO => "hello",
+            WELCOME => "welcome",
+            REFUSE => "refuse",
+            DECLARE => "declare",
+            UNDECLARE => "undeclare",
+            DATA => "data",
+            GET => "get",
+            QUERY => "query",
+            REPLY => "reply",
+            FINAL => "final",
+            LIVELINESS => "liveliness",
+            _ => return None,
+        })
+    }
 }
 
 const FLAG_DELETE: u8 = 1;
@@ -189,18 +207,23 @@ const FLAG_EXPRESS: u8 = 4;
 impl Message {
     /// The message's name, for logs and errors.
     pub fn name(&self) -> &'static str {
+        tag::name(self.tag()).expect("every message's tag has a name")
+    }
+
+    /// The tag its body starts with.
+    fn tag(&self) -> u8 {
         match self {
-            Message::Hello { .. } => "hello",
-            Message::Welcome { .. } => "welcome",
-            Message::Refuse { .. } => "refuse",
-            Message::Declare { .. } => "declare",
-            Message::Undeclare { .. } => "undeclare",
-            Message::Data(_) => "data",
-            Message::Get { .. } => "get",
-            Message::Query { .. } => "query",
-            Message::Reply { .. } => "reply",
-            Message::Final { .. } => "final",
-            Message::Liveliness { .. } => "liveliness",
+            Message::Hello { .. } => tag::HELLO,
+            Message::Welcome { .. } => tag::WELCOME,
+            Message::Refuse { .. } => tag::REFUSE,
+            Message::Declare { .. } => tag::DECLARE,
+            Message::Undeclare { .. } => tag::UNDECLARE,
+            Message::Data(_) => tag::DATA,
+            Message::Get { .. } => tag::GET,
+            Message::Query { .. } => tag::QUERY,
+            Message::Reply { .. } => tag::REPLY,
+            Message::Final { .. } => tag::FINAL,
+            Message::Liveliness { .. } => tag::LIVELINESS,
         }
     }
 
@@ -244,11 +267,12 @@ impl Message {
         }
     }
 
+    /// The body: the tag, then the message's fields in order.
     fn encode_body(&self, out: &mut BytesMut) -> Result<(), FrameError> {
         let name = self.name();
+        out.put_u8(self.tag());
         match self {
             Message::Hello { version, name: n } => {
-                out.put_u8(tag::HELLO);
                 out.put_slice(MAGIC);
                 out.put_u16_le(*version);
                 put_str(out, name, "name", n)?;
@@ -257,32 +281,26 @@ impl Message {
                 version,
                 session_id,
             } => {
-                out.put_u8(tag::WELCOME);
                 out.put_u16_le(*version);
                 out.put_u64_le(*session_id);
             }
-            Message::Refuse { reason } => {
-                out.put_u8(tag::REFUSE);
-                put_str(out, name, "reason", reason)?;
-            }
+            Message::Refuse { reason } => put_str(out, name, "reason", reason)?,
             Message::Declare {
                 kind,
                 id,
                 key,
                 history,
             } => {
-                out.put_u8(tag::DECLARE);
                 out.put_u8(kind.code());
                 out.put_u32_le(*id);
                 out.put_u8(*history as u8);
                 put_str(out, name, "key", key)?;
             }
             Message::Undeclare { kind, id } => {
-                out.put_u8(tag::UNDECLARE);
                 out.put_u8(kind.code());
                 out.put_u32_le(*id);
             }
-            Message::Data(d) => put_data_body(out, &DataRef::of(d))?,
+            Message::Data(d) => put_data_fields(out, &DataRef::of(d))?,
             Message::Get {
                 qid,
                 liveliness,
@@ -291,13 +309,10 @@ impl Message {
                 parameters,
                 payload,
             } => {
-                out.put_u8(tag::GET);
                 out.put_u32_le(*qid);
                 out.put_u8(*liveliness as u8);
                 out.put_u32_le(*timeout_ms);
-                put_str(out, name, "key", key)?;
-                put_str(out, name, "parameters", parameters)?;
-                put_opt_payload(out, payload);
+                put_selector(out, name, key, parameters, payload)?;
             }
             Message::Query {
                 rqid,
@@ -306,12 +321,9 @@ impl Message {
                 parameters,
                 payload,
             } => {
-                out.put_u8(tag::QUERY);
                 out.put_u64_le(*rqid);
                 out.put_u32_le(*queryable);
-                put_str(out, name, "key", key)?;
-                put_str(out, name, "parameters", parameters)?;
-                put_opt_payload(out, payload);
+                put_selector(out, name, key, parameters, payload)?;
             }
             Message::Reply {
                 qid,
@@ -319,18 +331,13 @@ impl Message {
                 key,
                 payload,
             } => {
-                out.put_u8(tag::REPLY);
                 out.put_u64_le(*qid);
                 out.put_u8(*ok as u8);
                 put_str(out, name, "key", key)?;
                 out.put_slice(payload);
             }
-            Message::Final { qid } => {
-                out.put_u8(tag::FINAL);
-                out.put_u64_le(*qid);
-            }
+            Message::Final { qid } => out.put_u64_le(*qid),
             Message::Liveliness { sub, alive, key } => {
-                out.put_u8(tag::LIVELINESS);
                 out.put_u32_le(*sub);
                 out.put_u8(*alive as u8);
                 put_str(out, name, "key", key)?;
@@ -344,110 +351,109 @@ impl Message {
         let Some(&t) = body.first() else {
             return Err(FrameError::Empty);
         };
-        let name = match t {
-            tag::HELLO => "hello",
-            tag::WELCOME => "welcome",
-            tag::REFUSE => "refuse",
-            tag::DECLARE => "declare",
-            tag::UNDECLARE => "undeclare",
-            tag::DATA => "data",
-            tag::GET => "get",
-            tag::QUERY => "query",
-            tag::REPLY => "reply",
-            tag::FINAL => "final",
-            tag::LIVELINESS => "liveliness",
-            _ => return Err(FrameError::UnknownTag { tag: t }),
-        };
+        let name = tag::name(t).ok_or(FrameError::UnknownTag { tag: t })?;
         let mut r = Reader {
             body,
             pos: 1,
             message: name,
         };
-        let msg = match t {
-            tag::HELLO => {
-                if r.bytes("magic", 4)? != MAGIC {
-                    return Err(FrameError::BadMagic);
-                }
-                Message::Hello {
-                    version: r.u16("version")?,
-                    name: r.string("name")?,
-                }
-            }
-            tag::WELCOME => Message::Welcome {
-                version: r.u16("version")?,
-                session_id: r.u64("session_id")?,
-            },
-            tag::REFUSE => Message::Refuse {
-                reason: r.string("reason")?,
-            },
-            tag::DECLARE => Message::Declare {
-                kind: DeclKind::from_code(name, r.u8("kind")?)?,
-                id: r.u32("id")?,
-                history: r.bool("history")?,
-                key: r.string("key")?,
-            },
-            tag::UNDECLARE => Message::Undeclare {
-                kind: DeclKind::from_code(name, r.u8("kind")?)?,
-                id: r.u32("id")?,
-            },
-            tag::DATA => {
-                let flags = r.u8("flags")?;
-                if flags & !(FLAG_DELETE | FLAG_BLOCK | FLAG_EXPRESS) != 0 {
-                    return Err(FrameError::BadValue {
-                        message: name,
-                        field: "flags",
-                        value: flags as u64,
-                    });
-                }
-                Message::Data(Data {
-                    kind: if flags & FLAG_DELETE != 0 {
-                        SampleKind::Delete
-                    } else {
-                        SampleKind::Put
-                    },
-                    congestion: if flags & FLAG_BLOCK != 0 {
-                        CongestionControl::Block
-                    } else {
-                        CongestionControl::Drop
-                    },
-                    express: flags & FLAG_EXPRESS != 0,
-                    timestamp_ns: r.u64("timestamp")?,
-                    key: r.string("key")?,
-                    payload: r.rest(),
-                })
-            }
-            tag::GET => Message::Get {
-                qid: r.u32("qid")?,
-                liveliness: r.bool("liveliness")?,
-                timeout_ms: r.u32("timeout_ms")?,
-                key: r.string("key")?,
-                parameters: r.string("parameters")?,
-                payload: r.opt_payload()?,
-            },
-            tag::QUERY => Message::Query {
-                rqid: r.u64("rqid")?,
-                queryable: r.u32("queryable")?,
-                key: r.string("key")?,
-                parameters: r.string("parameters")?,
-                payload: r.opt_payload()?,
-            },
-            tag::REPLY => Message::Reply {
-                qid: r.u64("qid")?,
-                ok: r.bool("ok")?,
-                key: r.string("key")?,
-                payload: r.rest(),
-            },
-            tag::FINAL => Message::Final { qid: r.u64("qid")? },
-            tag::LIVELINESS => Message::Liveliness {
-                sub: r.u32("sub")?,
-                alive: r.bool("alive")?,
-                key: r.string("key")?,
-            },
-            _ => unreachable!("tags were checked above"),
-        };
+        let msg = read_fields(t, &mut r)?;
         r.finish()?;
         Ok(msg)
     }
+}
+
+/// The fields of the message tagged `t` (a known tag), in the order they were written.
+fn read_fields(t: u8, r: &mut Reader<'_>) -> Result<Message, FrameError> {
+    Ok(match t {
+        tag::HELLO => read_hello(r)?,
+        tag::WELCOME => Message::Welcome {
+            version: r.u16("version")?,
+            session_id: r.u64("session_id")?,
+        },
+        tag::REFUSE => Message::Refuse {
+            reason: r.string("reason")?,
+        },
+        tag::DECLARE => Message::Declare {
+            kind: DeclKind::from_code(r.message, r.u8("kind")?)?,
+            id: r.u32("id")?,
+            history: r.bool("history")?,
+            key: r.string("key")?,
+        },
+        tag::UNDECLARE => Message::Undeclare {
+            kind: DeclKind::from_code(r.message, r.u8("kind")?)?,
+            id: r.u32("id")?,
+        },
+        tag::DATA => Message::Data(read_data(r)?),
+        tag::GET => Message::Get {
+            qid: r.u32("qid")?,
+            liveliness: r.bool("liveliness")?,
+            timeout_ms: r.u32("timeout_ms")?,
+            key: r.string("key")?,
+            parameters: r.string("parameters")?,
+            payload: r.opt_payload()?,
+        },
+        tag::QUERY => Message::Query {
+            rqid: r.u64("rqid")?,
+            queryable: r.u32("queryable")?,
+            key: r.string("key")?,
+            parameters: r.string("parameters")?,
+            payload: r.opt_payload()?,
+        },
+        tag::REPLY => Message::Reply {
+            qid: r.u64("qid")?,
+            ok: r.bool("ok")?,
+            key: r.string("key")?,
+            payload: r.rest(),
+        },
+        tag::FINAL => Message::Final { qid: r.u64("qid")? },
+        tag::LIVELINESS => Message::Liveliness {
+            sub: r.u32("sub")?,
+            alive: r.bool("alive")?,
+            key: r.string("key")?,
+        },
+        _ => unreachable!("parse checked the tag"),
+    })
+}
+
+/// A hello: the magic first (anything else is not our protocol), then version and name.
+fn read_hello(r: &mut Reader<'_>) -> Result<Message, FrameError> {
+    if r.bytes("magic", 4)? != MAGIC {
+        return Err(FrameError::BadMagic);
+    }
+    Ok(Message::Hello {
+        version: r.u16("version")?,
+        name: r.string("name")?,
+    })
+}
+
+/// A data message: flags (kind, congestion, express; unknown bits refused), timestamp, key,
+/// and the payload to the end of the frame.
+fn read_data(r: &mut Reader<'_>) -> Result<Data, FrameError> {
+    let flags = r.u8("flags")?;
+    if flags & !(FLAG_DELETE | FLAG_BLOCK | FLAG_EXPRESS) != 0 {
+        return Err(FrameError::BadValue {
+            message: r.message,
+            field: "flags",
+            value: flags as u64,
+        });
+    }
+    Ok(Data {
+        kind: if flags & FLAG_DELETE != 0 {
+            SampleKind::Delete
+        } else {
+            SampleKind::Put
+        },
+        congestion: if flags & FLAG_BLOCK != 0 {
+            CongestionControl::Block
+        } else {
+            CongestionControl::Drop
+        },
+        express: flags & FLAG_EXPRESS != 0,
+        timestamp_ns: r.u64("timestamp")?,
+        key: r.string("key")?,
+        payload: r.rest(),
+    })
 }
 
 /// A data message by reference: what a publisher encodes without building a [`Data`].
@@ -478,7 +484,8 @@ impl<'a> DataRef<'a> {
         let mut out =
             BytesMut::with_capacity(PREFIX_LEN + 12 + self.key.len() + self.payload.len());
         out.put_u32_le(0);
-        put_data_body(&mut out, self)?;
+        out.put_u8(tag::DATA);
+        put_data_fields(&mut out, self)?;
         let len = out.len() - PREFIX_LEN;
         if len > max_frame {
             return Err(FrameError::TooLarge {
@@ -491,8 +498,8 @@ impl<'a> DataRef<'a> {
     }
 }
 
-fn put_data_body(out: &mut BytesMut, d: &DataRef<'_>) -> Result<(), FrameError> {
-    out.put_u8(tag::DATA);
+/// A data message's fields (after its tag).
+fn put_data_fields(out: &mut BytesMut, d: &DataRef<'_>) -> Result<(), FrameError> {
     let mut flags = 0;
     if d.kind == SampleKind::Delete {
         flags |= FLAG_DELETE;
@@ -524,6 +531,21 @@ fn put_str(
     })?;
     out.put_u16_le(len);
     out.put_slice(s.as_bytes());
+    Ok(())
+}
+
+/// What a get or a query asks: key expression, parameters, and the optional payload to the
+/// end of the frame.
+fn put_selector(
+    out: &mut BytesMut,
+    message: &'static str,
+    key: &str,
+    parameters: &str,
+    payload: &Option<Bytes>,
+) -> Result<(), FrameError> {
+    put_str(out, message, "key", key)?;
+    put_str(out, message, "parameters", parameters)?;
+    put_opt_payload(out, payload);
     Ok(())
 }
 

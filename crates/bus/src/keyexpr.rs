@@ -10,7 +10,7 @@
 //! expressions that mean the same set of keys are equal strings: `a/**/**` is `a/**`,
 //! `a/**/*` is `a/*/**`, `$*$*` is `$*` and a chunk that is only `$*` is `*`.
 //! [`KeyExpr::intersects`] and [`KeyExpr::includes`] agree with Zenoh 1.10 on the conformance
-//! file `shared/bus/keyexpr-cases.json` (see the tests).
+//! file `crates/bus/tests/data/keyexpr-cases.json` (see `tests/keyexpr_conformance.rs`).
 
 use std::fmt;
 use std::sync::Arc;

@@ -1,17 +1,18 @@
-//! Key-expression matching against Zenoh 1.10's own answers (`shared/bus/keyexpr-cases.json`,
-//! laid beside the repository clone), plus property tests.
+//! Key-expression matching against Zenoh 1.10's own answers (`tests/data/keyexpr-cases.json`,
+//! kept in the repository), plus property tests.
 
 use proptest::prelude::*;
 use serde_json::Value;
 use umr_bus::KeyExpr;
 
 fn cases() -> Value {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/bus/keyexpr-cases.json");
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/keyexpr-cases.json");
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
         panic!(
-            "the key-expression conformance file {} is missing ({e}): the tests expect the \
-             shared/ folder beside the repository clone",
+            "cannot read the key-expression conformance file {} ({e}): it is part of the \
+             repository (crates/bus/tests/data/keyexpr-cases.json, Zenoh 1.10's answers); \
+             restore it from git",
             path.display()
         )
     });

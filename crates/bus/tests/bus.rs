@@ -500,49 +500,38 @@ async fn child_holds_a_token() {
     tokio::time::sleep(Duration::from_secs(120)).await;
 }
 
-#[tokio::test]
-async fn sessions_reconnect_and_redeclare_after_the_router_restarts() {
-    let r = router().await;
-    let addr = r.local_addr();
-    let sub_side = session(&r, "sub").await;
-    let pub_side = session(&r, "pub").await;
-    let watcher = session(&r, "watcher").await;
-    let sub = sub_side.declare_subscriber("re/**").await.unwrap();
-    let qbl = sub_side.declare_queryable("re/q").await.unwrap();
-    let _token = sub_side
-        .liveliness()
-        .declare_token("re/alive")
-        .await
-        .unwrap();
-    let _answer = tokio::spawn(async move {
+/// What the reconnect tests declare on the subscribing side: a subscriber on `re/**`, a
+/// queryable on `re/q` that answers "answer" (with the task answering it) and a token
+/// `re/alive`.
+async fn declare_for_reconnect(
+    s: &Session,
+) -> (
+    umr_bus::Subscriber,
+    umr_bus::LivelinessToken,
+    tokio::task::JoinHandle<()>,
+) {
+    let sub = s.declare_subscriber("re/**").await.unwrap();
+    let qbl = s.declare_queryable("re/q").await.unwrap();
+    let token = s.liveliness().declare_token("re/alive").await.unwrap();
+    let answer = tokio::spawn(async move {
         while let Ok(q) = qbl.recv_async().await {
             q.reply("re/q", "answer").await.unwrap();
         }
     });
-    until_routed(&pub_side, "re/x", &sub).await;
+    (sub, token, answer)
+}
 
-    r.shutdown().await;
+async fn until_disconnected(a: &Session, b: &Session) {
     within("the sessions to notice", async {
-        while sub_side.is_connected() || pub_side.is_connected() {
+        while a.is_connected() || b.is_connected() {
             tokio::time::sleep(Duration::from_millis(10)).await;
         }
     })
     .await;
-    // A put while the router is down is discarded and counted, not an error.
-    pub_side.put("re/x", "lost").await.unwrap();
-    assert!(pub_side.dropped_while_disconnected() >= 1);
+}
 
-    let _r2 = Router::bind(&addr.to_string(), RouterConfig::default())
-        .await
-        .expect("rebind the same port")
-        .spawn()
-        .unwrap();
-    assert!(sub_side.wait_connected(WAIT).await);
-    assert!(pub_side.wait_connected(WAIT).await);
-    assert!(watcher.wait_connected(WAIT).await);
-    // The subscription came back without the application doing anything.
-    until_routed(&pub_side, "re/x", &sub).await;
-    // So did the queryable and the token.
+/// After a reconnect: `declare_for_reconnect`'s queryable answers again and its token is seen.
+async fn assert_redeclared(watcher: &Session) {
     let answered = within("the queryable after reconnect", async {
         loop {
             let replies = watcher
@@ -569,6 +558,36 @@ async fn sessions_reconnect_and_redeclare_after_the_router_restarts() {
     })
     .await;
     assert_eq!(alive.result().unwrap().key_expr().as_str(), "re/alive");
+}
+
+#[tokio::test]
+async fn sessions_reconnect_and_redeclare_after_the_router_restarts() {
+    let r = router().await;
+    let addr = r.local_addr();
+    let sub_side = session(&r, "sub").await;
+    let pub_side = session(&r, "pub").await;
+    let watcher = session(&r, "watcher").await;
+    let (sub, _token, _answer) = declare_for_reconnect(&sub_side).await;
+    until_routed(&pub_side, "re/x", &sub).await;
+
+    r.shutdown().await;
+    until_disconnected(&sub_side, &pub_side).await;
+    // A put while the router is down is discarded and counted, not an error.
+    pub_side.put("re/x", "lost").await.unwrap();
+    assert!(pub_side.dropped_while_disconnected() >= 1);
+
+    let _r2 = Router::bind(&addr.to_string(), RouterConfig::default())
+        .await
+        .expect("rebind the same port")
+        .spawn()
+        .unwrap();
+    assert!(sub_side.wait_connected(WAIT).await);
+    assert!(pub_side.wait_connected(WAIT).await);
+    assert!(watcher.wait_connected(WAIT).await);
+    // The subscription came back without the application doing anything.
+    until_routed(&pub_side, "re/x", &sub).await;
+    // So did the queryable and the token.
+    assert_redeclared(&watcher).await;
 }
 
 async fn drop_policy_keeps_the_newest_for_a_slow_subscriber_and_counts_the_rest(r: Net) {
@@ -1024,28 +1043,12 @@ async fn zenoh_reconnect() {
     let sub_side = open_named("sub").await.unwrap();
     let pub_side = open_named("pub").await.unwrap();
     let watcher = open_named("watcher").await.unwrap();
-    let sub = sub_side.declare_subscriber("re/**").await.unwrap();
-    let qbl = sub_side.declare_queryable("re/q").await.unwrap();
-    let _token = sub_side
-        .liveliness()
-        .declare_token("re/alive")
-        .await
-        .unwrap();
-    let _answer = tokio::spawn(async move {
-        while let Ok(q) = qbl.recv_async().await {
-            q.reply("re/q", "answer").await.unwrap();
-        }
-    });
+    let (sub, _token, _answer) = declare_for_reconnect(&sub_side).await;
     assert!(sub_side.wait_connected(WAIT).await);
     until_routed(&pub_side, "re/x", &sub).await;
 
     router.close().await;
-    within("the sessions to notice", async {
-        while sub_side.is_connected() || pub_side.is_connected() {
-            tokio::time::sleep(Duration::from_millis(10)).await;
-        }
-    })
-    .await;
+    until_disconnected(&sub_side, &pub_side).await;
     // A put while the router is down is not an error.
     pub_side.put("re/x", "lost").await.unwrap();
 
@@ -1062,32 +1065,7 @@ async fn zenoh_reconnect() {
     assert!(pub_side.wait_connected(WAIT).await);
     assert!(watcher.wait_connected(WAIT).await);
     until_routed(&pub_side, "re/x", &sub).await;
-    let answered = within("the queryable after reconnect", async {
-        loop {
-            let replies = watcher
-                .get("re/q")
-                .timeout(Duration::from_secs(2))
-                .await
-                .unwrap();
-            if let Ok(r) = replies.recv_async().await {
-                break r;
-            }
-            tokio::time::sleep(Duration::from_millis(20)).await;
-        }
-    })
-    .await;
-    assert_eq!(answered.result().unwrap().payload().as_ref(), b"answer");
-    let alive = within("the token after reconnect", async {
-        loop {
-            let replies = watcher.liveliness().get("re/**").await.unwrap();
-            if let Ok(r) = replies.recv_async().await {
-                break r;
-            }
-            tokio::time::sleep(Duration::from_millis(20)).await;
-        }
-    })
-    .await;
-    assert_eq!(alive.result().unwrap().key_expr().as_str(), "re/alive");
+    assert_redeclared(&watcher).await;
 }
 
 /// What `umr bus pub --wait-subscribers` reads: our router's count, or Zenoh's admin space.

@@ -77,15 +77,8 @@ pub(super) struct Tables {
 impl Tables {
     /// Sessions with at least one subscriber matching `key`.
     pub(super) fn subscribers_of(&self, key: &KeyExpr) -> Vec<Arc<Peer>> {
-        let mut ids: Vec<u64> = self
-            .subs
+        sessions_matching(&self.subs, key)
             .iter()
-            .filter(|(_, ke)| ke.intersects(key))
-            .map(|((peer, _), _)| *peer)
-            .collect();
-        ids.sort_unstable();
-        ids.dedup();
-        ids.iter()
             .filter_map(|id| self.peers.get(id).cloned())
             .collect()
     }
@@ -95,14 +88,7 @@ impl Tables {
     }
 
     fn notify_liveliness(&self, key: &KeyExpr, alive: bool) {
-        let mut ids: Vec<u64> = self
-            .live_subs
-            .iter()
-            .filter(|(_, ke)| ke.intersects(key))
-            .map(|((peer, _), _)| *peer)
-            .collect();
-        ids.sort_unstable();
-        ids.dedup();
+        let ids = sessions_matching(&self.live_subs, key);
         let msg = Message::Liveliness {
             sub: 0,
             alive,
@@ -211,4 +197,16 @@ impl Tables {
             s.rate_mhz.store((rate * 1000.0) as u64, Ordering::Relaxed);
         }
     }
+}
+
+/// The sessions (each once, in id order) with a declaration in `table` matching `key`.
+fn sessions_matching(table: &HashMap<(u64, u32), KeyExpr>, key: &KeyExpr) -> Vec<u64> {
+    let mut ids: Vec<u64> = table
+        .iter()
+        .filter(|(_, ke)| ke.intersects(key))
+        .map(|((peer, _), _)| *peer)
+        .collect();
+    ids.sort_unstable();
+    ids.dedup();
+    ids
 }

@@ -33,7 +33,9 @@ impl Declaration {
     ) -> Declaration {
         let mut st = lock(&inner.state);
         record(&mut st);
-        inner.send_control(&Inner::declare_msg(id, kind, &key, history));
+        inner
+            .link
+            .send_control(&Inner::declare_msg(id, kind, &key, history));
         drop(st);
         Declaration {
             inner: inner.clone(),

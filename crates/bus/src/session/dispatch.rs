@@ -8,7 +8,7 @@ use bytes::Bytes;
 use tokio::net::tcp::OwnedReadHalf;
 use tracing::warn;
 
-use super::queryable::Query;
+use super::query::Query;
 use super::sample::{Reply, ReplyError, Sample};
 use super::state::{lock, now_ns, Inner};
 use crate::connection::{ConnectionError, FrameReader};
@@ -177,11 +177,11 @@ async fn on_query(
         .map(|e| e.queue.clone());
     let Ok(key) = KeyExpr::new(&key) else {
         warn!("query with a bad key `{key}` ignored");
-        inner.send_control(&Message::Final { qid: rqid });
+        inner.link.send_control(&Message::Final { qid: rqid });
         return;
     };
     let query = Query {
-        inner: inner.clone(),
+        link: inner.link.clone(),
         rqid,
         key,
         parameters,

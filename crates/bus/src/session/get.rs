@@ -61,9 +61,9 @@ impl GetRequest {
         };
         let frame = msg.to_frame(inner.config.max_frame)?;
         let mut st = lock(&inner.state);
-        if inner.is_connected.load(Ordering::Acquire) {
+        if inner.link.is_connected.load(Ordering::Acquire) {
             st.gets.insert(qid, queue.clone());
-            inner.out.push_force(Outgoing {
+            inner.link.out.push_force(Outgoing {
                 frame,
                 express: true,
             });

@@ -69,7 +69,7 @@ impl Session {
 
     /// Whether the session is connected to a router right now.
     pub fn is_connected(&self) -> bool {
-        self.inner.is_connected.load(Ordering::Acquire)
+        self.inner.link.is_connected.load(Ordering::Acquire)
     }
 
     /// Waits until connected (with declarations re-sent); false on timeout or close.
@@ -91,7 +91,7 @@ impl Session {
 
     /// Puts dropped (oldest first) because the outgoing queue was full.
     pub fn dropped_outgoing(&self) -> u64 {
-        self.inner.out.dropped()
+        self.inner.link.out.dropped()
     }
 
     /// Sends what is queued (waiting at most two seconds), then closes the session.
@@ -106,7 +106,7 @@ impl Session {
             return;
         }
         self.inner.closed.store(true, Ordering::Release);
-        self.inner.out.close();
+        self.inner.link.out.close();
         let writer = lock(&self.inner.writer).take();
         if let Some(mut w) = writer {
             if tokio::time::timeout(Duration::from_secs(2), &mut w)

@@ -17,10 +17,11 @@
 //!
 //! One module per idea, as mini-redis has one per command: `handle` is the [`Session`]
 //! itself; `config` and `error` what it is opened with and fails with; `state` what its
-//! tasks share; `tcp` the connection to our router and `dispatch` what arrives on it;
-//! `builder` the mechanism every awaited builder shares and `declaration` what every
-//! declaration shares; `sample` what is received; then one module per kind: `publisher`
-//! (put, delete, publishers), `subscriber`, `queryable`, `get` and `liveliness`.
+//! tasks share and `link` its sending side; `tcp` the connection to our router and `dispatch`
+//! what arrives on it; `builder` the mechanism every awaited builder shares and `declaration`
+//! what every declaration shares; `sample` what is received; then one module per kind:
+//! `publisher` (put, delete, publishers), `subscriber`, `queryable` (and `query`, what it
+//! receives), `get` and `liveliness`.
 
 mod builder;
 mod config;
@@ -29,8 +30,10 @@ mod dispatch;
 mod error;
 mod get;
 mod handle;
+mod link;
 mod liveliness;
 mod publisher;
+mod query;
 mod queryable;
 mod sample;
 mod state;
@@ -45,7 +48,8 @@ pub use get::{GetBuilder, Replies};
 pub use handle::{open, Session};
 pub use liveliness::{Liveliness, LivelinessToken, TokenBuilder};
 pub use publisher::{Publisher, PublisherBuilder, PutBuilder};
-pub use queryable::{Query, Queryable, QueryableBuilder};
+pub use query::Query;
+pub use queryable::{Queryable, QueryableBuilder};
 pub use sample::{Reply, ReplyError, Sample};
 pub use subscriber::{Subscriber, SubscriberBuilder};
 #[cfg(feature = "zenoh")]

@@ -162,7 +162,7 @@ impl Session {
             payload,
         }
         .to_frame(inner.config.max_frame)?;
-        if !inner.is_connected.load(Ordering::Acquire) {
+        if !inner.link.is_connected.load(Ordering::Acquire) {
             inner.dropped_disconnected.fetch_add(1, Ordering::Relaxed);
             return Ok(());
         }
@@ -172,10 +172,10 @@ impl Session {
         };
         match qos.congestion {
             CongestionControl::Drop => {
-                inner.out.push_drop(item);
+                inner.link.out.push_drop(item);
             }
             CongestionControl::Block => {
-                if inner.out.push_block(item, None).await.is_err() {
+                if inner.link.out.push_block(item, None).await.is_err() {
                     return Err(BusError::Closed);
                 }
             }

@@ -1,18 +1,14 @@
-//! Queries in: queryables, each a bounded queue of the [`Query`]s its key expression matches,
-//! and the query itself, answered by any number of replies and ended when dropped.
+//! Queries in: queryables, each a bounded queue of the [`Query`]s its key expression matches.
 
-use std::sync::atomic::Ordering;
 use std::sync::Arc;
-
-use bytes::Bytes;
 
 use super::builder::{Builder, Request};
 use super::declaration::Declaration;
 use super::error::{BusError, RecvError};
 use super::handle::Session;
-use super::state::{Entry, Inner};
-use crate::connection::Outgoing;
-use crate::frame::{DeclKind, Message};
+use super::query::Query;
+use super::state::Entry;
+use crate::frame::DeclKind;
 use crate::keyexpr::{IntoKeyExpr, KeyExpr};
 use crate::queue::Queue;
 
@@ -72,90 +68,5 @@ impl Queryable {
     }
     pub fn try_recv(&self) -> Option<Query> {
         self.queue.try_pop()
-    }
-}
-
-/// A query to answer. Reply any number of times; dropping it tells the querier this
-/// queryable is done.
-pub struct Query {
-    pub(super) inner: Arc<Inner>,
-    pub(super) rqid: u64,
-    pub(super) key: KeyExpr,
-    pub(super) parameters: String,
-    pub(super) payload: Option<Bytes>,
-    /// The Zenoh query, when this is the Zenoh backend (dropping it sends the final).
-    #[cfg(feature = "zenoh")]
-    pub(super) zquery: Option<zenoh::query::Query>,
-}
-
-impl Query {
-    pub fn key_expr(&self) -> &KeyExpr {
-        &self.key
-    }
-    pub fn parameters(&self) -> &str {
-        &self.parameters
-    }
-    pub fn payload(&self) -> Option<&Bytes> {
-        self.payload.as_ref()
-    }
-
-    /// Replies with a sample on `key` (which must intersect the query's key expression).
-    pub async fn reply(
-        &self,
-        key: impl IntoKeyExpr,
-        payload: impl Into<Bytes>,
-    ) -> Result<(), BusError> {
-        let key = key.into_key_expr()?;
-        if !key.intersects(&self.key) {
-            return Err(BusError::ReplyKey {
-                key: key.to_string(),
-                query: self.key.to_string(),
-            });
-        }
-        self.send_reply(true, key.to_string(), payload.into()).await
-    }
-
-    /// Replies with an error.
-    pub async fn reply_err(&self, payload: impl Into<Bytes>) -> Result<(), BusError> {
-        self.send_reply(false, self.key.to_string(), payload.into())
-            .await
-    }
-
-    async fn send_reply(&self, ok: bool, key: String, payload: Bytes) -> Result<(), BusError> {
-        #[cfg(feature = "zenoh")]
-        if let Some(q) = &self.zquery {
-            return zenoh_backend::reply(q, ok, &key, payload).await;
-        }
-        let msg = Message::Reply {
-            qid: self.rqid,
-            ok,
-            key,
-            payload,
-        };
-        let frame = msg.to_frame(self.inner.config.max_frame)?;
-        if !self.inner.is_connected.load(Ordering::Acquire) {
-            return Ok(());
-        }
-        self.inner
-            .out
-            .push_block(
-                Outgoing {
-                    frame,
-                    express: true,
-                },
-                None,
-            )
-            .await
-            .map_err(|_| BusError::Closed)
-    }
-}
-
-impl Drop for Query {
-    fn drop(&mut self) {
-        #[cfg(feature = "zenoh")]
-        if self.zquery.is_some() {
-            return;
-        }
-        self.inner.send_control(&Message::Final { qid: self.rqid });
     }
 }

@@ -1,5 +1,10 @@
-//! What a session's handles and tasks share: the tables of its declarations and pending gets,
-//! its outgoing queue and its connection status (as mini-redis's `db.rs` is its server's).
+//! What a session's handles and tasks share (as mini-redis's `db.rs` is its server's): the
+//! tables of its declarations and pending gets, its sending side (`link`), whether it is
+//! connected or closed, and its tasks.
+//!
+//! The tables hold the queues of queries for each queryable, so a query must not hold this
+//! state: it holds only the link it replies through, which keeps the modules' uses one way
+//! (`state` uses `query`, `query` uses `link`).
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
@@ -8,12 +13,11 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
-use tracing::warn;
 
 use super::config::Config;
-use super::queryable::Query;
+use super::link::Link;
+use super::query::Query;
 use super::sample::{Reply, Sample};
-use crate::connection::Outgoing;
 use crate::frame::{DeclKind, Message};
 use crate::keyexpr::KeyExpr;
 use crate::queue::Queue;
@@ -58,10 +62,10 @@ impl State {
 
 pub(super) struct Inner {
     pub(super) config: Config,
-    pub(super) out: Queue<Outgoing>,
+    /// The sending side, shared with the queries being answered.
+    pub(super) link: Arc<Link>,
     pub(super) state: Mutex<State>,
     pub(super) connected: watch::Sender<bool>,
-    pub(super) is_connected: AtomicBool,
     pub(super) closed: AtomicBool,
     pub(super) next_id: AtomicU32,
     pub(super) session_id: AtomicU64,
@@ -89,11 +93,10 @@ impl Inner {
     pub(super) fn new(config: Config, out_capacity: usize, session_id: u64) -> Inner {
         let (connected, _) = watch::channel(false);
         Inner {
-            out: Queue::new(out_capacity),
+            link: Arc::new(Link::new(out_capacity, config.max_frame)),
             config,
             state: Mutex::new(State::default()),
             connected,
-            is_connected: AtomicBool::new(false),
             closed: AtomicBool::new(false),
             next_id: AtomicU32::new(1),
             session_id: AtomicU64::new(session_id),
@@ -102,29 +105,6 @@ impl Inner {
             writer: Mutex::new(None),
             #[cfg(feature = "zenoh")]
             zenoh: None,
-        }
-    }
-
-    pub(super) fn frame(&self, msg: &Message) -> Option<Outgoing> {
-        match msg.to_frame(self.config.max_frame) {
-            Ok(frame) => Some(Outgoing {
-                frame,
-                express: true,
-            }),
-            Err(e) => {
-                warn!("not sending {}: {e}", msg.name());
-                None
-            }
-        }
-    }
-
-    /// Queues a control message if connected (the state lock must be held by the caller when
-    /// ordering with declarations matters).
-    pub(super) fn send_control(&self, msg: &Message) {
-        if self.is_connected.load(Ordering::Acquire) {
-            if let Some(o) = self.frame(msg) {
-                self.out.push_force(o);
-            }
         }
     }
 
@@ -158,7 +138,7 @@ impl Inner {
             return;
         }
         if removed && !self.closed.load(Ordering::Acquire) {
-            self.send_control(&Message::Undeclare { kind, id });
+            self.link.send_control(&Message::Undeclare { kind, id });
         }
     }
 
@@ -171,8 +151,8 @@ impl Inner {
     /// Closes everything, without flushing.
     pub(super) fn shutdown(&self) {
         self.closed.store(true, Ordering::Release);
-        self.is_connected.store(false, Ordering::Release);
-        self.out.close();
+        self.link.is_connected.store(false, Ordering::Release);
+        self.link.out.close();
         if let Some(w) = lock(&self.writer).take() {
             w.abort();
         }

@@ -141,7 +141,7 @@ async fn reconnect(inner: &Inner) -> Connection {
 /// marks the connection usable.
 fn redeclare(inner: &Inner) {
     let mut st = lock(&inner.state);
-    inner.out.clear();
+    inner.link.out.clear();
     let mut decls = Vec::new();
     for (id, e) in &st.subs {
         decls.push(Inner::declare_msg(*id, e.kind, &e.key, false));
@@ -156,12 +156,12 @@ fn redeclare(inner: &Inner) {
         decls.push(Inner::declare_msg(*id, DeclKind::Token, key, false));
     }
     for d in &decls {
-        if let Some(o) = inner.frame(d) {
-            inner.out.push_force(o);
+        if let Some(o) = inner.link.frame(d) {
+            inner.link.out.push_force(o);
         }
     }
     st.routes.clear();
-    inner.is_connected.store(true, Ordering::Release);
+    inner.link.is_connected.store(true, Ordering::Release);
 }
 
 /// The writer task of this connection: sends the outgoing queue in batches.
@@ -169,7 +169,7 @@ fn start_writer(inner: &Arc<Inner>, writer: OwnedWriteHalf) {
     let w_inner = inner.clone();
     let write_timeout = inner.config.write_timeout;
     let writer_task = tokio::spawn(async move {
-        if let Err(e) = write_loop(writer, &w_inner.out, write_timeout).await {
+        if let Err(e) = write_loop(writer, &w_inner.link.out, write_timeout).await {
             debug!("writer ended: {e}");
         }
     });
@@ -178,11 +178,11 @@ fn start_writer(inner: &Arc<Inner>, writer: OwnedWriteHalf) {
 
 /// The connection is lost: stop writing, forget what was queued for it, end pending gets.
 fn disconnected(inner: &Inner) {
-    inner.is_connected.store(false, Ordering::Release);
+    inner.link.is_connected.store(false, Ordering::Release);
     inner.connected.send_replace(false);
     if let Some(w) = lock(&inner.writer).take() {
         w.abort();
     }
-    inner.out.clear();
+    inner.link.out.clear();
     lock(&inner.state).end_gets();
 }

@@ -25,7 +25,7 @@ use zenoh::sample::SampleKind as ZKind;
 
 use super::config::Config;
 use super::error::BusError;
-use super::queryable::Query;
+use super::query::Query;
 use super::sample::{Reply, ReplyError, Sample};
 use super::state::{lock, now_ns, Inner};
 use crate::endpoint::{ZenohEndpoints, ZenohMode};
@@ -134,7 +134,7 @@ async fn update_connected(inner: &Inner, mode: ZenohMode) {
                 || z.info().peers_zid().await.next().is_some()
         }
     };
-    if inner.is_connected.swap(connected, Ordering::AcqRel) != connected {
+    if inner.link.is_connected.swap(connected, Ordering::AcqRel) != connected {
         inner.connected.send_replace(connected);
         if connected {
             debug!("zenoh session connected");
@@ -334,7 +334,7 @@ pub(super) async fn declare_queryable(
                 return;
             };
             let query = Query {
-                inner,
+                link: inner.link.clone(),
                 rqid: 0,
                 key,
                 parameters: zq.parameters().as_str().to_string(),

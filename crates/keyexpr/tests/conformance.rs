@@ -10,8 +10,9 @@ fn cases() -> Value {
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/keyexpr-cases.json");
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
         panic!(
-            "the key-expression conformance file {} cannot be read ({e}): it is part of the \
-             repository (crates/keyexpr/tests/data)",
+            "cannot read the key-expression conformance file {} ({e}): it is part of the \
+             repository (crates/keyexpr/tests/data/keyexpr-cases.json, Zenoh 1.10's answers); \
+             restore it from git",
             path.display()
         )
     });

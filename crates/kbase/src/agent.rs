@@ -2,16 +2,15 @@
 //! the robots' states from `umr/robot/*/state` (sampled), and follows `umr/clock` only to stamp
 //! what it stores in sim time; it answers on the wall clock before any sim runs.
 //!
-//! [`KbaseAgent`] is the [`umr_agent::Core`] (still no I/O beyond the store); [`run_agent`] is
+//! [`KbaseAgent`] is the [`umr_agent::Core`] (still no I/O beyond the store); [`run_agent_on`] is
 //! the thin runtime the launcher calls as `umr agent kbase`.
 
 use std::path::PathBuf;
-use std::time::Duration;
 
 use serde::Deserialize;
 use umr_agent::{Core, Declarations, Input, Output, Outputs};
 use umr_msgs::{keys, ClockTick, RobotState, SimTime};
-use umr_runtime::{run, shutdown_signal, ClockMode};
+use umr_runtime::{run, ClockMode};
 
 use crate::core::KbaseCore;
 use crate::store::{Store, StoreOptions};
@@ -184,14 +183,8 @@ impl Core for KbaseAgent {
     }
 }
 
-/// Opens the store (making the first-launch accounts), connects to the bus, and serves until
-/// Ctrl-C / SIGTERM. This is `umr agent kbase`.
-pub async fn run_agent(config: AgentConfig) -> anyhow::Result<()> {
-    let session = connect(&config.bus).await?;
-    run_agent_on(config, session, shutdown_signal()).await
-}
-
-/// [`run_agent`] on a given session, until `stop` completes (tests stop it themselves).
+/// Opens the store (making the first-launch accounts) and serves on `session` until `stop`
+/// completes. This is `umr agent kbase`.
 pub async fn run_agent_on(
     config: AgentConfig,
     session: umr_bus::Session,
@@ -224,27 +217,6 @@ pub fn agent_from_config(config: &AgentConfig) -> anyhow::Result<KbaseAgent> {
         store,
         config.nominal_speed_mps,
     )))
-}
-
-async fn connect(addr: &str) -> anyhow::Result<umr_bus::Session> {
-    // The launcher starts the router first, but it may still be binding: retry briefly.
-    let mut last = None;
-    for attempt in 0..20 {
-        match umr_bus::open(umr_bus::Config::connect(addr).name("kbase")).await {
-            Ok(s) => return Ok(s),
-            Err(e) => {
-                if attempt == 0 {
-                    tracing::info!("waiting for the bus at {addr}: {e}");
-                }
-                last = Some(e);
-                tokio::time::sleep(Duration::from_millis(500)).await;
-            }
-        }
-    }
-    Err(anyhow::anyhow!(
-        "cannot reach the bus at {addr}: {}",
-        last.map_or_else(String::new, |e| e.to_string())
-    ))
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 //! [`store`] is the SQLite file (bookings and their history, schedules, robot states,
 //! navigation legs, users); [`calibration`] fits travel times from recorded legs; [`core`]
 //! answers the `umr/kbase/...` queries from the store with no other I/O; [`agent`] puts that
-//! core on the bus ([`run_agent`] is `umr agent kbase`). See `docs/kbase.md`.
+//! core on the bus ([`run_agent_on`] is `umr agent kbase`). See `docs/kbase.md`.
 
 pub mod agent;
 pub mod bench;
@@ -15,7 +15,7 @@ pub mod password;
 pub mod store;
 
 pub use crate::core::KbaseCore;
-pub use agent::{run_agent, AgentConfig, KbaseAgent};
+pub use agent::{run_agent_on, AgentConfig, KbaseAgent};
 pub use store::{Store, StoreError, StoreOptions};
 
 /// The kbase file's name inside the system's data directory.

@@ -116,16 +116,6 @@ pub async fn run_agent(
         .context("interface: the web server failed")
 }
 
-/// `umr agent interface --config FILE`: the interface of the system `system` describes, on the
-/// bus it names, until Ctrl-C or SIGTERM.
-pub async fn run_from_system(system: &umr_config::SystemConfig) -> anyhow::Result<()> {
-    let cfg = InterfaceConfig::from_system(system)?;
-    let session = umr_bus::open(umr_bus::Config::connect(system.bus.endpoint()).name("interface"))
-        .await
-        .context("interface: cannot reach the bus")?;
-    run_agent(cfg, session, umr_runtime::shutdown_signal()).await
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -22,7 +22,7 @@ pub mod pages;
 /// Times as people read and type them (`umr_msgs::timefmt`: the scenario files use them too).
 pub use umr_msgs::timefmt;
 
-pub use agent::{run_agent, run_from_system, InterfaceConfig};
+pub use agent::{run_agent, InterfaceConfig};
 pub use backend::{
     Backend, BackendError, BookingRecord, FloorMap, LiveEvent, LocationInfo, RobotView, User,
 };

@@ -1,0 +1,52 @@
+//! Checks made before anything starts, so that a launch fails at once and by name rather
+//! than with one agent in a restart loop: the map loads, every dock is on it, and every port
+//! the system listens on is free.
+
+use std::net::TcpListener;
+
+use umr_config::SystemConfig;
+
+/// Checks the map and the ports of `cfg`.
+pub fn preflight(cfg: &SystemConfig) -> anyhow::Result<()> {
+    check_map(cfg)?;
+    for (what, addr) in listening_ports(cfg) {
+        if let Err(e) = TcpListener::bind(&addr) {
+            anyhow::bail!(
+                "{}: {what} {addr}: port in use or not bindable ({e}); pass another with \
+                 --bus/--web or change the config",
+                cfg.source.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The map loads and has every robot's dock.
+fn check_map(cfg: &SystemConfig) -> anyhow::Result<()> {
+    let building = umr_map::load(cfg.map_path())
+        .map_err(|e| anyhow::anyhow!("{}: system.map: {e}", cfg.source.display()))?;
+    let names: Vec<&str> = building.locations().map(|l| l.name.as_str()).collect();
+    cfg.check_against_locations(names.iter().copied())?;
+    Ok(())
+}
+
+/// Every fixed address the system listens on, each with the setting that gives it: the web,
+/// our router (or the in-process Zenoh router's endpoints), and the onboard screens.
+pub fn listening_ports(cfg: &SystemConfig) -> Vec<(&'static str, String)> {
+    let mut ports = vec![("web.listen", cfg.web.listen.clone())];
+    if !cfg.bus.is_zenoh() {
+        ports.push(("bus.address", cfg.bus.address.clone()));
+    } else if cfg.bus.zenoh.router {
+        for ep in &cfg.bus.zenoh.router_listen {
+            let addr = ep.trim_start_matches("tcp/");
+            // Port 0 is picked by the kernel: nothing to check.
+            if !addr.ends_with(":0") {
+                ports.push(("bus.zenoh.router_listen", addr.to_string()));
+            }
+        }
+    }
+    for addr in crate::ports::onboard_screens(cfg) {
+        ports.push(("an onboard screen", addr));
+    }
+    ports
+}

@@ -237,7 +237,7 @@ fn launch_status_and_ctrl_c_stop_every_process() {
         assert!(cols[3].ends_with(".log"), "{row}");
     }
     assert_eq!(wait_gone(&pids, Duration::from_secs(5)), Vec::<i32>::new());
-    // Each process logged to its own file, and said it stopped.
+    // Each process logged to its own file, in plain text, and said it stopped.
     for name in [
         "router",
         "kbase",
@@ -258,6 +258,12 @@ fn launch_status_and_ctrl_c_stop_every_process() {
         let text =
             std::fs::read_to_string(&log).unwrap_or_else(|e| panic!("{}: {e}", log.display()));
         assert!(!text.trim().is_empty(), "{} is empty", log.display());
+        // Plain text: no terminal colour codes in a file.
+        assert!(
+            !text.contains('\u{1b}'),
+            "{} has ANSI escapes: {text}",
+            log.display()
+        );
     }
 
     // Now nothing runs: `umr status` says so and exits 3.

@@ -14,22 +14,29 @@ fn root() -> PathBuf {
 /// The default config with absolute paths and onboard screens on free ports. Its bus address
 /// stays the default's: the launch gives its own with `--bus`.
 fn config(dir: &Path) -> PathBuf {
+    let screens = umr_scenario::run::free_ports(2).unwrap();
+    write_config(dir, Some(screens))
+}
+
+/// The default config with absolute paths, its onboard screens on `screens` and the next
+/// port, or where the default has them.
+fn write_config(dir: &Path, screens: Option<u16>) -> PathBuf {
     let text = std::fs::read_to_string(root().join("config/default.toml")).unwrap();
     let map = root().join("maps/office.toml").canonicalize().unwrap();
-    let screens = umr_scenario::run::free_ports(2).unwrap();
-    let text = text
-        .replace(
-            "map = \"../maps/office.toml\"",
-            &format!("map = {:?}", map.display().to_string()),
-        )
-        .replace(
+    let mut text = text.replace(
+        "map = \"../maps/office.toml\"",
+        &format!("map = {:?}", map.display().to_string()),
+    );
+    assert!(
+        text.contains("onboard_base_port = 8090"),
+        "the default config changed shape"
+    );
+    if let Some(screens) = screens {
+        text = text.replace(
             "onboard_base_port = 8090",
             &format!("onboard_base_port = {screens}"),
         );
-    assert!(
-        text.contains(&screens.to_string()),
-        "the default config changed shape"
-    );
+    }
     let path = dir.join("umr.toml");
     std::fs::write(&path, text).unwrap();
     path
@@ -53,6 +60,11 @@ impl Drop for System {
 /// Starts `umr launch` on `config` with data folder `data`, on free ports; returns the
 /// launcher and its bus address.
 fn spawn_launcher(config: &Path, data: &Path) -> (Child, String) {
+    spawn_launcher_with(config, data, &[])
+}
+
+/// [`spawn_launcher`] with `extra` arguments.
+fn spawn_launcher_with(config: &Path, data: &Path, extra: &[String]) -> (Child, String) {
     let ports = umr_scenario::run::free_ports(2).unwrap();
     let bus = format!("127.0.0.1:{ports}");
     let web = format!("127.0.0.1:{}", ports + 1);
@@ -62,6 +74,7 @@ fn spawn_launcher(config: &Path, data: &Path) -> (Child, String) {
         .arg("--data-dir")
         .arg(data)
         .args(["--bus", &bus, "--web", &web, "--rtf", "1"])
+        .args(extra)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -131,17 +144,22 @@ impl System {
 fn launch() -> System {
     let dir = tempfile::tempdir().unwrap();
     let config = config(dir.path());
+    let mut sys = start(config, dir, &[]);
+    sys.wait_up();
+    sys
+}
+
+/// Starts `umr launch` on `config` (in `dir`) with `extra` arguments; does not wait.
+fn start(config: PathBuf, dir: tempfile::TempDir, extra: &[String]) -> System {
     let data = dir.path().join("data");
-    let (launcher, bus) = spawn_launcher(&config, &data);
-    let mut sys = System {
+    let (launcher, bus) = spawn_launcher_with(&config, &data, extra);
+    System {
         launcher,
         data,
         config,
         bus,
         _dir: dir,
-    };
-    sys.wait_up();
-    sys
+    }
 }
 
 /// The pids the launcher recorded for its processes.
@@ -336,4 +354,79 @@ fn a_port_in_use_and_an_unknown_agent_are_refused_by_name() {
         err.contains("navigation"),
         "the known agents are named: {err}"
     );
+}
+
+/// The onboard screens' ports printed after `prefix` (`ROBOT http://HOST:PORT/, ...`).
+fn onboard_ports(text: &str, prefix: &str) -> Vec<u16> {
+    let line = text
+        .lines()
+        .find_map(|l| l.strip_prefix(prefix))
+        .unwrap_or_else(|| panic!("no {prefix:?} in {text}"));
+    line.split(", ")
+        .map(|screen| {
+            let port = screen.rsplit(':').next().unwrap().trim_end_matches('/');
+            port.parse().unwrap_or_else(|e| panic!("{screen:?}: {e}"))
+        })
+        .collect()
+}
+
+fn port_of(addr: &str) -> u16 {
+    addr.rsplit(':').next().unwrap().parse().unwrap()
+}
+
+/// Two systems of the default config side by side, each with its own `--web` and `--bus`:
+/// one names its onboard screens' ports (`--onboard-base`), the other has them picked free.
+/// Neither uses the config's (8090, 8091), both come up with every screen served, and they
+/// share no port.
+#[test]
+fn two_systems_side_by_side_share_no_port() {
+    let named = umr_scenario::run::free_ports(2).unwrap();
+    let mut systems: Vec<System> = [
+        vec!["--onboard-base".to_string(), named.to_string()],
+        vec![],
+    ]
+    .iter()
+    .map(|extra| {
+        let dir = tempfile::tempdir().unwrap();
+        let config = write_config(dir.path(), None);
+        start(config, dir, extra)
+    })
+    .collect();
+    let mut used = std::collections::BTreeSet::new();
+    for (i, sys) in systems.iter_mut().enumerate() {
+        sys.wait_up();
+        assert_eq!(pids(&sys.data).len(), 14);
+        let (code, text) = sys.status();
+        assert_eq!(code, Some(0), "{text}");
+        let screens = onboard_ports(&text, "onboard screens: ");
+        assert_eq!(screens.len(), 2, "{text}");
+        if i == 0 {
+            assert_eq!(screens, [named, named + 1], "{text}");
+        }
+        assert!(
+            !screens.contains(&8090) && !screens.contains(&8091),
+            "{text}"
+        );
+        for port in &screens {
+            assert!(
+                std::net::TcpStream::connect(("127.0.0.1", *port)).is_ok(),
+                "nothing serves the onboard screen on {port}: {text}"
+            );
+        }
+        let st: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(sys.data.join("launch.json")).unwrap()).unwrap();
+        let web = port_of(st["web"].as_str().unwrap());
+        for port in screens.into_iter().chain([port_of(&sys.bus), web]) {
+            assert!(used.insert(port), "port {port} used twice: {text}");
+        }
+    }
+    for sys in &mut systems {
+        let (status, stdout) = sys.interrupt();
+        assert!(status.success(), "{status}: {stdout}");
+        assert_eq!(
+            onboard_ports(&stdout, "Onboard screens: ").len(),
+            2,
+            "{stdout}"
+        );
+    }
 }

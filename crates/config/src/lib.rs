@@ -536,6 +536,24 @@ impl SystemConfig {
     }
 }
 
+/// The environment variable that sets `web.onboard_base_port` over the config's. The launcher
+/// sets it on every process it starts, so that the onboard screens it picked ports for (and
+/// the interface's links to them) agree; [`Overrides::apply`] reads it.
+pub const ONBOARD_BASE_ENV: &str = "UMR_ONBOARD_BASE";
+
+/// The onboard screens' base port that `value` (of [`ONBOARD_BASE_ENV`]) names, if set.
+fn onboard_base_from(value: Option<&str>) -> Result<Option<u16>, String> {
+    match value {
+        None => Ok(None),
+        Some(v) => match v.trim().parse::<u16>() {
+            Ok(port) if port > 0 => Ok(Some(port)),
+            _ => Err(format!(
+                "{ONBOARD_BASE_ENV} must be a port 1 to 65535 (web.onboard_base_port), got {v:?}"
+            )),
+        },
+    }
+}
+
 /// Command-line overrides of a config, so that several systems can run side by side
 /// (`umr launch CONFIG --data-dir DIR --web ADDR --bus ADDR --rtf X`). The launcher passes the
 /// same overrides to every agent it starts.
@@ -548,8 +566,9 @@ pub struct Overrides {
 }
 
 impl Overrides {
-    /// Applies the overrides and checks the result again. A relative `data_dir` given on the
-    /// command line is relative to the current folder, not to the config's.
+    /// Applies the overrides (and [`ONBOARD_BASE_ENV`], when set) and checks the result again.
+    /// A relative `data_dir` given on the command line is relative to the current folder, not
+    /// to the config's.
     pub fn apply(&self, cfg: &mut SystemConfig) -> Result<(), ConfigError> {
         if let Some(d) = &self.data_dir {
             let abs = if d.is_absolute() {
@@ -574,7 +593,12 @@ impl Overrides {
         if let Some(r) = self.rtf {
             cfg.system.rtf = r;
         }
-        let problems = cfg.problems();
+        let mut problems = cfg.problems();
+        match onboard_base_from(std::env::var(ONBOARD_BASE_ENV).ok().as_deref()) {
+            Ok(Some(port)) => cfg.web.onboard_base_port = port,
+            Ok(None) => {}
+            Err(e) => problems.push(e),
+        }
         if problems.is_empty() {
             Ok(())
         } else {
@@ -820,6 +844,16 @@ restart = "never"
             .unwrap_err()
             .to_string()
             .contains("bus.address"));
+    }
+
+    #[test]
+    fn the_onboard_base_from_the_environment_is_a_port() {
+        assert_eq!(onboard_base_from(None), Ok(None));
+        assert_eq!(onboard_base_from(Some("17090")), Ok(Some(17090)));
+        for bad in ["0", "70000", "x", ""] {
+            let e = onboard_base_from(Some(bad)).unwrap_err();
+            assert!(e.contains(ONBOARD_BASE_ENV), "{e}");
+        }
     }
 
     #[test]

@@ -51,6 +51,9 @@ fn print_launcher(st: &LaunchStatus) -> bool {
         st.web,
         st.bus
     );
+    if !st.onboard.is_empty() {
+        println!("onboard screens: {}", st.onboard.join(", "));
+    }
     println!(
         "{:<28} {:>8}  {:<24} {:>8}",
         "process", "pid", "state", "restarts"

@@ -9,7 +9,7 @@ use umr_config::SystemConfig;
 /// Checks the map and the ports of `cfg`.
 pub fn preflight(cfg: &SystemConfig) -> anyhow::Result<()> {
     check_map(cfg)?;
-    for (what, addr) in listening_ports(cfg) {
+    for (what, addr) in crate::ports::listening_addresses(cfg) {
         if let Err(e) = TcpListener::bind(&addr) {
             anyhow::bail!(
                 "{}: {what} {addr}: port in use or not bindable ({e}); pass another with \
@@ -28,25 +28,4 @@ fn check_map(cfg: &SystemConfig) -> anyhow::Result<()> {
     let names: Vec<&str> = building.locations().map(|l| l.name.as_str()).collect();
     cfg.check_against_locations(names.iter().copied())?;
     Ok(())
-}
-
-/// Every fixed address the system listens on, each with the setting that gives it: the web,
-/// our router (or the in-process Zenoh router's endpoints), and the onboard screens.
-pub fn listening_ports(cfg: &SystemConfig) -> Vec<(&'static str, String)> {
-    let mut ports = vec![("web.listen", cfg.web.listen.clone())];
-    if !cfg.bus.is_zenoh() {
-        ports.push(("bus.address", cfg.bus.address.clone()));
-    } else if cfg.bus.zenoh.router {
-        for ep in &cfg.bus.zenoh.router_listen {
-            let addr = ep.trim_start_matches("tcp/");
-            // Port 0 is picked by the kernel: nothing to check.
-            if !addr.ends_with(":0") {
-                ports.push(("bus.zenoh.router_listen", addr.to_string()));
-            }
-        }
-    }
-    for addr in crate::ports::onboard_screens(cfg) {
-        ports.push(("an onboard screen", addr));
-    }
-    ports
 }

@@ -15,6 +15,7 @@ use tokio::sync::mpsc;
 use umr_config::SystemConfig;
 use umr_msgs::keys;
 
+use crate::ports::{self, OnboardPorts};
 use crate::processes::{Ended, Processes};
 use crate::spawn::{children, log_path, Spawner};
 use crate::status::STATUS_FILE;
@@ -32,14 +33,17 @@ pub struct LaunchOptions {
     pub override_args: Vec<String>,
     /// How long each process may take to come up.
     pub up_timeout: Duration,
+    /// Where the onboard screens are served.
+    pub onboard: OnboardPorts,
 }
 
 /// Runs the system until `stop` completes (Ctrl-C, SIGTERM) or a process fails to come up;
 /// fails (before anything starts) when a check fails.
 pub async fn run(
-    opts: LaunchOptions,
+    mut opts: LaunchOptions,
     stop: impl Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<ExitCode> {
+    ports::settle_onboard_ports(&mut opts.cfg, opts.onboard)?;
     preflight::preflight(&opts.cfg)?;
     let mut launch = Launch::prepare(opts, Box::pin(stop))?;
     // On the Zenoh backend, the router runs here, in-process, before any agent.
@@ -105,7 +109,13 @@ impl Launch {
             exe: std::env::current_exe().context("cannot find the umr binary")?,
             config: opts.config,
             override_args: opts.override_args,
-            env: vec![(umr_bus::ROUTER_ENV.into(), cfg.bus.endpoint())],
+            env: vec![
+                (umr_bus::ROUTER_ENV.into(), cfg.bus.endpoint()),
+                (
+                    umr_config::ONBOARD_BASE_ENV.into(),
+                    cfg.web.onboard_base_port.to_string(),
+                ),
+            ],
             bus_address: cfg.bus.address.clone(),
             logs,
         };
@@ -174,6 +184,7 @@ impl Launch {
             &self.spawner.logs,
             &self.cfg.web.listen,
             &self.cfg.bus.endpoint(),
+            self.onboard_urls(),
         );
         status::write(&self.status_path, &st);
     }
@@ -284,7 +295,17 @@ impl Launch {
             "\nUMR is running. Web UI: http://{}/   (Ctrl-C stops everything)",
             self.cfg.web.listen
         );
+        println!("Onboard screens: {}", self.onboard_urls().join(", "));
         self.write_status();
+    }
+
+    /// Each robot's onboard screen: `ROBOT http://HOST:PORT/`.
+    fn onboard_urls(&self) -> Vec<String> {
+        let robots = self.cfg.robots.iter();
+        robots
+            .zip(ports::onboard_screens(&self.cfg))
+            .map(|(r, addr)| format!("{} http://{addr}/", r.id))
+            .collect()
     }
 }
 

@@ -18,6 +18,9 @@ pub struct LaunchStatus {
     pub launcher_pid: u32,
     pub web: String,
     pub bus: String,
+    /// Each robot's onboard screen: `ROBOT http://HOST:PORT/`.
+    #[serde(default)]
+    pub onboard: Vec<String>,
     pub processes: Vec<ProcessStatus>,
 }
 
@@ -48,18 +51,20 @@ pub fn state_name(s: &State) -> String {
     }
 }
 
-/// The processes as they are now, with the system's addresses.
+/// The processes as they are now, with the system's addresses (web, bus, onboard screens).
 pub fn snapshot(
     sup: &Supervisor,
     procs: &Processes,
     logs: &Path,
     web: &str,
     bus: &str,
+    onboard: Vec<String>,
 ) -> LaunchStatus {
     LaunchStatus {
         launcher_pid: std::process::id(),
         web: web.to_string(),
         bus: bus.to_string(),
+        onboard,
         processes: (0..sup.len())
             .map(|i| ProcessStatus {
                 label: sup.spec(i).label(),
@@ -72,9 +77,14 @@ pub fn snapshot(
     }
 }
 
-/// Writes the status file; a failure only costs `umr status` its answer, so it is ignored.
+/// Writes the status file, whole or not at all (a reader never sees it half written); a
+/// failure only costs `umr status` its answer, so it is ignored.
 pub fn write(path: &Path, status: &LaunchStatus) {
-    let _ = std::fs::write(path, serde_json::to_vec_pretty(status).unwrap_or_default());
+    let tmp = path.with_extension("json.tmp");
+    let bytes = serde_json::to_vec_pretty(status).unwrap_or_default();
+    if std::fs::write(&tmp, bytes).is_ok() {
+        let _ = std::fs::rename(&tmp, path);
+    }
 }
 
 /// The launcher's table of processes: label, pid, state and log file.

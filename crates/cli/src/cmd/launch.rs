@@ -12,6 +12,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::Args;
+use umr_launch::ports::OnboardPorts;
 
 use super::agent::{load_config, OverrideArgs, DEFAULT_CONFIG};
 
@@ -25,6 +26,10 @@ pub struct LaunchArgs {
     /// How long each process may take to come up, seconds.
     #[arg(long, default_value_t = 60.0)]
     pub up_timeout: f64,
+    /// Serve the robots' onboard screens from this port on (robot i on PORT + i). By
+    /// default the config's `web.onboard_base_port`, or free ports when `--web` is given.
+    #[arg(long, value_name = "PORT", value_parser = clap::value_parser!(u16).range(1..))]
+    pub onboard_base: Option<u16>,
 }
 
 #[derive(Args, Debug)]
@@ -42,6 +47,7 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<ExitCode> {
         config: args.config,
         override_args: args.overrides.overrides().to_args(),
         up_timeout: Duration::from_secs_f64(args.up_timeout),
+        onboard: OnboardPorts::of(args.onboard_base, args.overrides.web.is_some()),
     };
     umr_launch::run(opts, umr_agent::runtime::shutdown_signal()).await
 }

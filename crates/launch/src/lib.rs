@@ -3,7 +3,8 @@
 //!
 //! [`supervisor`] is the decision logic with no I/O (what to start, restart, signal, when);
 //! [`runtime`] carries its decisions out on real processes, with [`preflight`] (checks before
-//! anything starts), [`accounts`] (the first launch's accounts), [`spawn`] (what each process
+//! anything starts), [`ports`] (what the system listens on; the onboard screens' ports follow
+//! the overrides), [`accounts`] (the first launch's accounts), [`spawn`] (what each process
 //! is started as), [`processes`] (the running ones and their exits), [`bus`] (the launcher's
 //! session and liveliness), [`control`] (`umr/launch/control`) and [`status`] (the table and
 //! the status file); [`inspect`] is `umr status`; [`child`] is what every process it starts is

@@ -82,14 +82,7 @@ const SYSTEM: &[&str] = &[
     "umr-behavior-planner",
     "umr-navigation",
 ];
-const LAUNCH: &[&str] = &[
-    "umr-agent",
-    "umr-runtime",
-    "umr-bus",
-    "umr-config",
-    "umr-msgs",
-    "umr-kbase",
-];
+const LAUNCH: &[&str] = &["umr-bus", "umr-config", "umr-msgs", "umr-map", "umr-kbase"];
 const SCENARIO: &[&str] = &[
     "umr-agent",
     "umr-runtime",

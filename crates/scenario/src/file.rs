@@ -964,6 +964,223 @@ mod tests {
     const VISIT: &str = "[[book]]\nlabel = \"v\"\nat = \"18:36\"\nuser = \"bob\"\n\
                          request = { kind = \"goto\", room = \"7024\", when = { asap = true } }\n";
 
+    /// One of every problem the parser finds, in the order it reports them (the message of
+    /// each names what and where; users and the docs rely on them).
+    const EVERY_PROBLEM: &str = r#"rtf = 0
+settle_s = -1
+[robots.cobot9]
+battery = 2
+[robots.cobot1]
+battery = 1.5
+[[book]]
+label = "a"
+at = "18:00"
+user = "mallory"
+request = { kind = "transport", from = "7999", to = "7005", object = "x" }
+expect = "maybe"
+[[book]]
+label = "a"
+after_s = -5
+user = "bob"
+request = { kind = "goto", room = "7024", when = { asap = true } }
+[[book]]
+label = "late"
+at = "20:00"
+user = "bob"
+request = { kind = "goto", room = "7024", when = { asap = true } }
+[[book]]
+label = "*"
+at = "18:40"
+after_s = 1
+user = "alice"
+request = { kind = "goto", room = "nowhere" }
+expect = "refused"
+[[book]]
+label = "neither"
+user = "alice"
+request = { kind = "goto", room = "7024", when = { asap = true } }
+[[random_bookings]]
+count = 2
+kind = "fly"
+users = ["bob"]
+from = "18:40"
+until = "18:50"
+[[random_bookings]]
+count = 1
+kind = "goto"
+users = ["bob"]
+from = "18:50"
+until = "18:40"
+[[random_bookings]]
+count = 1
+kind = "goto"
+users = []
+from = "18:40"
+until = "18:50"
+[[random_bookings]]
+count = 1
+kind = "goto"
+users = ["eve"]
+location_kind = "moon"
+floor = 7
+from = "18:40"
+until = "18:50"
+[[random_bookings]]
+count = 1
+kind = "goto"
+users = ["bob"]
+from = "18:xx"
+until = "17:00"
+[[cancel]]
+booking = "nope"
+at = "18:40"
+after_s = 3
+[[cancel]]
+booking = "a"
+on = "sleeping"
+[[cancel]]
+booking = "a"
+on = "executing"
+at = "18:40"
+after_s = -1
+[[cancel]]
+booking = "a"
+after_s = -1
+[[cancel]]
+booking = "a"
+[[answer]]
+robot = "cobot9"
+booking = "nope"
+near = "7999"
+after_s = -1
+[[sim]]
+at = "18:40"
+command = { command = "nonsense" }
+[[sim]]
+not_before = "18:40"
+after_s = 3
+command = { command = "set_battery", robot = "cobot2", charge = 0.12 }
+[[sim]]
+on_task_of = "cobot1"
+not_before = "bad"
+command = { command = "set_battery", robot = "cobot1", charge = 0.12 }
+[[sim]]
+on_task_of = "cobot1"
+after_s = -2
+command = { command = "set_battery", robot = "cobot1", charge = 0.12 }
+[[sim]]
+command = { command = "set_battery", robot = "cobot1", charge = 0.12 }
+[[process]]
+action = "explode"
+process = "navigation/cobot1"
+at = "18:40"
+[[process]]
+robot = "cobot9"
+action = "kill"
+[[process]]
+action = "kill"
+[[process]]
+action = "kill"
+process = "x"
+on = "executing"
+after_s = 1
+[[process]]
+action = "stop"
+robot = "cobot1"
+booking = "nope"
+on = "executing"
+[[expect]]
+booking = "nope"
+status = ["done", "completed"]
+start_before = "25:00"
+end_before = "18:00"
+start_after = "2026-12-14T18:40:00Z"
+[[expect]]
+booking = "*"
+followed_live = true
+[expect_all]
+min_success_rate = 2
+"#;
+
+    #[test]
+    fn every_problem_is_reported_in_order_naming_what_and_where() {
+        let err = parse_body(EVERY_PROBLEM).unwrap_err();
+        assert_eq!(err.file.file_name().unwrap(), "t.toml");
+        pinned("every-problem.txt", &err.problems.join("\n"));
+    }
+
+    /// The pinned text of `name` in `testdata/` (written anew with `UMR_PIN_WRITE=1`).
+    fn pinned(name: &str, got: &str) {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("src/file/testdata")
+            .join(name);
+        if std::env::var_os("UMR_PIN_WRITE").is_some() {
+            std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+            std::fs::write(&path, got).unwrap();
+        }
+        let want = std::fs::read_to_string(&path).unwrap();
+        assert!(got == want, "{name} changed; got:\n{got}");
+    }
+
+    #[test]
+    fn random_bookings_are_drawn_from_the_seed() {
+        let sc = parse_body(
+            "seed = 7\n\
+             [[random_bookings]]\ncount = 3\nkind = \"transport\"\nusers = [\"alice\", \"bob\"]\n\
+             floor = 7\nfrom = \"18:40\"\nuntil = \"19:00\"\nobject = \"a book\"\nwindow_min = 20\n\
+             [[random_bookings]]\ncount = 2\nkind = \"escort\"\nusers = [\"bob\"]\n\
+             from = \"18:45\"\nuntil = \"18:50\"\n\
+             [[random_bookings]]\ncount = 1\nkind = \"message\"\nusers = [\"alice\"]\n\
+             from = \"18:36\"\nuntil = \"18:37\"\n\
+             [[random_bookings]]\ncount = 1\nkind = \"goto\"\nusers = [\"alice\"]\n\
+             from = \"18:36\"\nuntil = \"18:37\"\n",
+        )
+        .unwrap();
+        assert_eq!(sc.bookings.len(), 7);
+        assert_eq!(sc.users.len(), 2);
+        pinned("random-bookings.txt", &format!("{:#?}", sc.bookings));
+    }
+
+    #[test]
+    fn the_header_is_checked_first() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        let parse_text = |t: &str| {
+            parse(t, &dir.join("t.toml"))
+                .unwrap_err()
+                .problems
+                .join("\n")
+        };
+        let head = "config = \"../config/default.toml\"\n";
+        assert_eq!(
+            parse_text(&format!(
+                "name = \" \"\nrtf = 2000\nsettle_s = -1\n{head}start = \"18:35\"\nend = \"19:30\"\n"
+            )),
+            "name must not be empty\nrtf must be within (0, 1000], got 2000\n\
+             settle_s must be >= 0, got -1\n\
+             start: \"18:35\" is not an RFC 3339 time (too short or not ASCII) (write it as 2026-12-14T18:35:00Z)"
+        );
+        assert_eq!(
+            parse_text(&format!(
+                "name = \"t\"\n{head}start = \"2026-12-14T18:35:00Z\"\nend = \"18:35\"\n"
+            )),
+            "end must be after start"
+        );
+        assert_eq!(
+            parse_text(&format!(
+                "name = \"t\"\n{head}start = \"2026-12-14T18:35:00Z\"\nend = \"18:30\"\n"
+            )),
+            "end: \"18:30\" is before the start 2026-12-14T18:35:00Z\nend must be after start"
+        );
+        let no_config =
+            parse_text("name = \"t\"\nconfig = \"nowhere.toml\"\nstart = \"x\"\nend = \"19:30\"\n");
+        assert!(
+            no_config.starts_with("config nowhere.toml: "),
+            "{no_config}"
+        );
+        let unknown = parse_text("name = \"t\"\nplanet = 3\n");
+        assert!(unknown.contains("planet"), "{unknown}");
+    }
+
     #[test]
     fn a_worn_battery_and_a_followed_booking_are_read_and_checked() {
         let sc = parse_body(&format!(

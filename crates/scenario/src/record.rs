@@ -293,6 +293,127 @@ mod tests {
         assert!((rep.max_m - 0.1).abs() < 1e-6 && (rep.over_8cm_share - 0.5).abs() < 1e-9);
     }
 
+    /// One sample on each watched key (and one on a key not watched): what the watch records,
+    /// logs and tells the director, pinned.
+    #[test]
+    fn a_sample_on_each_watched_key_is_recorded_and_observed() {
+        use umr_msgs::{encode, keys, ClockTick, RobotState, RobotStatus, UiShow};
+        let sc = crate::file::test_scenario(
+            "[[answer]]\nrobot = \"cobot1\"\nbutton = \"Done\"\nafter_s = 1\n",
+        );
+        let mut director = crate::director::Director::new(sc);
+        let mut w = Watch {
+            truth: Some(Default::default()),
+            ..Watch::default()
+        };
+        let t0 = SimTime(1_797_273_000_000);
+        let mut got = Vec::new();
+        let mut put = |w: &mut Watch, key: &str, payload: Vec<u8>| {
+            got.push(w.sample(t0, key, &payload, &mut director));
+        };
+        put(
+            &mut w,
+            keys::CLOCK,
+            encode(&ClockTick {
+                now: t0,
+                rtf: 1.0,
+                step: 1,
+            }),
+        );
+        put(
+            &mut w,
+            keys::BOOKING_EVENTS,
+            encode(&BookingEvent {
+                booking_id: 3,
+                user: "bob".into(),
+                status: BookingStatus::Executing,
+                robot: Some("cobot1".into()),
+                planned_start: None,
+                planned_end: None,
+                detail: Some("on its way".into()),
+                stamp: t0,
+            }),
+        );
+        let mut odom = north(0.5);
+        odom.stamp = t0;
+        put(&mut w, &keys::robot_ground_truth("cobot1"), encode(&odom));
+        put(
+            &mut w,
+            &keys::robot_localization("cobot1"),
+            encode(&Localization {
+                stamp: t0,
+                floor: 7,
+                pose: umr_msgs::Pose {
+                    x: 0.1,
+                    y: 0.0,
+                    theta: 0.0,
+                },
+                std_xy_m: 0.0,
+                std_theta_rad: 0.0,
+                path: vec![],
+            }),
+        );
+        put(
+            &mut w,
+            &keys::robot_collision("cobot1"),
+            encode(&Collision {
+                stamp: t0,
+                floor: 7,
+                x: 0.0,
+                y: 0.3,
+                with: "wall".into(),
+            }),
+        );
+        put(
+            &mut w,
+            &keys::robot_state("cobot1"),
+            encode(&RobotState {
+                robot: "cobot1".into(),
+                stamp: t0,
+                floor: 7,
+                pose: umr_msgs::Pose {
+                    x: 0.0,
+                    y: 0.0,
+                    theta: 0.0,
+                },
+                battery: 0.4,
+                status: RobotStatus::Charging,
+                booking_id: Some(3),
+                step: None,
+                progress: None,
+                path: vec![],
+            }),
+        );
+        put(
+            &mut w,
+            &keys::robot_ui_show("cobot1"),
+            encode(&UiShow {
+                prompt_id: 9,
+                text: "Please take the water".into(),
+                speak: false,
+                buttons: vec!["Done".into()],
+            }),
+        );
+        put(&mut w, &keys::robot_odom("cobot1"), encode(&odom));
+        put(&mut w, keys::SIM_STATS, b"{}".to_vec());
+        assert_eq!(got[0], Some(t0));
+        assert!(got[1..].iter().all(Option::is_none), "{got:?}");
+        assert_eq!(director.prompts_seen, 1);
+        let presses = director.poll(t0.plus_secs(2.0));
+        let pinned = format!("{w:#?}\n{presses:#?}\n");
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/testdata/watch-samples.txt");
+        if std::env::var_os("UMR_PIN_WRITE").is_some() {
+            std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+            std::fs::write(&path, &pinned).unwrap();
+        }
+        let want = std::fs::read_to_string(&path).unwrap();
+        assert!(pinned == want, "the watch changed; got:\n{pinned}");
+        assert!(w.log.contains("collision cobot1 with wall"), "{}", w.log);
+        assert_eq!(w.record.loc_errors["cobot1"].len(), 1);
+        assert!(w.robots_at_rest(t0));
+    }
+
     #[test]
     fn booking_history_keeps_changes_only() {
         let mut r = Recorder::default();

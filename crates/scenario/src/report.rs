@@ -765,6 +765,7 @@ mod tests {
     use super::*;
 
     use crate::file::test_scenario as scenario;
+    use umr_msgs::BookingEvent;
 
     const WATER: &str = r#"
 [[book]]
@@ -898,6 +899,196 @@ followed_live = true
         assert_eq!(r.follows.len(), 1);
         assert_eq!(r.follows[0].updates, 121);
         assert!(r.follows[0].task_text_seen);
+    }
+
+    /// Four bookings (one completed, one failed for a low battery, one refused that was to
+    /// fit, one never made), a collision of each kind, a robot that charged, and every kind of
+    /// expectation: the whole report, pinned.
+    const RICH: &str = r#"
+[[book]]
+label = "water"
+at = "18:36"
+user = "alice"
+request = { kind = "transport", from = "7705", to = "7005", object = "a bottle of water", when = { asap = true } }
+[[book]]
+label = "visit"
+at = "18:37"
+user = "bob"
+request = { kind = "goto", room = "7024", when = { asap = true } }
+[[book]]
+label = "crowded"
+at = "18:38"
+user = "bob"
+request = { kind = "goto", room = "7024", when = { asap = true } }
+[[book]]
+label = "late"
+at = "19:20"
+user = "alice"
+request = { kind = "goto", room = "7024", when = { asap = true } }
+expect = "does_not_fit"
+[[book]]
+label = "lost"
+at = "18:39"
+user = "alice"
+request = { kind = "goto", room = "7024", when = { asap = true } }
+expect = "any"
+[[expect]]
+booking = "water"
+status = ["completed"]
+robot = "cobot1"
+outcome_contains = "SUCC"
+start_before = "18:45"
+end_before = "18:41"
+start_after = "18:39"
+[[expect]]
+booking = "*"
+status = ["completed", "aborted"]
+robot = "cobot2"
+[[expect]]
+booking = "crowded"
+start_before = "18:50"
+[[expect]]
+booking = "visit"
+outcome_contains = "reserve"
+followed_live = true
+[expect_all]
+max_collisions = 0
+min_completed = 2
+min_success_rate = 0.5
+min_outcomes = { "low battery" = 1, "blocked" = 1 }
+"#;
+
+    fn rich_report() -> Report {
+        let sc = scenario(RICH);
+        let res = |id: Option<u64>, result: &str, status: u16, robot: Option<&str>| {
+            Some(BookResult {
+                result: result.into(),
+                http_status: status,
+                booking_id: id,
+                detail: (status != 201).then(|| "no robot is free then".into()),
+                planned_robot: robot.map(String::from),
+                planned_start: robot.map(|_| "2026-12-14T18:40:00Z".into()),
+                planned_end: None,
+                requested_at: "2026-12-14T18:36:00Z".into(),
+            })
+        };
+        let booked = vec![
+            res(Some(12), "fits", 201, Some("cobot1")),
+            res(Some(13), "fits", 201, Some("cobot2")),
+            res(None, "does_not_fit", 409, None),
+            None,
+            res(Some(14), "fits", 201, Some("cobot2")),
+        ];
+        let fin =
+            |id: u64, user: &str, status: &str, outcome: Option<&str>, robot: &str| FinalBooking {
+                id,
+                user: user.into(),
+                status: status.into(),
+                outcome: outcome.map(String::from),
+                robot: Some(robot.into()),
+                actual_start: Some("2026-12-14T18:40:00Z".into()),
+                actual_end: Some("2026-12-14T18:41:00Z".into()),
+                ..FinalBooking::default()
+            };
+        let finals = BTreeMap::from([
+            (12, fin(12, "alice", "completed", Some("success"), "cobot1")),
+            (
+                13,
+                fin(
+                    13,
+                    "bob",
+                    "failed",
+                    Some("low battery: battery at 14% is below the 15% reserve"),
+                    "cobot2",
+                ),
+            ),
+        ]);
+        let mut record = Recorder::default();
+        record.clock(t("2026-12-14T18:35:00Z"));
+        record.clock(t("2026-12-14T18:50:30Z"));
+        let odom = |x: f64, vx: f64| umr_msgs::Odometry {
+            stamp: t("2026-12-14T18:40:00Z"),
+            floor: 7,
+            pose: umr_msgs::Pose {
+                x,
+                y: 44.0,
+                theta: 0.0,
+            },
+            velocity: umr_msgs::Twist {
+                vx,
+                vy: 0.0,
+                omega: 0.0,
+            },
+        };
+        for k in 0..=20 {
+            record.ground_truth("cobot1", &odom(20.0 + k as f64 * 0.5, 0.5));
+        }
+        let hit = |x: f64, with: &str| umr_msgs::Collision {
+            stamp: t("2026-12-14T18:41:00Z"),
+            floor: 7,
+            x,
+            y: 44.0,
+            with: with.into(),
+        };
+        record.collision("cobot1", hit(30.5, "wall"));
+        record.collision("cobot1", hit(29.5, "person:p1"));
+        record.battery("cobot2", 0.5);
+        record.battery("cobot2", 0.14);
+        record.battery("cobot2", 0.2);
+        record.charging("cobot2", true, t("2026-12-14T18:45:00Z"));
+        record.last_status.insert(
+            "cobot2".into(),
+            (umr_msgs::RobotStatus::Charging, t("2026-12-14T18:50:00Z")),
+        );
+        record
+            .loc_errors
+            .insert("cobot1".into(), vec![0.01, 0.02, 0.1]);
+        let ev = |id: u64, status, at: &str| BookingEvent {
+            booking_id: id,
+            user: "bob".into(),
+            status,
+            robot: None,
+            planned_start: None,
+            planned_end: None,
+            detail: Some("why".into()),
+            stamp: t(at),
+        };
+        record.booking(&ev(13, BookingStatus::Scheduled, "2026-12-14T18:37:00Z"));
+        record.booking(&ev(13, BookingStatus::Executing, "2026-12-14T18:40:00Z"));
+        record.booking(&ev(13, BookingStatus::Failed, "2026-12-14T18:41:00Z"));
+        record.booking(&ev(14, BookingStatus::Completed, "2026-12-14T18:44:00Z"));
+        let legs = vec![NavLeg {
+            robot: "cobot1".into(),
+            booking_id: Some(12),
+            stamp: t("2026-12-14T18:41:00Z"),
+            distance_m: 30.0,
+            duration_s: 90.0,
+            arrived: true,
+        }];
+        let follows = BTreeMap::new();
+        let mut i = inputs_for(&sc, &booked, &finals, &record, &follows, None);
+        i.legs = &legs;
+        i.prompts_seen = 3;
+        i.prompts_answered = 2;
+        build(i)
+    }
+
+    #[test]
+    fn the_whole_report_is_pinned() {
+        let r = rich_report();
+        let got = format!(
+            "{}\n{}",
+            serde_json::to_string_pretty(&r).unwrap(),
+            r.text()
+        );
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("src/report/testdata/rich-report.txt");
+        if std::env::var_os("UMR_PIN_WRITE").is_some() {
+            std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+            std::fs::write(&path, &got).unwrap();
+        }
+        let want = std::fs::read_to_string(&path).unwrap();
+        assert!(got == want, "the report changed; got:\n{got}");
     }
 
     #[test]

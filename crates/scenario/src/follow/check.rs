@@ -1,202 +1,11 @@
-//! Following a robot live, as a booking's owner does on the web's Monitor page: what she saw on
-//! the page's feed (`GET /api/events`, server-sent events, read with her own login), and the
-//! check of `followed_live`. Cores with no I/O: the SSE parser, the log of what she saw, the
-//! robot's true trajectory with times, and the check against it.
-
-use std::collections::BTreeMap;
+//! The check of `followed_live`: what she saw of one booking's execution against what happened
+//! (how often, how soon, where, and the task), with the limits it is held to.
 
 use serde::Serialize;
-use umr_msgs::{RobotState, SimTime};
+use umr_msgs::SimTime;
 
-/// The server-sent events of a byte stream, split as they arrive (chunks may cut an event, or a
-/// line, anywhere).
-#[derive(Debug, Default)]
-pub struct SseParser {
-    buf: String,
-    event: String,
-    data: Vec<String>,
-}
-
-impl SseParser {
-    /// Takes the next chunk of the stream; returns every event it completed: (event, data).
-    /// An event without an `event:` field is a `message`; comments (`: keep-alive`) are dropped.
-    pub fn push(&mut self, chunk: &str) -> Vec<(String, String)> {
-        self.buf.push_str(chunk);
-        let mut out = Vec::new();
-        while let Some(i) = self.buf.find('\n') {
-            let line: String = self.buf.drain(..=i).collect();
-            let line = line.trim_end_matches(['\n', '\r']);
-            if line.is_empty() {
-                if !self.data.is_empty() {
-                    let event = if self.event.is_empty() {
-                        "message".to_string()
-                    } else {
-                        std::mem::take(&mut self.event)
-                    };
-                    out.push((event, self.data.join("\n")));
-                }
-                self.event.clear();
-                self.data.clear();
-                continue;
-            }
-            if line.starts_with(':') {
-                continue;
-            }
-            let (field, value) = line.split_once(':').unwrap_or((line, ""));
-            let value = value.strip_prefix(' ').unwrap_or(value);
-            match field {
-                "event" => self.event = value.to_string(),
-                "data" => self.data.push(value.to_string()),
-                _ => {}
-            }
-        }
-        out
-    }
-}
-
-/// One robot update she saw: when it reached her (the sim clock then) and what the page shows.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Seen {
-    pub received: SimTime,
-    pub stamp: SimTime,
-    pub robot: String,
-    pub floor: i32,
-    pub x: f64,
-    pub y: f64,
-    pub battery: f64,
-    pub status: String,
-    pub booking_id: Option<u64>,
-    pub step: Option<String>,
-    pub progress: Option<String>,
-    /// How long after the bus carried this state it reached her, simulated seconds (when the
-    /// runner saw both; `received - stamp` stands in otherwise).
-    pub late_s: Option<f64>,
-}
-
-/// Everything a user's Monitor feed carried.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct FollowLog {
-    pub user: String,
-    pub seen: Vec<Seen>,
-    /// Her bookings' changes as the feed told them: (when, booking id, status).
-    pub bookings: Vec<(SimTime, u64, String)>,
-    /// How many times the feed was opened (more than once: it broke and was opened again).
-    pub connects: u32,
-    /// Events the server said this slow client missed.
-    pub lagged: u64,
-    /// Why the feed broke or could not be opened, each time.
-    pub errors: Vec<String>,
-}
-
-impl FollowLog {
-    pub fn new(user: &str) -> FollowLog {
-        FollowLog {
-            user: user.to_string(),
-            ..FollowLog::default()
-        }
-    }
-
-    /// One event of the feed, received at `now`; a robot update is returned, for the runner
-    /// to add how late it came.
-    pub fn event(&mut self, now: SimTime, event: &str, data: &str) -> Option<&mut Seen> {
-        match event {
-            "robot" => {
-                #[derive(serde::Deserialize)]
-                struct View {
-                    state: RobotState,
-                }
-                match serde_json::from_str::<View>(data) {
-                    Ok(View { state: s }) => self.seen.push(Seen {
-                        received: now,
-                        stamp: s.stamp,
-                        robot: s.robot,
-                        floor: s.floor,
-                        x: s.pose.x,
-                        y: s.pose.y,
-                        battery: s.battery,
-                        status: serde_json::to_value(s.status)
-                            .ok()
-                            .and_then(|v| v.as_str().map(String::from))
-                            .unwrap_or_default(),
-                        booking_id: s.booking_id,
-                        step: s.step,
-                        progress: s.progress,
-                        late_s: None,
-                    }),
-                    Err(e) => self
-                        .errors
-                        .push(format!("a robot event that is not one: {e}")),
-                }
-                return self.seen.last_mut();
-            }
-            "booking" => {
-                let v: serde_json::Value = serde_json::from_str(data).unwrap_or_default();
-                if let (Some(id), Some(st)) = (v["id"].as_u64(), v["status"].as_str()) {
-                    self.bookings.push((now, id, st.to_string()));
-                }
-            }
-            "lagged" => self.lagged += data.trim().parse::<u64>().unwrap_or(1),
-            _ => {}
-        }
-        None
-    }
-}
-
-/// A point of a robot's true trajectory.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TruthPoint {
-    pub t: SimTime,
-    pub floor: i32,
-    pub x: f64,
-    pub y: f64,
-}
-
-/// The robots' true trajectories with times (from the sim's ground truth).
-#[derive(Debug, Clone, Default)]
-pub struct Truth {
-    pub robots: BTreeMap<String, Vec<TruthPoint>>,
-}
-
-/// Ground truth is kept at most this often, seconds.
-const TRUTH_EVERY_S: f64 = 0.1;
-/// A seen position is compared with the truth only when the truth has a point this close in
-/// time, seconds.
-const TRUTH_NEAR_S: f64 = 1.0;
-
-impl Truth {
-    pub fn add(&mut self, robot: &str, p: TruthPoint) {
-        let v = self.robots.entry(robot.to_string()).or_default();
-        if v.last()
-            .is_none_or(|l| p.t.secs_since(l.t) >= TRUTH_EVERY_S || l.floor != p.floor)
-        {
-            v.push(p);
-        }
-    }
-
-    /// Where the robot truly was at `t`: interpolated between the points around it on the same
-    /// floor; `None` when the truth has no point within a second of `t`.
-    pub fn at(&self, robot: &str, t: SimTime) -> Option<(i32, f64, f64)> {
-        let v = self.robots.get(robot)?;
-        let i = v.partition_point(|p| p.t <= t);
-        let before = i.checked_sub(1).map(|j| v[j]);
-        let after = v.get(i).copied();
-        match (before, after) {
-            (Some(a), Some(b)) if a.floor == b.floor && b.t > a.t => {
-                if t.secs_since(a.t) > TRUTH_NEAR_S && b.t.secs_since(t) > TRUTH_NEAR_S {
-                    return None;
-                }
-                let f = t.secs_since(a.t) / b.t.secs_since(a.t);
-                Some((a.floor, a.x + f * (b.x - a.x), a.y + f * (b.y - a.y)))
-            }
-            (a, b) => [a, b]
-                .into_iter()
-                .flatten()
-                .filter(|p| t.secs_since(p.t).abs() <= TRUTH_NEAR_S)
-                .min_by(|p, q| t.secs_since(p.t).abs().total_cmp(&t.secs_since(q.t).abs()))
-                .map(|p| (p.floor, p.x, p.y)),
-        }
-    }
-}
+use super::feed::{FollowLog, Seen};
+use super::truth::Truth;
 
 /// What "followed live" asks for.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -306,7 +115,6 @@ pub fn check(log: &FollowLog, truth: &Truth, f: &Followed<'_>, lim: &Limits) -> 
         errors: log.errors.clone(),
         ..FollowReport::default()
     };
-    let span = f.end.secs_since(f.start);
     let mut seen: Vec<&Seen> = log
         .seen
         .iter()
@@ -317,15 +125,27 @@ pub fn check(log: &FollowLog, truth: &Truth, f: &Followed<'_>, lim: &Limits) -> 
     r.updates = seen.len();
     if seen.is_empty() {
         r.problems.push(format!(
-            "no update of {} reached {} in the {span:.0} s the booking was executing",
-            f.robot, log.user
+            "no update of {} reached {} in the {:.0} s the booking was executing",
+            f.robot,
+            log.user,
+            f.end.secs_since(f.start)
         ));
         return r;
     }
-    // How often.
-    r.mean_interval_s = span / seen.len() as f64;
+    how_often(&mut r, &seen, f, lim);
+    how_soon(&mut r, &seen, lim);
+    where_seen(&mut r, &seen, truth, f, lim);
+    how_far(&mut r, &seen, truth, f);
+    what_task(&mut r, &seen, f);
+    r
+}
+
+/// How often the updates came, on average and at the longest gap (from the start, between two,
+/// and to the end).
+fn how_often(r: &mut FollowReport, seen: &[&Seen], f: &Followed<'_>, lim: &Limits) {
+    r.mean_interval_s = f.end.secs_since(f.start) / seen.len() as f64;
     let mut last = f.start;
-    for s in &seen {
+    for s in seen {
         r.max_gap_s = r.max_gap_s.max(s.stamp.secs_since(last));
         last = s.stamp;
     }
@@ -342,7 +162,10 @@ pub fn check(log: &FollowLog, truth: &Truth, f: &Followed<'_>, lim: &Limits) -> 
             r.max_gap_s, lim.max_gap_s
         ));
     }
-    // How soon.
+}
+
+/// How soon after they were made the updates reached her.
+fn how_soon(r: &mut FollowReport, seen: &[&Seen], lim: &Limits) {
     r.mean_latency_s = seen
         .iter()
         .map(|s| {
@@ -358,10 +181,13 @@ pub fn check(log: &FollowLog, truth: &Truth, f: &Followed<'_>, lim: &Limits) -> 
             r.mean_latency_s, lim.mean_latency_s
         ));
     }
-    // Where: against the truth at each update's time.
+}
+
+/// Where she saw the robot, against the truth at each update's time.
+fn where_seen(r: &mut FollowReport, seen: &[&Seen], truth: &Truth, f: &Followed<'_>, lim: &Limits) {
     let mut worst: Option<(f64, &Seen)> = None;
     let mut sum = 0.0;
-    for s in &seen {
+    for s in seen {
         let Some((floor, x, y)) = truth.at(f.robot, s.stamp) else {
             continue;
         };
@@ -379,58 +205,66 @@ pub fn check(log: &FollowLog, truth: &Truth, f: &Followed<'_>, lim: &Limits) -> 
     if r.compared == 0 {
         r.problems
             .push("no true position of the robot to compare what she saw with".into());
-    } else {
-        r.mean_off_m = sum / r.compared as f64;
-        r.max_off_m = worst.map(|w| w.0).unwrap_or(0.0);
-        if r.mean_off_m > lim.mean_off_m {
-            r.problems.push(format!(
-                "the positions she saw were {:.2} m from the robot's true one on average (at \
-                 most {} m allowed)",
-                r.mean_off_m, lim.mean_off_m
-            ));
-        }
-        if let Some((off, s)) = worst.filter(|(off, _)| *off > lim.max_off_m) {
-            r.problems.push(format!(
-                "at {} she saw it at ({:.1}, {:.1}) on floor {}, {} from where it was (at most \
-                 {} m allowed)",
-                fmt(s.stamp),
-                s.x,
-                s.y,
-                s.floor,
-                if off.is_finite() {
-                    format!("{off:.1} m")
-                } else {
-                    "on another floor".into()
-                },
-                lim.max_off_m
-            ));
-        }
+        return;
     }
-    let path = |pts: &mut dyn Iterator<Item = (i32, f64, f64)>| {
-        let mut d = 0.0;
-        let mut prev: Option<(i32, f64, f64)> = None;
-        for p in pts {
-            if let Some(q) = prev.filter(|q| q.0 == p.0) {
-                d += (p.1 - q.1).hypot(p.2 - q.2);
-            }
-            prev = Some(p);
+    r.mean_off_m = sum / r.compared as f64;
+    r.max_off_m = worst.map(|w| w.0).unwrap_or(0.0);
+    if r.mean_off_m > lim.mean_off_m {
+        r.problems.push(format!(
+            "the positions she saw were {:.2} m from the robot's true one on average (at \
+             most {} m allowed)",
+            r.mean_off_m, lim.mean_off_m
+        ));
+    }
+    if let Some((off, s)) = worst.filter(|(off, _)| *off > lim.max_off_m) {
+        r.problems.push(format!(
+            "at {} she saw it at ({:.1}, {:.1}) on floor {}, {} from where it was (at most \
+             {} m allowed)",
+            fmt(s.stamp),
+            s.x,
+            s.y,
+            s.floor,
+            if off.is_finite() {
+                format!("{off:.1} m")
+            } else {
+                "on another floor".into()
+            },
+            lim.max_off_m
+        ));
+    }
+}
+
+/// The length of a path of (floor, x, y) points; a floor change is no distance.
+fn path_m(pts: impl Iterator<Item = (i32, f64, f64)>) -> f64 {
+    let mut d = 0.0;
+    let mut prev: Option<(i32, f64, f64)> = None;
+    for p in pts {
+        if let Some(q) = prev.filter(|q| q.0 == p.0) {
+            d += (p.1 - q.1).hypot(p.2 - q.2);
         }
-        d
-    };
-    r.seen_path_m = path(&mut seen.iter().map(|s| (s.floor, s.x, s.y)));
+        prev = Some(p);
+    }
+    d
+}
+
+/// How far the positions she saw moved, and how far the robot truly drove meanwhile.
+fn how_far(r: &mut FollowReport, seen: &[&Seen], truth: &Truth, f: &Followed<'_>) {
+    r.seen_path_m = path_m(seen.iter().map(|s| (s.floor, s.x, s.y)));
     r.true_path_m = truth
         .robots
         .get(f.robot)
         .map(|v| {
-            path(
-                &mut v
-                    .iter()
+            path_m(
+                v.iter()
                     .filter(|p| p.t >= f.start && p.t <= f.end)
                     .map(|p| (p.floor, p.x, p.y)),
             )
         })
         .unwrap_or(0.0);
-    // What: her booking as the task, with its own text, and the battery.
+}
+
+/// What she saw it doing: her booking as its task, with the task's own text, and its battery.
+fn what_task(r: &mut FollowReport, seen: &[&Seen], f: &Followed<'_>) {
     let lo = seen.iter().map(|s| s.battery).fold(f64::INFINITY, f64::min);
     let hi = seen
         .iter()
@@ -442,7 +276,7 @@ pub fn check(log: &FollowLog, truth: &Truth, f: &Followed<'_>, lim: &Limits) -> 
         .filter(|s| s.booking_id == Some(f.booking_id))
         .collect();
     r.task_updates = mine.len();
-    for s in &seen {
+    for s in seen {
         if let Some(p) = &s.progress {
             if !r.progress_seen.contains(p) {
                 r.progress_seen.push(p.clone());
@@ -468,7 +302,6 @@ pub fn check(log: &FollowLog, truth: &Truth, f: &Followed<'_>, lim: &Limits) -> 
             r.progress_seen.join(" | ")
         ));
     }
-    r
 }
 
 impl FollowReport {
@@ -507,21 +340,7 @@ impl FollowReport {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn sse_events_are_split_across_chunks_and_comments_dropped() {
-        let mut p = SseParser::default();
-        assert!(p.push(": keep-alive\n\nevent: rob").is_empty());
-        assert!(p.push("ot\ndata: {\"a\":").is_empty());
-        assert_eq!(
-            p.push("1}\r\n\r\ndata: x\ndata: y\n\nevent: lagged\ndata:3\n\n"),
-            vec![
-                ("robot".to_string(), "{\"a\":1}".to_string()),
-                ("message".to_string(), "x\ny".to_string()),
-                ("lagged".to_string(), "3".to_string()),
-            ]
-        );
-    }
+    use crate::follow::TruthPoint;
 
     const T0: i64 = 1_797_273_000_000;
 

@@ -168,6 +168,30 @@ pub fn robot_id_of(key: &str) -> Option<&str> {
     valid_id(id).then_some(id)
 }
 
+// scenario
+/// Every robot's true pose (the scenario runner records trajectories from it).
+pub const ALL_GROUND_TRUTHS: &str = "umr/robot/*/ground_truth";
+/// Every robot's collisions.
+pub const ALL_COLLISIONS: &str = "umr/robot/*/collision";
+/// What every robot's screen shows (the scenario runner answers its asks).
+pub const ALL_UI_SHOWS: &str = "umr/robot/*/ui/show";
+
+#[cfg(test)]
+mod scenario_tests {
+    use super::*;
+
+    #[test]
+    fn every_robot_wildcard_is_its_builder_with_a_star() {
+        for (all, one) in [
+            (ALL_GROUND_TRUTHS, robot_ground_truth("cobot1")),
+            (ALL_COLLISIONS, robot_collision("cobot1")),
+            (ALL_UI_SHOWS, robot_ui_show("cobot1")),
+        ] {
+            assert_eq!(all.replace('*', "cobot1"), one);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

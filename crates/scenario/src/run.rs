@@ -965,6 +965,30 @@ mod tests {
         }
     }
 
+    /// The whole derived config of a scenario that sets batteries, on each backend, pinned (the
+    /// repository's folder written ROOT).
+    #[test]
+    fn the_derived_config_is_pinned() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let sc = crate::load(&root.join("scenarios/low-battery.toml")).expect("low-battery loads");
+        assert!(!sc.robot_battery.is_empty());
+        let data = Path::new("/tmp/umr-run-test-data");
+        let root = root.canonicalize().unwrap().display().to_string();
+        let mut got = String::new();
+        for backend in [Backend::Tcp, Backend::Zenoh] {
+            let text = derived_config(&sc, 2.5, data, &addresses(backend)).unwrap();
+            got += &text.replace(&root, "ROOT");
+        }
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("src/run/testdata/derived-low-battery.toml");
+        if std::env::var_os("UMR_PIN_WRITE").is_some() {
+            std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+            std::fs::write(&path, &got).unwrap();
+        }
+        let want = std::fs::read_to_string(&path).unwrap();
+        assert!(got == want, "the derived config changed; got:\n{got}");
+    }
+
     #[test]
     fn the_zenoh_backend_is_refused_clearly_where_it_is_not_built() {
         assert!(Backend::Tcp.check_built().is_ok());

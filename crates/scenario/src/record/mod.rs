@@ -11,4 +11,5 @@ mod watch;
 pub use ending::Ending;
 pub use recorder::{Recorder, Truth, MOVING_M_S};
 pub use trajectory::Trajectory;
+pub(crate) use watch::RobotTopic;
 pub use watch::{Watch, WATCHED};

@@ -174,11 +174,11 @@ impl Recorder {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
 
     /// The truth at t = 0 of a robot at (0, 0) on floor 7 facing north at `vx` m/s.
-    fn north(vx: f64) -> Odometry {
+    pub(in crate::record) fn north(vx: f64) -> Odometry {
         Odometry {
             stamp: SimTime(0),
             floor: 7,

@@ -229,26 +229,13 @@ impl Watch {
 mod tests {
     use super::*;
 
-    /// One sample on each watched key (and one on a key not watched): what the watch records,
-    /// logs and tells the director, pinned.
-    #[test]
-    fn a_sample_on_each_watched_key_is_recorded_and_observed() {
+    /// One sample on each watched key at `t0`, then two on keys not watched (a robot's odometry,
+    /// the sim's counters): (key, payload).
+    fn one_of_each(t0: SimTime) -> Vec<(String, Vec<u8>)> {
         use umr_msgs::{encode, BookingStatus};
-        let sc = crate::file::test_scenario(
-            "[[answer]]\nrobot = \"cobot1\"\nbutton = \"Done\"\nafter_s = 1\n",
-        );
-        let mut director = crate::director::Director::new(sc);
-        let mut w = Watch {
-            truth: Some(Default::default()),
-            ..Watch::default()
-        };
-        let t0 = SimTime(1_797_273_000_000);
-        let mut got = Vec::new();
-        let mut put = |w: &mut Watch, key: &str, payload: Vec<u8>| {
-            got.push(w.sample(t0, key, &payload, &mut director));
-        };
+        let mut samples = Vec::new();
+        let mut put = |key: &str, payload: Vec<u8>| samples.push((key.to_string(), payload));
         put(
-            &mut w,
             keys::CLOCK,
             encode(&ClockTick {
                 now: t0,
@@ -257,7 +244,6 @@ mod tests {
             }),
         );
         put(
-            &mut w,
             keys::BOOKING_EVENTS,
             encode(&BookingEvent {
                 booking_id: 3,
@@ -270,24 +256,10 @@ mod tests {
                 stamp: t0,
             }),
         );
-        // At (0, 0) on floor 7, facing north at 0.5 m/s.
-        let odom = Odometry {
-            stamp: t0,
-            floor: 7,
-            pose: umr_msgs::Pose {
-                x: 0.0,
-                y: 0.0,
-                theta: std::f64::consts::FRAC_PI_2,
-            },
-            velocity: umr_msgs::Twist {
-                vx: 0.5,
-                vy: 0.0,
-                omega: 0.0,
-            },
-        };
-        put(&mut w, &keys::robot_ground_truth("cobot1"), encode(&odom));
+        let mut odom = super::super::recorder::tests::north(0.5);
+        odom.stamp = t0;
+        put(&keys::robot_ground_truth("cobot1"), encode(&odom));
         put(
-            &mut w,
             &keys::robot_localization("cobot1"),
             encode(&Localization {
                 stamp: t0,
@@ -303,7 +275,6 @@ mod tests {
             }),
         );
         put(
-            &mut w,
             &keys::robot_collision("cobot1"),
             encode(&Collision {
                 stamp: t0,
@@ -314,7 +285,6 @@ mod tests {
             }),
         );
         put(
-            &mut w,
             &keys::robot_state("cobot1"),
             encode(&RobotState {
                 robot: "cobot1".into(),
@@ -334,7 +304,6 @@ mod tests {
             }),
         );
         put(
-            &mut w,
             &keys::robot_ui_show("cobot1"),
             encode(&UiShow {
                 prompt_id: 9,
@@ -343,8 +312,28 @@ mod tests {
                 buttons: vec!["Done".into()],
             }),
         );
-        put(&mut w, &keys::robot_odom("cobot1"), encode(&odom));
-        put(&mut w, keys::SIM_STATS, b"{}".to_vec());
+        put(&keys::robot_odom("cobot1"), encode(&odom));
+        put(keys::SIM_STATS, b"{}".to_vec());
+        samples
+    }
+
+    /// One sample on each watched key (and one on a key not watched): what the watch records,
+    /// logs and tells the director, pinned.
+    #[test]
+    fn a_sample_on_each_watched_key_is_recorded_and_observed() {
+        let sc = crate::file::test_scenario(
+            "[[answer]]\nrobot = \"cobot1\"\nbutton = \"Done\"\nafter_s = 1\n",
+        );
+        let mut director = crate::director::Director::new(sc);
+        let mut w = Watch {
+            truth: Some(Default::default()),
+            ..Watch::default()
+        };
+        let t0 = SimTime(1_797_273_000_000);
+        let mut got = Vec::new();
+        for (key, payload) in one_of_each(t0) {
+            got.push(w.sample(t0, &key, &payload, &mut director));
+        }
         assert_eq!(got[0], Some(t0));
         assert!(got[1..].iter().all(Option::is_none), "{got:?}");
         assert_eq!(director.prompts_seen, 1);

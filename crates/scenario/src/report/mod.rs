@@ -202,9 +202,9 @@ followed_live = true
         assert!(r.follows[0].task_text_seen);
     }
 
-    /// Four bookings (one completed, one failed for a low battery, one refused that was to
-    /// fit, one never made), a collision of each kind, a robot that charged, and every kind of
-    /// expectation: the whole report, pinned.
+    /// Five bookings (one completed, one failed for a low battery, one refused that was to fit,
+    /// one never made, one gone by the end), a collision of each kind, a robot that charged, and
+    /// every kind of expectation: the whole report, pinned.
     const RICH: &str = r#"
 [[book]]
 label = "water"
@@ -259,8 +259,9 @@ min_success_rate = 0.5
 min_outcomes = { "low battery" = 1, "blocked" = 1 }
 "#;
 
-    fn rich_report() -> Report {
-        let sc = scenario(RICH);
+    /// What the five bookings of [`RICH`] got (in the order they are made) and how the three
+    /// accepted ones ended (one is not listed at the end).
+    fn rich_booked() -> (Vec<Option<BookResult>>, BTreeMap<u64, FinalBooking>) {
         let res = |id: Option<u64>, result: &str, status: u16, robot: Option<&str>| {
             Some(BookResult {
                 result: result.into(),
@@ -304,6 +305,12 @@ min_outcomes = { "low battery" = 1, "blocked" = 1 }
                 ),
             ),
         ]);
+        (booked, finals)
+    }
+
+    /// Cobot1 driving, two collisions (one its doing), cobot2 charging, localization errors and
+    /// booking changes.
+    fn rich_record() -> Recorder {
         let mut record = Recorder::default();
         record.clock(t("2026-12-14T18:35:00Z"));
         record.clock(t("2026-12-14T18:50:30Z"));
@@ -358,6 +365,13 @@ min_outcomes = { "low battery" = 1, "blocked" = 1 }
         record.booking(&ev(13, BookingStatus::Executing, "2026-12-14T18:40:00Z"));
         record.booking(&ev(13, BookingStatus::Failed, "2026-12-14T18:41:00Z"));
         record.booking(&ev(14, BookingStatus::Completed, "2026-12-14T18:44:00Z"));
+        record
+    }
+
+    fn rich_report() -> Report {
+        let sc = scenario(RICH);
+        let (booked, finals) = rich_booked();
+        let record = rich_record();
         let legs = vec![NavLeg {
             robot: "cobot1".into(),
             booking_id: Some(12),

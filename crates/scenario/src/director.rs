@@ -143,17 +143,10 @@ impl Director {
                 let before = self.robot_booking.insert(robot.clone(), booking_id);
                 let started = booking_id.is_some() && before.flatten() != booking_id;
                 if started {
-                    let mut i = 0;
-                    while i < self.on_task.len() {
-                        let (r, not_before, delay, _) = &self.on_task[i];
-                        if *r == robot && now >= *not_before {
-                            let at = now.plus_secs(*delay);
-                            let (_, _, _, e) = self.on_task.remove(i);
-                            self.insert_timed(at, e);
-                        } else {
-                            i += 1;
-                        }
-                    }
+                    let ready = take_ready(&mut self.on_task, |r, not_before| {
+                        r == robot && now >= *not_before
+                    });
+                    self.schedule(now, ready);
                 }
             }
             Observation::Booked { index, booking_id } => {
@@ -165,44 +158,49 @@ impl Director {
                 let Some(label) = self.ids.get(&ev.booking_id).cloned() else {
                     return;
                 };
-                let mut i = 0;
-                while i < self.waiting.len() {
-                    let (b, status, delay, _) = &self.waiting[i];
-                    if *b == label && *status == ev.status {
-                        let at = now.plus_secs(*delay);
-                        let (_, _, _, e) = self.waiting.remove(i);
-                        self.insert_timed(at, e);
-                    } else {
-                        i += 1;
-                    }
-                }
+                let ready = take_ready(&mut self.waiting, |b, status| {
+                    b == label && *status == ev.status
+                });
+                self.schedule(now, ready);
             }
-            Observation::Prompt { robot, show } => {
-                if show.buttons.is_empty() {
-                    return;
-                }
-                self.prompts_seen += 1;
-                if let Some(rule) = self.rule_for(&robot, &show) {
-                    if rule.ignore {
-                        return;
-                    }
-                    let button = rule
-                        .button
-                        .clone()
-                        .filter(|b| show.buttons.contains(b))
-                        .unwrap_or_else(|| show.buttons[0].clone());
-                    let at = now.plus_secs(rule.after_s);
-                    self.presses.push((
-                        at,
-                        robot,
-                        UiPress {
-                            prompt_id: show.prompt_id,
-                            button,
-                        },
-                    ));
-                }
-            }
+            Observation::Prompt { robot, show } => self.on_prompt(now, robot, show),
         }
+    }
+
+    /// Events that became due at `now`, each after its delay.
+    fn schedule(&mut self, now: SimTime, ready: Vec<(f64, Ev)>) {
+        for (delay, e) in ready {
+            self.insert_timed(now.plus_secs(delay), e);
+        }
+    }
+
+    /// A prompt with buttons: the first rule that matches it says whether and how a person
+    /// answers.
+    fn on_prompt(&mut self, now: SimTime, robot: String, show: UiShow) {
+        if show.buttons.is_empty() {
+            return;
+        }
+        self.prompts_seen += 1;
+        let Some(rule) = self.rule_for(&robot, &show) else {
+            return;
+        };
+        if rule.ignore {
+            return;
+        }
+        let button = rule
+            .button
+            .clone()
+            .filter(|b| show.buttons.contains(b))
+            .unwrap_or_else(|| show.buttons[0].clone());
+        let at = now.plus_secs(rule.after_s);
+        self.presses.push((
+            at,
+            robot,
+            UiPress {
+                prompt_id: show.prompt_id,
+                button,
+            },
+        ));
     }
 
     fn insert_timed(&mut self, at: SimTime, ev: Ev) {
@@ -296,6 +294,26 @@ impl Director {
     pub fn label_of(&self, id: u64) -> Option<&str> {
         self.ids.get(&id).map(String::as_str)
     }
+}
+
+/// Takes out of `waiting` (who, condition, delay, event) every event whose condition `ready`
+/// says holds, in order: (delay, event).
+fn take_ready<C>(
+    waiting: &mut Vec<(String, C, f64, Ev)>,
+    ready: impl Fn(&str, &C) -> bool,
+) -> Vec<(f64, Ev)> {
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < waiting.len() {
+        let (who, condition, _, _) = &waiting[i];
+        if ready(who, condition) {
+            let (_, _, delay, e) = waiting.remove(i);
+            out.push((delay, e));
+        } else {
+            i += 1;
+        }
+    }
+    out
 }
 
 #[cfg(test)]

@@ -1,50 +1,18 @@
-//! What happened during a run, from what the bus carried: each robot's true trajectory (the
-//! sim's ground truth) and distance, collisions, the lowest battery, and every booking change.
+//! Everything recorded of a run: trajectories, collisions (and whose doing each was),
+//! localization errors against the ground truth, batteries, charging, robots' last statuses and
+//! every booking change.
 
 use std::collections::BTreeMap;
 
-use serde::Serialize;
 use umr_msgs::{BookingEvent, BookingStatus, Collision, Localization, Odometry, SimTime};
 
-/// A robot's trajectory: polylines per floor (a floor change starts a new one).
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct Trajectory {
-    pub segments: Vec<(i32, Vec<[f64; 2]>)>,
-    pub distance_m: f64,
-    last: Option<(i32, f64, f64)>,
-}
+use super::trajectory::Trajectory;
 
 /// Faster than this a robot counts as moving, m/s.
 pub const MOVING_M_S: f64 = 0.05;
 
-/// Points closer than this to the last one are not kept (the distance still counts).
-const KEEP_EVERY_M: f64 = 0.2;
-/// A jump longer than this between two samples is not driving (an elevator ride, a reset).
-const JUMP_M: f64 = 3.0;
-
-impl Trajectory {
-    pub fn add(&mut self, floor: i32, x: f64, y: f64) {
-        match self.last {
-            Some((f, lx, ly)) if f == floor => {
-                let d = (x - lx).hypot(y - ly);
-                if d > JUMP_M {
-                    self.segments.push((floor, vec![[x, y]]));
-                    self.last = Some((floor, x, y));
-                } else if d >= KEEP_EVERY_M {
-                    self.distance_m += d;
-                    if let Some((_, seg)) = self.segments.last_mut() {
-                        seg.push([x, y]);
-                    }
-                    self.last = Some((floor, x, y));
-                }
-            }
-            _ => {
-                self.segments.push((floor, vec![[x, y]]));
-                self.last = Some((floor, x, y));
-            }
-        }
-    }
-}
+/// A localization is compared with a ground truth at most this far apart in time, seconds.
+const TRUTH_FRESH_S: f64 = 0.25;
 
 /// Everything recorded.
 #[derive(Debug, Default)]
@@ -206,25 +174,11 @@ impl Recorder {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
 
-    #[test]
-    fn trajectory_counts_driving_and_splits_at_floor_changes_and_jumps() {
-        let mut t = Trajectory::default();
-        for i in 0..=100 {
-            t.add(7, i as f64 * 0.1, 0.0);
-        }
-        assert!((t.distance_m - 10.0).abs() < 0.11, "{}", t.distance_m);
-        t.add(8, 10.0, 0.0);
-        t.add(8, 10.5, 0.0);
-        t.add(8, 30.0, 0.0); // a jump, not driving
-        assert_eq!(t.segments.len(), 3);
-        assert!((t.distance_m - 10.5).abs() < 0.11);
-    }
-
     /// The truth at t = 0 of a robot at (0, 0) on floor 7 facing north at `vx` m/s.
-    fn north(vx: f64) -> Odometry {
+    pub(in crate::record) fn north(vx: f64) -> Odometry {
         Odometry {
             stamp: SimTime(0),
             floor: 7,
@@ -318,201 +272,5 @@ mod tests {
         r.charging("c", true, SimTime(5));
         assert_eq!(r.charging_from["c"], vec![SimTime(2), SimTime(5)]);
         assert_eq!(r.last_status(1), Some(BookingStatus::Executing));
-    }
-}
-
-/// A localization is compared with a ground truth at most this far apart in time, seconds.
-const TRUTH_FRESH_S: f64 = 0.25;
-
-/// What a run watches on the bus, turned into records and the director's observations: one
-/// place for both the process runner and the in-process one.
-#[derive(Debug, Default)]
-pub struct Watch {
-    pub record: Recorder,
-    /// Every action, prompt, booking change and collision, a line each.
-    pub log: String,
-    /// Per robot: whether its last state said it was at rest, and when that state came.
-    rest: BTreeMap<String, (bool, SimTime)>,
-    /// The robots' true trajectories with times, when something is checked against them
-    /// (a booking followed live); `None` keeps nothing.
-    pub truth: Option<crate::follow::Truth>,
-}
-
-/// A robot whose state stopped this long ago counts as at rest (it is offline).
-const SILENT_S: f64 = 30.0;
-
-/// The keys a run watches.
-pub const WATCHED: [&str; 7] = [
-    umr_msgs::keys::CLOCK,
-    "umr/robot/*/ground_truth",
-    "umr/robot/*/localization",
-    "umr/robot/*/collision",
-    umr_msgs::keys::ALL_ROBOT_STATES,
-    "umr/robot/*/ui/show",
-    umr_msgs::keys::BOOKING_EVENTS,
-];
-
-fn fmt(t: SimTime) -> String {
-    umr_interface::timefmt::format_rfc3339(t)
-}
-
-impl Watch {
-    /// One sample on a watched key. Returns the sim time if it was a clock tick.
-    pub fn sample(
-        &mut self,
-        now: SimTime,
-        key: &str,
-        payload: &[u8],
-        director: &mut crate::director::Director,
-    ) -> Option<SimTime> {
-        use crate::director::Observation;
-        use umr_msgs::{decode, keys, ClockTick, RobotStatus, UiShow};
-        let robot = key
-            .strip_prefix("umr/robot/")
-            .and_then(|k| k.split('/').next())
-            .map(String::from);
-        if key == keys::CLOCK {
-            let t = decode::<ClockTick>(key, payload).ok()?;
-            self.record.clock(t.now);
-            return Some(t.now);
-        }
-        if key == keys::BOOKING_EVENTS {
-            if let Ok(ev) = decode::<BookingEvent>(key, payload) {
-                self.log += &format!(
-                    "{} booking #{} {:?} {}{}\n",
-                    fmt(now),
-                    ev.booking_id,
-                    ev.status,
-                    ev.robot.as_deref().unwrap_or(""),
-                    ev.detail
-                        .as_ref()
-                        .map(|d| format!(" ({d})"))
-                        .unwrap_or_default()
-                );
-                self.record.booking(&ev);
-                director.observe(now, Observation::Booking(ev));
-            }
-            return None;
-        }
-        let robot = robot?;
-        if key.ends_with("/ground_truth") {
-            if let Ok(o) = decode::<Odometry>(key, payload) {
-                self.record.ground_truth(&robot, &o);
-                if let Some(truth) = &mut self.truth {
-                    truth.add(
-                        &robot,
-                        crate::follow::TruthPoint {
-                            t: o.stamp,
-                            floor: o.floor,
-                            x: o.pose.x,
-                            y: o.pose.y,
-                        },
-                    );
-                }
-                director.observe(
-                    now,
-                    Observation::Pose {
-                        robot,
-                        floor: o.floor,
-                        x: o.pose.x,
-                        y: o.pose.y,
-                    },
-                );
-            }
-        } else if key.ends_with("/localization") {
-            if let Ok(l) = decode::<Localization>(key, payload) {
-                self.record.localization(&robot, &l);
-            }
-        } else if key.ends_with("/collision") {
-            if let Ok(c) = decode::<Collision>(key, payload) {
-                self.log += &format!(
-                    "{} collision {robot} with {} at ({:.1}, {:.1})\n",
-                    fmt(now),
-                    c.with,
-                    c.x,
-                    c.y
-                );
-                self.record.collision(&robot, c);
-            }
-        } else if key.ends_with("/state") {
-            if let Ok(st) = decode::<umr_msgs::RobotState>(key, payload) {
-                self.record.battery(&st.robot, st.battery);
-                self.record
-                    .last_status
-                    .insert(st.robot.clone(), (st.status, now));
-                self.record
-                    .charging(&st.robot, st.status == RobotStatus::Charging, now);
-                let rest = match st.status {
-                    RobotStatus::Executing => false,
-                    RobotStatus::Idle => st.step.is_none(),
-                    RobotStatus::Charging | RobotStatus::Offline => true,
-                };
-                self.rest.insert(st.robot.clone(), (rest, now));
-                director.observe(
-                    now,
-                    Observation::RobotBooking {
-                        robot: st.robot.clone(),
-                        booking_id: st.booking_id,
-                    },
-                );
-            }
-        } else if key.ends_with("/ui/show") {
-            if let Ok(show) = decode::<UiShow>(key, payload) {
-                self.log += &format!(
-                    "{} {robot} shows {:?} {:?}\n",
-                    fmt(now),
-                    show.text,
-                    show.buttons
-                );
-                self.record
-                    .prompts
-                    .push((now, robot.clone(), show.text.clone()));
-                director.observe(now, Observation::Prompt { robot, show });
-            }
-        }
-        None
-    }
-
-    /// Whether every robot is at rest: idle with nothing to do, charging, offline, or silent.
-    pub fn robots_at_rest(&self, now: SimTime) -> bool {
-        self.rest
-            .values()
-            .all(|(rest, at)| *rest || now.secs_since(*at) > SILENT_S)
-    }
-}
-
-/// When a run is over: the end time, or everything done and settled.
-#[derive(Debug, Default)]
-pub struct Ending {
-    settled_at: Option<SimTime>,
-}
-
-impl Ending {
-    /// `Some(why)` once the run should end.
-    pub fn check(
-        &mut self,
-        now: SimTime,
-        sc: &crate::file::Scenario,
-        director: &crate::director::Director,
-        watch: &Watch,
-    ) -> Option<String> {
-        if now >= sc.end {
-            return Some(format!("reached the end time {}", fmt(sc.end)));
-        }
-        let all_over = director.timeline_done()
-            && director
-                .accepted
-                .values()
-                .all(|id| watch.record.last_status(*id).is_some_and(|s| s.is_final()))
-            && watch.robots_at_rest(now);
-        if all_over {
-            let t = *self.settled_at.get_or_insert(now);
-            if now.secs_since(t) >= sc.settle_s {
-                return Some("every booking is over and the robots are at rest".into());
-            }
-        } else {
-            self.settled_at = None;
-        }
-        None
     }
 }

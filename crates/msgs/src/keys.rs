@@ -194,3 +194,87 @@ mod tests {
         assert_eq!(robot_state("cobot2"), "umr/robot/cobot2/state");
     }
 }
+
+// scheduling
+//
+// Parsers for the keys the server-side agents (scheduling, executing manager, interface)
+// receive, so that they route a message by what its key is rather than by its suffix.
+
+/// Every robot's depth scans.
+pub const ALL_ROBOT_SCANS: &str = "umr/robot/*/scan";
+
+/// The robot id of `key` if it is that robot's `leaf` key (`umr/robot/{id}/{leaf}`).
+fn robot_leaf_of<'a>(key: &'a str, leaf: &str) -> Option<&'a str> {
+    let id = key
+        .strip_prefix("umr/robot/")?
+        .strip_suffix(leaf)?
+        .strip_suffix('/')?;
+    valid_id(id).then_some(id)
+}
+
+/// The robot whose state `key` is ([`robot_state`]).
+pub fn robot_state_of(key: &str) -> Option<&str> {
+    robot_leaf_of(key, "state")
+}
+
+/// The robot whose task events `key` carries ([`robot_task_event`]).
+pub fn robot_task_event_of(key: &str) -> Option<&str> {
+    robot_leaf_of(key, "task/event")
+}
+
+/// The robot whose depth scans `key` carries ([`robot_scan`]).
+pub fn robot_scan_of(key: &str) -> Option<&str> {
+    robot_leaf_of(key, "scan")
+}
+
+/// The robot whose plan `key` is ([`schedule`]).
+pub fn schedule_of(key: &str) -> Option<&str> {
+    let id = key.strip_prefix("umr/schedule/")?;
+    valid_id(id).then_some(id)
+}
+
+/// The agent and instance of a liveliness token ([`alive`]).
+pub fn alive_of(key: &str) -> Option<(&str, &str)> {
+    let (agent, instance) = key.strip_prefix("umr/alive/")?.split_once('/')?;
+    (valid_id(agent) && valid_id(instance)).then_some((agent, instance))
+}
+
+/// The robot whose robot manager's liveliness token `key` is (`alive("robot-manager", id)`).
+pub fn robot_manager_alive_of(key: &str) -> Option<&str> {
+    match alive_of(key)? {
+        ("robot-manager", robot) => Some(robot),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod scheduling_tests {
+    use super::*;
+
+    #[test]
+    fn server_side_keys_parse_back_to_what_built_them() {
+        assert_eq!(robot_state_of(&robot_state("cobot2")), Some("cobot2"));
+        assert_eq!(
+            robot_task_event_of(&robot_task_event("cobot2")),
+            Some("cobot2")
+        );
+        assert_eq!(robot_state_of(&robot_task_event("cobot2")), None);
+        assert_eq!(robot_task_event_of(&robot_state("cobot2")), None);
+        assert_eq!(robot_state_of("umr/robot/a/b/state"), None);
+        assert_eq!(robot_state_of("umr/robot//state"), None);
+        assert_eq!(robot_scan_of(&robot_scan("cobot2")), Some("cobot2"));
+        assert_eq!(schedule_of(&schedule("cobot2")), Some("cobot2"));
+        assert_eq!(schedule_of("umr/schedule/a/b"), None);
+        assert_eq!(
+            alive_of(&alive("navigation", "cobot1")),
+            Some(("navigation", "cobot1"))
+        );
+        assert_eq!(
+            robot_manager_alive_of(&alive("robot-manager", "cobot1")),
+            Some("cobot1")
+        );
+        assert_eq!(robot_manager_alive_of(&alive("navigation", "cobot1")), None);
+        assert_eq!(robot_manager_alive_of("umr/alive/robot-manager/a/b"), None);
+        assert_eq!(alive_of("umr/clock"), None);
+    }
+}

@@ -37,6 +37,7 @@ use umr_msgs::{
     keys, BookingEvent, BookingRequest, CancelRequest, PlannedCharge, SimTime, TaskSpec,
 };
 
+use crate::solve_clock::{SolveClock, WallClock};
 use crate::travel::{Calibration, TravelTable};
 
 mod advice;
@@ -160,6 +161,8 @@ pub struct SchedulingCore {
     next_request: u64,
     /// A robot drove a leg since the fits were last asked for.
     fits_stale: bool,
+    /// Where the advice solvers' deadlines come from (the core reads no clock itself).
+    solve_clock: Box<dyn SolveClock>,
 }
 
 impl SchedulingCore {
@@ -194,7 +197,21 @@ impl SchedulingCore {
             pending: HashMap::new(),
             next_request: 0,
             fits_stale: true,
+            solve_clock: Box::new(WallClock),
         }
+    }
+
+    /// The same core with its solve deadlines from `clock` instead of the wall clock.
+    pub fn with_solve_clock(mut self, clock: impl SolveClock + 'static) -> Self {
+        self.solve_clock = Box::new(clock);
+        self
+    }
+
+    /// The deadline of one advice solve (placing a request, or the fewest to abandon): the
+    /// settings' solve budget from now, by the core's solve clock.
+    fn advice_deadline(&self) -> std::time::Instant {
+        let budget = std::time::Duration::from_secs_f64(self.settings.solve_limit_s());
+        self.solve_clock.deadline(budget)
     }
 
     /// The travel-time fit the robot's table comes from, once the KBase sent one.

@@ -8,6 +8,7 @@
 //! - [`core`]: the agent's logic, with no I/O.
 
 pub mod core;
+pub mod solve_clock;
 pub mod tasks;
 pub mod travel;
 

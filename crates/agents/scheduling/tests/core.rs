@@ -928,3 +928,33 @@ fn bad_settings_are_refused_by_name() {
     let e = umr_scheduling::toml_settings::<Settings>(&table, "scheduling").unwrap_err();
     assert!(e.to_string().contains("reserv"), "{e}");
 }
+
+#[test]
+fn the_solve_deadlines_come_from_the_clock_the_core_is_given() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Arc;
+    use std::time::{Duration, Instant};
+    use umr_scheduling::solve_clock::SolveClock;
+
+    /// The wall clock, counting the deadlines asked of it.
+    struct Counting(Arc<AtomicUsize>);
+    impl SolveClock for Counting {
+        fn deadline(&self, budget: Duration) -> Instant {
+            self.0.fetch_add(1, Ordering::SeqCst);
+            Instant::now() + budget
+        }
+    }
+
+    let mut w = World::new(1);
+    let asked = Arc::new(AtomicUsize::new(0));
+    w.sched = SchedulingCore::new(table(), &robots(1), Settings::default())
+        .with_solve_clock(Counting(asked.clone()));
+    w.input(Input::Start);
+    w.set_online("cobot1", true);
+    let at = SimTime(T0).plus_secs(3600.0);
+    fits(&w.book("alice", water(), TimeRequest::At(at)));
+    assert!(
+        asked.load(Ordering::SeqCst) > 0,
+        "no deadline was asked for"
+    );
+}

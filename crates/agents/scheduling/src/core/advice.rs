@@ -4,7 +4,6 @@
 //! proposal grid at which it would.
 
 use std::collections::BTreeSet;
-use std::time::{Duration, Instant};
 
 use umr_agent::Outputs;
 use umr_msgs::{BookingRequest, QuoteReply, SimTime, TaskSpec};
@@ -54,10 +53,6 @@ impl SchedulingCore {
         })
     }
 
-    pub(super) fn deadline(&self) -> Instant {
-        Instant::now() + Duration::from_secs_f64(self.settings.solve_time_limit_s)
-    }
-
     /// Places a request among the accepted bookings (`advice::place_request`): where it and
     /// every booking go, or why it does not fit — the bookings it collides with, and start
     /// times on the proposal grid from the earliest one at which it would fit.
@@ -80,7 +75,7 @@ impl SchedulingCore {
         let refuse = |why: String| Refused::Reply(self.does_not_fit(&c, now, why));
         let accepted = self.build(now, None, &none).map_err(refuse)?;
         let request = self.request_task(&c, now, &accepted).map_err(refuse)?;
-        match advice::place_request(&accepted.inst, &request, self.deadline()) {
+        match advice::place_request(&accepted.inst, &request, self.advice_deadline()) {
             Ok(RequestAnswer::Fits { plan, .. }) => {
                 let mut joint = accepted;
                 joint.push_request(request, &c.spec);
@@ -100,7 +95,7 @@ impl SchedulingCore {
             Err(AdviceError::AcceptedInfeasible) => Err(Refused::NeedsReplan),
             Ok(RequestAnswer::Undecided) | Err(AdviceError::Undecided) => {
                 // Undecided in time: one solve with the request (exact, then heuristic).
-                match self.solve(now, Some(&c), &none, self.settings.solve_time_limit_s) {
+                match self.solve(now, Some(&c), &none, self.settings.solve_limit_s()) {
                     Fit::Placed(placed) => Ok((c, placed)),
                     Fit::Impossible(why) => Err(refuse(why)),
                 }
@@ -210,7 +205,7 @@ impl SchedulingCore {
                 window: (t, t),
                 ..c.clone()
             };
-            let limit = (self.settings.solve_time_limit_s / 5.0).max(0.05);
+            let limit = self.settings.probe_limit_s();
             if let Fit::Placed(_) = self.solve(now, Some(&probe), &BTreeSet::new(), limit) {
                 found.push(t);
             }

@@ -28,7 +28,7 @@ impl SchedulingCore {
         self.abandon_passed(now, out);
         let none = BTreeSet::new();
         let placed = match self.build(now, None, &none) {
-            Ok(b) => match self.solve_built(now, &b, self.settings.solve_time_limit_s) {
+            Ok(b) => match self.solve_built(now, &b, self.settings.solve_limit_s()) {
                 Fit::Placed(p) => p,
                 Fit::Impossible(why) => {
                     let (dropped, placed) = self.fewest_to_abandon(now, &b);
@@ -73,12 +73,12 @@ impl SchedulingCore {
     /// `advice::fewest_to_abandon` (ties: Σ starts); if that is undecided in time, the newest
     /// bookings go first until the rest fit.
     fn fewest_to_abandon(&self, now: SimTime, b: &Built) -> (Vec<u64>, Placement) {
-        if let Ok(ab) = advice::fewest_to_abandon(&b.inst, self.deadline()) {
+        if let Ok(ab) = advice::fewest_to_abandon(&b.inst, self.advice_deadline()) {
             let (schedule, charges) = ab.plan.to_assignments(&b.inst);
             let dropped = ab.abandon.iter().filter_map(|id| booking_of(id)).collect();
             return (dropped, self.place(now, b, &schedule, &charges));
         }
-        let limit = (self.settings.solve_time_limit_s / 4.0).max(0.05);
+        let limit = self.settings.fallback_limit_s();
         let mut ids: Vec<u64> = b
             .keys
             .iter()

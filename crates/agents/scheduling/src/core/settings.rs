@@ -124,6 +124,22 @@ impl Default for Settings {
 }
 
 impl Settings {
+    /// Time budget of one solve of the whole schedule (and of the advice's), seconds.
+    pub fn solve_limit_s(&self) -> f64 {
+        self.solve_time_limit_s
+    }
+
+    /// Time budget of one proposal probe: a fifth of a solve's, at least 50 ms.
+    pub fn probe_limit_s(&self) -> f64 {
+        (self.solve_time_limit_s / 5.0).max(0.05)
+    }
+
+    /// Time budget of one solve of the fallback that abandons the newest bookings first: a
+    /// quarter of a solve's, at least 50 ms.
+    pub fn fallback_limit_s(&self) -> f64 {
+        (self.solve_time_limit_s / 4.0).max(0.05)
+    }
+
     pub fn validate(&self) -> Result<(), String> {
         self.battery.validate()?;
         if !(self.solve_time_limit_s.is_finite() && self.solve_time_limit_s > 0.0) {

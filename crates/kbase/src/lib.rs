@@ -9,6 +9,7 @@ pub mod agent;
 pub mod bench;
 pub mod calibration;
 pub mod core;
+pub mod error;
 pub mod harness;
 pub mod migrations;
 pub mod password;

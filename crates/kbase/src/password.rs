@@ -7,7 +7,7 @@ use std::sync::OnceLock;
 use argon2::password_hash::{phc::PasswordHash, PasswordHasher, PasswordVerifier};
 use argon2::Argon2;
 
-use crate::store::StoreError;
+use crate::error::StoreError;
 
 /// Longest password accepted, in bytes (argon2 itself takes more; this bounds the work an
 /// attacker can ask for).

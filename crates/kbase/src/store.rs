@@ -13,62 +13,19 @@ use std::time::Duration;
 
 use rusqlite::{params, Connection, OpenFlags, OptionalExtension, Row, TransactionBehavior};
 use umr_msgs::kbase::{
-    Assignment, AuthReply, Booking, BookingChange, BookingFilter, BookingRecord, CreateBooking,
-    HistoryEntry, ListBookings, NavLeg, StateHistory, UpdateBooking, UserInfo, MAX_LIST,
+    AuthReply, Booking, BookingChange, BookingFilter, BookingRecord, CreateBooking, HistoryEntry,
+    ListBookings, NavLeg, StateHistory, UpdateBooking, UserInfo, MAX_LIST,
 };
-use umr_msgs::{BookingStatus, FailureReason, RobotPlan, RobotState, SimTime, TaskSpec};
+use umr_msgs::{BookingStatus, RobotPlan, RobotState, SimTime, TaskSpec};
 
+pub use crate::error::{Result, StoreError};
 use crate::migrations::{self, APPLICATION_ID, MIGRATIONS};
 use crate::password;
 
-/// Everything that can go wrong in the store. Each names the file or the record concerned.
-#[derive(Debug, thiserror::Error)]
-pub enum StoreError {
-    #[error("cannot open kbase `{path}`: {source}")]
-    Open {
-        path: PathBuf,
-        source: rusqlite::Error,
-    },
-    #[error("`{path}` is not a SQLite database (wrong header); refusing to touch it — point the kbase at another file")]
-    NotADatabase { path: PathBuf },
-    #[error("`{path}` is a SQLite database of another program ({detail}); refusing to touch it — point the kbase at another file")]
-    Foreign { path: PathBuf, detail: String },
-    #[error("`{path}` has kbase schema version {found}, newer than this build's {supported}; upgrade umr instead of opening it with this one")]
-    TooNew {
-        path: PathBuf,
-        found: u32,
-        supported: u32,
-    },
-    #[error("kbase `{path}` is damaged: {detail}; nothing was changed — restore it from a backup or run `sqlite3 {path} .recover`", path = path.display())]
-    Corrupt { path: PathBuf, detail: String },
-    #[error("kbase: {what}: {source}")]
-    Sqlite {
-        what: String,
-        source: rusqlite::Error,
-    },
-    #[error("kbase: stored {table} row {id} is unreadable: {detail}")]
-    BadRow {
-        table: &'static str,
-        id: i64,
-        detail: String,
-    },
-    #[error("no {what} {id:?}")]
-    NotFound { what: &'static str, id: String },
-    #[error("booking {id} is {from:?} and cannot become {to:?}")]
-    InvalidTransition {
-        id: u64,
-        from: BookingStatus,
-        to: BookingStatus,
-    },
-    #[error("user {0:?} already exists")]
-    UserExists(String),
-    #[error("invalid {what}: {detail}")]
-    Invalid { what: &'static str, detail: String },
-    #[error("password hashing failed: {0}")]
-    Hash(String),
-}
+mod booking_change;
 
-pub type Result<T, E = StoreError> = std::result::Result<T, E>;
+pub use booking_change::transition_allowed;
+use booking_change::{apply_change, insert_history, HistoryRow};
 
 trait Context<T> {
     fn ctx(self, what: impl FnOnce() -> String) -> Result<T>;
@@ -514,13 +471,7 @@ impl Store {
         })?;
         insert_history(
             &tx,
-            id,
-            now,
-            BookingStatus::Requested,
-            None,
-            None,
-            None,
-            None,
+            &HistoryRow::new(id, now, BookingStatus::Requested, None),
         )?;
         if let Some(a) = &req.schedule {
             apply_change(
@@ -1081,214 +1032,6 @@ fn read_booking(conn: &Connection, id: u64) -> Result<Booking> {
         .optional()
         .ctx(|| format!("reading booking {id}"))?;
     raw.ok_or_else(|| not_found("booking", id))?.into_booking()
-}
-
-/// Which status changes a booking may go through.
-pub fn transition_allowed(from: BookingStatus, to: BookingStatus) -> bool {
-    use BookingStatus::*;
-    matches!(
-        (from, to),
-        (Requested, Scheduled | Failed | Cancelled | Aborted)
-            | (
-                Scheduled,
-                Scheduled | Executing | Failed | Cancelled | Aborted
-            )
-            | (Executing, Completed | Failed | Cancelled | Aborted)
-    )
-}
-
-#[allow(clippy::too_many_arguments)]
-fn insert_history(
-    conn: &Connection,
-    id: u64,
-    stamp: SimTime,
-    status: BookingStatus,
-    robot: Option<&str>,
-    planned: Option<&Assignment>,
-    reason: Option<&FailureReason>,
-    detail: Option<&str>,
-) -> Result<()> {
-    conn.execute(
-        "INSERT INTO booking_history (booking_id, stamp_ms, status, robot, planned_start_ms,
-             planned_end_ms, reason, detail)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
-        params![
-            sql_id(id),
-            stamp.0,
-            name_of(&status),
-            robot,
-            planned.map(|a| a.planned_start.0),
-            planned.map(|a| a.planned_end.0),
-            reason.map(name_of),
-            detail,
-        ],
-    )
-    .ctx(|| format!("storing history of booking {id}"))?;
-    Ok(())
-}
-
-fn apply_change(conn: &Connection, id: u64, stamp: SimTime, change: &BookingChange) -> Result<()> {
-    let current = read_booking(conn, id)?;
-    let to = change.status();
-    if current.status == to {
-        let same = match change {
-            BookingChange::Scheduled { assignment } => {
-                current.robot.as_deref() == Some(assignment.robot.as_str())
-                    && current.planned_start == Some(assignment.planned_start)
-                    && current.planned_end == Some(assignment.planned_end)
-            }
-            _ => true,
-        };
-        if same {
-            return Ok(());
-        }
-    }
-    if !transition_allowed(current.status, to) {
-        return Err(StoreError::InvalidTransition {
-            id,
-            from: current.status,
-            to,
-        });
-    }
-    let status = name_of(&to);
-    let sid = sql_id(id);
-    let ctx = || format!("updating booking {id}");
-    match change {
-        BookingChange::Scheduled { assignment: a } => {
-            conn.execute(
-                "UPDATE bookings SET status = ?2, robot = ?3, planned_start_ms = ?4,
-                     planned_end_ms = ?5, updated_ms = ?6 WHERE id = ?1",
-                params![
-                    sid,
-                    status,
-                    a.robot,
-                    a.planned_start.0,
-                    a.planned_end.0,
-                    stamp.0
-                ],
-            )
-            .ctx(ctx)?;
-            insert_history(conn, id, stamp, to, Some(&a.robot), Some(a), None, None)?;
-        }
-        BookingChange::Executing { actual_start } => {
-            conn.execute(
-                "UPDATE bookings SET status = ?2, actual_start_ms = ?3, updated_ms = ?4 WHERE id = ?1",
-                params![sid, status, actual_start.0, stamp.0],
-            )
-            .ctx(ctx)?;
-            insert_history(
-                conn,
-                id,
-                stamp,
-                to,
-                current.robot.as_deref(),
-                None,
-                None,
-                None,
-            )?;
-        }
-        BookingChange::Completed {
-            actual_end,
-            distance_m,
-        } => {
-            conn.execute(
-                "UPDATE bookings SET status = ?2, actual_end_ms = ?3, distance_m = ?4,
-                     updated_ms = ?5 WHERE id = ?1",
-                params![sid, status, actual_end.0, distance_m, stamp.0],
-            )
-            .ctx(ctx)?;
-            insert_history(
-                conn,
-                id,
-                stamp,
-                to,
-                current.robot.as_deref(),
-                None,
-                None,
-                None,
-            )?;
-        }
-        BookingChange::Failed {
-            reason,
-            detail,
-            actual_end,
-            distance_m,
-        }
-        | BookingChange::Aborted {
-            reason,
-            detail,
-            actual_end,
-            distance_m,
-        } => {
-            end_unsuccessfully(
-                conn,
-                &current,
-                stamp,
-                to,
-                reason,
-                detail,
-                *actual_end,
-                *distance_m,
-            )?;
-        }
-        BookingChange::Cancelled {
-            detail,
-            actual_end,
-            distance_m,
-        } => {
-            end_unsuccessfully(
-                conn,
-                &current,
-                stamp,
-                to,
-                &FailureReason::CancelledByUser,
-                detail,
-                *actual_end,
-                *distance_m,
-            )?;
-        }
-    }
-    Ok(())
-}
-
-#[allow(clippy::too_many_arguments)]
-fn end_unsuccessfully(
-    conn: &Connection,
-    current: &Booking,
-    stamp: SimTime,
-    to: BookingStatus,
-    reason: &FailureReason,
-    detail: &str,
-    actual_end: Option<SimTime>,
-    distance_m: Option<f64>,
-) -> Result<()> {
-    // A booking that never started has no actual end.
-    let actual_end = actual_end.or(current.actual_start.map(|_| stamp));
-    conn.execute(
-        "UPDATE bookings SET status = ?2, failure_reason = ?3, failure_detail = ?4,
-             actual_end_ms = COALESCE(?5, actual_end_ms), distance_m = COALESCE(?6, distance_m),
-             updated_ms = ?7 WHERE id = ?1",
-        params![
-            sql_id(current.id),
-            name_of(&to),
-            name_of(reason),
-            detail,
-            actual_end.map(|t| t.0),
-            distance_m,
-            stamp.0
-        ],
-    )
-    .ctx(|| format!("updating booking {}", current.id))?;
-    insert_history(
-        conn,
-        current.id,
-        stamp,
-        to,
-        current.robot.as_deref(),
-        None,
-        Some(reason),
-        Some(detail),
-    )
 }
 
 fn prune_states(

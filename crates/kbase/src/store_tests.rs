@@ -1,8 +1,8 @@
 //! Tests of the store: migrations, durability, the booking lifecycle, users, hostile input.
 
 use super::*;
-use umr_msgs::kbase::{BookingFilter, CreateBooking, ListBookings, UpdateBooking};
-use umr_msgs::{Pose, RobotStatus, TimeRequest};
+use umr_msgs::kbase::{Assignment, BookingFilter, CreateBooking, ListBookings, UpdateBooking};
+use umr_msgs::{FailureReason, Pose, RobotStatus, TimeRequest};
 
 fn tmp() -> (tempfile::TempDir, PathBuf) {
     let dir = tempfile::tempdir().unwrap();

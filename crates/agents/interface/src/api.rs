@@ -214,6 +214,21 @@ impl BookingBody {
     /// match; the canonical name is used). Fields that do not belong to the kind are refused.
     pub fn to_spec(&self, locations: &[LocationInfo]) -> Result<TaskSpec, ApiError> {
         let kind = self.kind.as_str();
+        self.check_fields(kind)?;
+        let spec = self.spec_of_kind(kind, locations)?;
+        if let TaskSpec::Transport { from, to, .. } | TaskSpec::Escort { from, to } = &spec {
+            if from == to {
+                return Err(ApiError::bad_request(format!(
+                    "from and to are both {from:?}; pick two different places"
+                )));
+            }
+        }
+        spec.validate().map_err(ApiError::bad_request)?;
+        Ok(spec)
+    }
+
+    /// Refuses an unknown kind, and any field the kind does not take.
+    fn check_fields(&self, kind: &str) -> Result<(), ApiError> {
         let allowed: &[&str] = match kind {
             "goto" => &["room"],
             "transport" => &["from", "to", "object"],
@@ -243,6 +258,12 @@ impl BookingBody {
                 )));
             }
         }
+        Ok(())
+    }
+
+    /// The task of a known `kind` from its fields: places resolved, texts trimmed, each
+    /// required field present.
+    fn spec_of_kind(&self, kind: &str, locations: &[LocationInfo]) -> Result<TaskSpec, ApiError> {
         let place = |field: &str, v: &Option<String>| -> Result<String, ApiError> {
             let v = v
                 .as_deref()
@@ -257,7 +278,7 @@ impl BookingBody {
                 .filter(|s| !s.is_empty())
                 .ok_or_else(|| ApiError::bad_request(format!("a {kind} task needs {field}")))
         };
-        let spec = match kind {
+        Ok(match kind {
             "goto" => TaskSpec::GoToRoom {
                 room: place("room", &self.room)?,
             },
@@ -281,16 +302,7 @@ impl BookingBody {
                     .unwrap_or(DEFAULT_TELEPRESENCE_MIN)
                     .saturating_mul(60),
             },
-        };
-        if let TaskSpec::Transport { from, to, .. } | TaskSpec::Escort { from, to } = &spec {
-            if from == to {
-                return Err(ApiError::bad_request(format!(
-                    "from and to are both {from:?}; pick two different places"
-                )));
-            }
-        }
-        spec.validate().map_err(ApiError::bad_request)?;
-        Ok(spec)
+        })
     }
 
     /// The whole request for the scheduler.

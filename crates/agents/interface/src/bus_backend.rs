@@ -39,7 +39,7 @@ use crate::backend::{
 use crate::fleet::Fleet;
 
 /// The liveliness tokens of the robot managers, one per robot.
-pub const ROBOT_MANAGERS_ALIVE: &str = "umr/alive/robot-manager/*";
+pub const ROBOT_MANAGERS_ALIVE: &str = keys::ALL_ROBOT_MANAGERS_ALIVE;
 
 /// How a failure reason reads on View Bookings.
 pub fn reason_text(r: &FailureReason) -> &'static str {
@@ -202,6 +202,21 @@ impl<L: Link> Drop for BusBackend<L> {
     }
 }
 
+/// Follows one stream in its own task holding only a weak reference to the backend, so that
+/// dropping the backend ends it (and `Drop` aborts it at once): `|me, sample| step`.
+macro_rules! follow {
+    ($me:expr, $stream:expr, |$backend:ident, $sample:ident| $step:expr) => {{
+        let w = Arc::downgrade($me);
+        let stream = $stream;
+        tokio::spawn(async move {
+            while let Ok($sample) = stream.recv_async().await {
+                let Some($backend) = w.upgrade() else { return };
+                $step;
+            }
+        })
+    }};
+}
+
 impl BusBackend<Session> {
     /// Declares the subscriptions and starts following them. `timeout` bounds every request
     /// to another agent.
@@ -222,59 +237,16 @@ impl BusBackend<Session> {
             .declare_subscriber(ROBOT_MANAGERS_ALIVE)
             .await?;
         let me = BusBackend::new(session, locations, floors, timeout);
-        // Each stream is followed by its own task holding only a weak reference, so dropping
-        // the backend ends them (and `Drop` aborts them at once).
-        let w = Arc::downgrade(&me);
-        let clock_task = tokio::spawn(async move {
-            while let Ok(s) = clock.recv_async().await {
-                let Some(me) = w.upgrade() else { return };
-                me.on_clock(&s.msg);
-            }
-        });
-        let w = Arc::downgrade(&me);
-        let states_task = tokio::spawn(async move {
-            while let Ok(s) = states.recv_async().await {
-                let Some(me) = w.upgrade() else { return };
-                me.on_state(s.msg);
-            }
-        });
-        let w = Arc::downgrade(&me);
-        let plans_task = tokio::spawn(async move {
-            while let Ok(s) = plans.recv_async().await {
-                let Some(me) = w.upgrade() else { return };
-                me.on_plan(s.msg);
-            }
-        });
-        let w = Arc::downgrade(&me);
-        let alive_task = tokio::spawn(async move {
-            while let Ok(s) = alive.recv_async().await {
-                let Some(me) = w.upgrade() else { return };
-                if s.kind() == SampleKind::Delete {
-                    me.on_robot_manager_gone(s.key_expr().as_str());
-                }
-            }
-        });
-        let w = Arc::downgrade(&me);
-        let bookings_task = tokio::spawn(async move {
-            while let Ok(s) = bookings.recv_async().await {
-                let Some(me) = w.upgrade() else { return };
-                me.on_booking_event(&s.msg).await;
-            }
-        });
-        let w = Arc::downgrade(&me);
-        let scans_task = tokio::spawn(async move {
-            while let Ok(s) = scans.recv_async().await {
-                let Some(me) = w.upgrade() else { return };
-                me.on_scan(s.key_expr().as_str(), s.payload());
-            }
-        });
         let tasks = vec![
-            clock_task,
-            states_task,
-            plans_task,
-            alive_task,
-            bookings_task,
-            scans_task,
+            follow!(&me, clock, |me, s| me.on_clock(&s.msg)),
+            follow!(&me, states, |me, s| me.on_state(s.msg)),
+            follow!(&me, plans, |me, s| me.on_plan(s.msg)),
+            follow!(&me, alive, |me, s| if s.kind() == SampleKind::Delete {
+                me.on_robot_manager_gone(s.key_expr().as_str());
+            }),
+            follow!(&me, bookings, |me, s| me.on_booking_event(&s.msg).await),
+            follow!(&me, scans, |me, s| me
+                .on_scan(s.key_expr().as_str(), s.payload())),
         ];
         *me.tasks.lock().unwrap_or_else(|e| e.into_inner()) = tasks;
         me.load_plans().await;
@@ -283,7 +255,7 @@ impl BusBackend<Session> {
 }
 
 /// The depth scans of every robot.
-pub const ALL_SCANS: &str = "umr/robot/*/scan";
+pub const ALL_SCANS: &str = keys::ALL_ROBOT_SCANS;
 
 impl<L: Link> BusBackend<L> {
     /// A backend on `link` that knows no robot yet: feed it with the `on_*` methods (and
@@ -348,7 +320,9 @@ impl<L: Link> BusBackend<L> {
 
     /// A robot manager's liveliness token (`umr/alive/robot-manager/{id}`) vanished.
     pub fn on_robot_manager_gone(&self, token: &str) {
-        let id = token.rsplit('/').next().unwrap_or("");
+        let Some(id) = keys::robot_manager_alive_of(token) else {
+            return;
+        };
         let view = self.live().fleet.mark_offline(id).cloned();
         if let Some(v) = view {
             warn!(robot = %id, "the robot manager is gone; showing it offline");
@@ -371,7 +345,7 @@ impl<L: Link> BusBackend<L> {
 
     /// A depth scan, on `umr/robot/{id}/scan`.
     pub fn on_scan(&self, key: &str, payload: &[u8]) {
-        let Some(robot) = keys::robot_id_of(key) else {
+        let Some(robot) = keys::robot_scan_of(key) else {
             return;
         };
         match umr_msgs::decode::<Scan>(key, payload) {

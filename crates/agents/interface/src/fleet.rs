@@ -5,7 +5,8 @@ use std::collections::BTreeMap;
 
 use umr_msgs::{RobotPlan, RobotState, Scan};
 
-use crate::backend::RobotView;
+pub use crate::view::Obstacles;
+use crate::view::RobotView;
 
 /// A new trail point is added once the robot is this far from the last one, metres.
 pub const TRAIL_SPACING_M: f64 = 0.25;
@@ -14,15 +15,6 @@ pub const TRAIL_POINTS: usize = 400;
 
 /// Obstacle points kept per robot from its latest depth scan.
 pub const OBSTACLE_POINTS: usize = 180;
-
-/// What a robot's depth camera sees, in the map frame of its floor.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct Obstacles {
-    pub robot: String,
-    pub floor: i32,
-    pub stamp: umr_msgs::SimTime,
-    pub points: Vec<[f64; 2]>,
-}
 
 #[derive(Debug, Default, Clone)]
 pub struct Fleet {

@@ -20,6 +20,7 @@ pub mod http;
 pub mod memory;
 pub mod pages;
 pub mod timefmt;
+pub mod view;
 
 pub use agent::{run_agent, run_from_system, InterfaceConfig};
 pub use backend::{

@@ -222,14 +222,6 @@ pub fn book(
     } else {
         form.when_mode.as_str()
     };
-    let place = |name: &str, id: &str, label: &str, value: &str| {
-        html! {
-            label.field data-kinds=(kinds_with(name)) {
-                (label) " "
-                input id=(id) name=(name) list="places" value=(value) placeholder="room number or name" autocomplete="off";
-            }
-        }
-    };
     layout(
         "Book a Robot",
         Some(ctx),
@@ -250,26 +242,48 @@ pub fn book(
                         @for (k, label) in KINDS { option value=(k) selected[k == kind] { (label) } }
                     }
                 }
-                fieldset {
-                    legend { "Places and details" }
-                    (place("room", "room", "Room", &form.room))
-                    (place("from", "from", "From", &form.from))
-                    (place("to", "to", "To", &form.to))
-                    label.field data-kinds="transport" { "Object " input #object name="object" value=(form.object) placeholder="a bottle of water"; }
-                    label.field data-kinds="message" { "Message " textarea #message name="message" rows="3" { (form.message) } }
-                    label.field data-kinds="telepresence" { "Minutes " input #duration_min name="duration_min" value=(form.duration_min) placeholder="30" inputmode="numeric"; }
-                }
-                fieldset {
-                    legend { "When" }
-                    label { input #when-asap type="radio" name="when_mode" value="asap" checked[mode == "asap"]; " As soon as possible" }
-                    label { input #when-at type="radio" name="when_mode" value="at" checked[mode == "at"]; " At " (time_select("at_time", "at_time", &steps, &form.at_time)) }
-                    label { input #when-window type="radio" name="when_mode" value="window" checked[mode == "window"]; " Between " (time_select("window_start", "window_start", &steps, &form.window_start)) " and " (time_select("window_end", "window_end", &steps, &form.window_end)) }
-                }
+                (task_fields(form))
+                (when_fields(form, mode, &steps))
                 button #quote type="submit" { "Check availability" }
             }
             script src="/static/book.js" {}
         },
     )
+}
+
+/// The booking form's places and details (each shown for the kinds that take it).
+fn task_fields(form: &BookForm) -> Markup {
+    let place = |name: &str, id: &str, label: &str, value: &str| {
+        html! {
+            label.field data-kinds=(kinds_with(name)) {
+                (label) " "
+                input id=(id) name=(name) list="places" value=(value) placeholder="room number or name" autocomplete="off";
+            }
+        }
+    };
+    html! {
+        fieldset {
+            legend { "Places and details" }
+            (place("room", "room", "Room", &form.room))
+            (place("from", "from", "From", &form.from))
+            (place("to", "to", "To", &form.to))
+            label.field data-kinds="transport" { "Object " input #object name="object" value=(form.object) placeholder="a bottle of water"; }
+            label.field data-kinds="message" { "Message " textarea #message name="message" rows="3" { (form.message) } }
+            label.field data-kinds="telepresence" { "Minutes " input #duration_min name="duration_min" value=(form.duration_min) placeholder="30" inputmode="numeric"; }
+        }
+    }
+}
+
+/// The booking form's time: as soon as possible, at a time, or within a window (`mode`).
+fn when_fields(form: &BookForm, mode: &str, steps: &[(String, SimTime)]) -> Markup {
+    html! {
+        fieldset {
+            legend { "When" }
+            label { input #when-asap type="radio" name="when_mode" value="asap" checked[mode == "asap"]; " As soon as possible" }
+            label { input #when-at type="radio" name="when_mode" value="at" checked[mode == "at"]; " At " (time_select("at_time", "at_time", steps, &form.at_time)) }
+            label { input #when-window type="radio" name="when_mode" value="window" checked[mode == "window"]; " Between " (time_select("window_start", "window_start", steps, &form.window_start)) " and " (time_select("window_end", "window_end", steps, &form.window_end)) }
+        }
+    }
 }
 
 fn kinds_with(field: &str) -> &'static str {

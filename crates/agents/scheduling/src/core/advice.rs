@@ -6,24 +6,13 @@
 use std::collections::BTreeSet;
 
 use umr_agent::Outputs;
-use umr_msgs::{BookingRequest, QuoteReply, SimTime, TaskSpec};
+use umr_msgs::{BookingRequest, QuoteReply, SimTime};
 use umr_schedule::advice::{self, AdviceError, RequestAnswer};
 
-use super::instance::{abs, booking_of};
+use super::instance::{abs, booking_of, Candidate};
 use super::solve::{Fit, Placement};
 use super::SchedulingCore;
 use crate::tasks;
-
-/// The candidate request being evaluated.
-#[derive(Debug, Clone)]
-pub(super) struct Candidate {
-    pub(super) spec: TaskSpec,
-    pub(super) window: (SimTime, SimTime),
-    /// With the slowest robot's travel times, seconds.
-    pub(super) duration_s: i64,
-    pub(super) start_loc: usize,
-    pub(super) end_loc: usize,
-}
 
 /// Why a request could not be evaluated against the current bookings.
 enum Refused {

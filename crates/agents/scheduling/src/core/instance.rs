@@ -8,7 +8,6 @@ use std::collections::BTreeSet;
 use umr_msgs::{SimTime, TaskSpec};
 use umr_schedule::{Battery, Instance, Objective, Robot, Task};
 
-use super::advice::Candidate;
 use super::{RobotInfo, SchedulingCore};
 use crate::tasks;
 use crate::travel::TravelTable;
@@ -34,6 +33,17 @@ impl Key {
 /// The booking a task id of an instance stands for.
 pub(super) fn booking_of(task_id: &str) -> Option<u64> {
     task_id.strip_prefix('b')?.parse().ok()
+}
+
+/// A request being evaluated, as the task it would be.
+#[derive(Debug, Clone)]
+pub(super) struct Candidate {
+    pub(super) spec: TaskSpec,
+    pub(super) window: (SimTime, SimTime),
+    /// With the slowest robot's travel times, seconds.
+    pub(super) duration_s: i64,
+    pub(super) start_loc: usize,
+    pub(super) end_loc: usize,
 }
 
 /// A scheduling instance built from the agent's state, and what its tasks stand for.

@@ -7,8 +7,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use umr_msgs::{PlannedCharge, SimTime};
 use umr_schedule::{ChargeStop, Limits, Robot, SolverKind, Status};
 
-use super::advice::Candidate;
-use super::instance::{abs, Built, Key};
+use super::instance::{abs, Built, Candidate, Key};
 use super::SchedulingCore;
 
 /// A new assignment of an active booking.

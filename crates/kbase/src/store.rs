@@ -169,6 +169,16 @@ impl Store {
         self.conn
             .busy_timeout(Duration::from_secs(10))
             .map_err(|e| self.corrupt_or(e, "setting busy timeout"))?;
+        let tables = self.check_ours()?;
+        if !tables.is_empty() {
+            self.check_integrity()?;
+        }
+        self.set_durable()?;
+        self.migrate_to(target)
+    }
+
+    /// Refuses a database of another program, or of a newer kbase; gives the file's tables.
+    fn check_ours(&self) -> Result<Vec<String>> {
         let app_id: i32 = self
             .conn
             .query_row("PRAGMA application_id", [], |r| r.get(0))
@@ -203,18 +213,26 @@ impl Store {
                 supported: migrations::latest(),
             });
         }
-        if !tables.is_empty() {
-            let check: String = self
-                .conn
-                .query_row("PRAGMA quick_check", [], |r| r.get(0))
-                .map_err(|e| self.corrupt_or(e, "checking integrity"))?;
-            if check != "ok" {
-                return Err(StoreError::Corrupt {
-                    path: self.path.clone(),
-                    detail: format!("integrity check says {check:?}"),
-                });
-            }
+        Ok(tables)
+    }
+
+    /// Refuses a damaged file (SQLite's quick check).
+    fn check_integrity(&self) -> Result<()> {
+        let check: String = self
+            .conn
+            .query_row("PRAGMA quick_check", [], |r| r.get(0))
+            .map_err(|e| self.corrupt_or(e, "checking integrity"))?;
+        if check != "ok" {
+            return Err(StoreError::Corrupt {
+                path: self.path.clone(),
+                detail: format!("integrity check says {check:?}"),
+            });
         }
+        Ok(())
+    }
+
+    /// WAL with `synchronous=FULL` (a confirmed write survives a crash) and foreign keys on.
+    fn set_durable(&self) -> Result<()> {
         let mode: String = self
             .conn
             .query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0))
@@ -227,8 +245,7 @@ impl Store {
         }
         self.conn
             .execute_batch("PRAGMA synchronous = FULL; PRAGMA foreign_keys = ON;")
-            .map_err(|e| self.corrupt_or(e, "setting synchronous=FULL"))?;
-        self.migrate_to(target)
+            .map_err(|e| self.corrupt_or(e, "setting synchronous=FULL"))
     }
 
     /// The schema version of the file (0 for a new, empty one).

@@ -1,8 +1,13 @@
 //! Tests of the store: migrations, durability, the booking lifecycle, users, hostile input.
 
 use super::*;
-use umr_msgs::kbase::{Assignment, BookingFilter, CreateBooking, ListBookings, UpdateBooking};
-use umr_msgs::{FailureReason, Pose, RobotStatus, TimeRequest};
+use umr_msgs::kbase::{
+    Assignment, AuthReply, BookingChange, BookingFilter, BookingRecord, CreateBooking,
+    ListBookings, NavLeg, StateHistory, UpdateBooking,
+};
+use umr_msgs::{
+    BookingStatus, FailureReason, Pose, RobotPlan, RobotState, RobotStatus, TaskSpec, TimeRequest,
+};
 
 fn tmp() -> (tempfile::TempDir, PathBuf) {
     let dir = tempfile::tempdir().unwrap();

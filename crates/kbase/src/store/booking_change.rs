@@ -6,7 +6,8 @@ use rusqlite::{params, Connection};
 use umr_msgs::kbase::{Assignment, Booking, BookingChange};
 use umr_msgs::{BookingStatus, FailureReason, SimTime};
 
-use super::{name_of, read_booking, sql_id, Context, Result, StoreError};
+use super::booking_row::read_booking;
+use super::{name_of, sql_id, Context, Result, StoreError};
 
 /// Which status changes a booking may go through.
 pub fn transition_allowed(from: BookingStatus, to: BookingStatus) -> bool {

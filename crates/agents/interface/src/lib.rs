@@ -21,6 +21,7 @@ pub mod memory;
 pub mod pages;
 /// Times as people read and type them (`umr_msgs::timefmt`: the scenario files use them too).
 pub use umr_msgs::timefmt;
+pub mod view;
 
 pub use agent::{run_agent, InterfaceConfig};
 pub use backend::{

@@ -22,30 +22,35 @@
 //! and once tasks are placed, each robot's sequence is timed again with its own table (its tasks
 //! as early as their windows allow; never later than the solved times, so nothing that fitted
 //! stops fitting). The published plans and the quotes carry those per-robot times.
+//!
+//! One module per step: [`settings`] (the agent's settings), `inputs` (each input, one step),
+//! `requests` (quote, book, cancel), `kbase_replies` (what each KBase answer does), `instance`
+//! (the state as a scheduling instance), `solve` (solving it and timing each robot's
+//! sequence), `advice` (placing a request, or why it does not fit), `replan` (rescheduling
+//! after a change) and `apply` (storing the changes and publishing the plans).
 
-use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
-use std::time::{Duration, Instant};
+use std::collections::{BTreeMap, HashMap, VecDeque};
 
-use serde::Deserialize;
 use umr_agent::{Core, Declarations, Input, Outputs, QueryId, RequestId};
-use umr_msgs::kbase::{
-    self, Assignment, Booking, BookingChange, BookingFilter, BookingRecord, CreateBooking,
-    GetBooking, KbaseReply, KbaseRequest, ListBookings, TravelFit, UpdateBooking,
-};
+use umr_msgs::kbase::{KbaseRequest, TravelFit};
 use umr_msgs::{
-    decode, keys, BookingEvent, BookingRequest, BookingStatus, CancelRefusal, CancelReply,
-    CancelRequest, FailureReason, PlannedCharge, PlannedTask, QuoteReply, RobotPlan, RobotState,
-    SimTime, TaskEvent, TaskSpec,
-};
-use umr_schedule::advice::{self, AdviceError, RequestAnswer};
-use umr_schedule::{
-    Battery, ChargeStop, Instance, Limits, Objective, Robot, SolverKind, Status, Task,
+    keys, BookingEvent, BookingRequest, CancelRequest, PlannedCharge, SimTime, TaskSpec,
 };
 
-use crate::tasks::{self, Durations};
+use crate::solve_clock::{SolveClock, WallClock};
 use crate::travel::{Calibration, TravelTable};
 
+mod advice;
+mod apply;
+mod inputs;
+mod instance;
+mod kbase_replies;
+mod replan;
+mod requests;
+pub mod settings;
 mod solve;
+
+pub use settings::{BatteryModel, Settings};
 
 /// A robot the scheduler may give tasks to.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,145 +58,6 @@ pub struct RobotSetup {
     pub id: String,
     /// Its home: where it is assumed to be until its state says otherwise, and where it charges.
     pub dock: String,
-}
-
-/// How the schedule keeps the robots' batteries above their reserve (`[agents.scheduling.
-/// battery]`). Charges are fractions of a full battery, as the robots report them. The rates
-/// default to the sim's battery (1e-4 per metre driven at 0.6 m/s plus 0.125 per hour of
-/// electronics; 0.5 per hour on the dock, less that drain).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct BatteryModel {
-    /// Plan charge stops from the charge the robots report (off: batteries are left to the
-    /// robots, which go to charge by themselves when low).
-    pub enabled: bool,
-    /// The charge a robot keeps at all times (at least the planner's `min_start_battery`).
-    pub reserve: f64,
-    /// What a charge stop charges to (the planner's `charged`).
-    pub capacity: f64,
-    /// Used per second of driving between tasks.
-    pub drive_per_s: f64,
-    /// Used per second of a task.
-    pub task_per_s: f64,
-    /// Gained per second on the dock.
-    pub charge_per_s: f64,
-    /// A robot's charge moving this far from the one its schedule was made with reschedules
-    /// (checked with the overruns).
-    pub replan_delta: f64,
-}
-
-impl Default for BatteryModel {
-    fn default() -> Self {
-        BatteryModel {
-            enabled: true,
-            reserve: 0.3,
-            capacity: 0.95,
-            drive_per_s: 1.0e-4,
-            task_per_s: 5.0e-5,
-            charge_per_s: 1.0e-4,
-            replan_delta: 0.05,
-        }
-    }
-}
-
-impl BatteryModel {
-    pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [
-            ("reserve", self.reserve),
-            ("capacity", self.capacity),
-            ("drive_per_s", self.drive_per_s),
-            ("task_per_s", self.task_per_s),
-            ("charge_per_s", self.charge_per_s),
-            ("replan_delta", self.replan_delta),
-        ] {
-            if !v.is_finite() || v < 0.0 {
-                return Err(format!("battery.{name} must be finite and >= 0, got {v}"));
-            }
-        }
-        if !(self.reserve <= self.capacity && self.capacity <= 1.0) {
-            return Err(format!(
-                "battery: 0 <= reserve ({}) <= capacity ({}) <= 1 does not hold",
-                self.reserve, self.capacity
-            ));
-        }
-        if self.charge_per_s <= 0.0 {
-            return Err("battery.charge_per_s must be > 0".into());
-        }
-        Ok(())
-    }
-}
-
-/// The agent's settings (`[agents.scheduling]` in the system config).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Settings {
-    /// The soonest a task may start after it is booked, seconds.
-    pub lead_s: i64,
-    /// How far ahead "as soon as possible" may go, seconds.
-    pub asap_horizon_s: i64,
-    /// Time limit of one solve, seconds.
-    pub solve_time_limit_s: f64,
-    /// How many start times to propose when a request does not fit.
-    pub proposals: usize,
-    /// Proposed start times lie on this grid (the web's 10-minute steps), seconds.
-    pub proposal_step_s: i64,
-    /// How far ahead to look for proposals, seconds.
-    pub proposal_horizon_s: i64,
-    /// How often to look for overrunning tasks, seconds of sim time.
-    pub overrun_check_s: i64,
-    /// How often every plan is published again (for late subscribers), seconds of sim time.
-    pub plan_republish_s: i64,
-    /// How often to ask the KBase for new travel-time fits once robots have driven new legs,
-    /// seconds of sim time.
-    pub fit_refresh_s: i64,
-    /// How long to wait for the KBase, ms.
-    pub kbase_timeout_ms: u64,
-    /// How long a robot that went offline keeps its tasks before they are moved, seconds.
-    pub offline_grace_s: i64,
-    pub durations: Durations,
-    pub battery: BatteryModel,
-}
-
-impl Default for Settings {
-    fn default() -> Self {
-        Settings {
-            lead_s: 30,
-            asap_horizon_s: 4 * 3600,
-            solve_time_limit_s: 1.0,
-            proposals: 3,
-            proposal_step_s: 600,
-            proposal_horizon_s: 8 * 3600,
-            overrun_check_s: 30,
-            plan_republish_s: 10,
-            fit_refresh_s: 30,
-            kbase_timeout_ms: 5_000,
-            offline_grace_s: 60,
-            durations: Durations::default(),
-            battery: BatteryModel::default(),
-        }
-    }
-}
-
-impl Settings {
-    pub fn validate(&self) -> Result<(), String> {
-        self.battery.validate()?;
-        if !(self.solve_time_limit_s.is_finite() && self.solve_time_limit_s > 0.0) {
-            return Err(format!(
-                "solve_time_limit_s must be > 0, got {}",
-                self.solve_time_limit_s
-            ));
-        }
-        for (name, v) in [
-            ("overrun_check_s", self.overrun_check_s),
-            ("plan_republish_s", self.plan_republish_s),
-            ("fit_refresh_s", self.fit_refresh_s),
-        ] {
-            if v <= 0 {
-                return Err(format!("{name} must be > 0, got {v}"));
-            }
-        }
-        Ok(())
-    }
 }
 
 /// A booking that is not over yet.
@@ -242,16 +108,21 @@ enum Op {
     Cancel(CancelRequest),
 }
 
+/// A new booking waiting for the KBase to store it, and the schedule it was placed in (carried
+/// out once it is stored).
+#[derive(Debug, Clone)]
+struct NewBooking {
+    query: QueryId,
+    active: Active,
+    moves: Vec<solve::Move>,
+    charges: BTreeMap<String, Vec<PlannedCharge>>,
+}
+
 /// What a `get` to the KBase was for.
 #[derive(Debug, Clone)]
 enum Pending {
     Load,
-    Create {
-        query: QueryId,
-        active: Active,
-        moves: Vec<Move>,
-        charges: BTreeMap<String, Vec<PlannedCharge>>,
-    },
+    Create(NewBooking),
     CancelLookup {
         query: QueryId,
         req: CancelRequest,
@@ -267,102 +138,6 @@ enum Pending {
     },
     /// Every robot's travel-time fit.
     Fits,
-}
-
-/// A new assignment of an active booking.
-#[derive(Debug, Clone, PartialEq)]
-struct Move {
-    booking_id: u64,
-    robot: String,
-    start: SimTime,
-    duration_s: i64,
-}
-
-/// Where every task of an instance went, timed on each robot's own travel table.
-#[derive(Debug, Clone, Default)]
-struct Placement {
-    /// Task key → (robot, start, duration on that robot).
-    tasks: BTreeMap<Key, (String, SimTime, i64)>,
-    /// Each robot's charge stops.
-    charges: BTreeMap<String, Vec<PlannedCharge>>,
-}
-
-/// The outcome of one solve.
-enum Fit {
-    Placed(Placement),
-    /// No schedule exists (or none was found in time).
-    Impossible(String),
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-enum Key {
-    Booking(u64),
-    New,
-}
-
-impl Key {
-    fn id(self) -> String {
-        match self {
-            Key::Booking(b) => format!("b{b}"),
-            Key::New => "new".to_string(),
-        }
-    }
-}
-
-/// The candidate request being evaluated.
-#[derive(Debug, Clone)]
-struct Candidate {
-    spec: TaskSpec,
-    window: (SimTime, SimTime),
-    /// With the slowest robot's travel times, seconds.
-    duration_s: i64,
-    start_loc: usize,
-    end_loc: usize,
-}
-
-/// A scheduling instance built from the agent's state, and what its tasks stand for.
-struct Built {
-    /// The travel table the instance uses: the slowest of its robots'.
-    table: TravelTable,
-    inst: Instance,
-    keys: Vec<Key>,
-    specs: Vec<TaskSpec>,
-}
-
-impl Built {
-    fn push(
-        &mut self,
-        key: Key,
-        window_s: [i64; 2],
-        duration_s: i64,
-        start: usize,
-        end: usize,
-        spec: &TaskSpec,
-    ) {
-        self.inst.tasks.push(Task {
-            id: key.id(),
-            window_s,
-            duration_s,
-            start,
-            end,
-            fixed: None,
-        });
-        self.keys.push(key);
-        self.specs.push(spec.clone());
-    }
-
-    fn push_request(&mut self, task: Task, spec: &TaskSpec) {
-        self.inst.tasks.push(task);
-        self.keys.push(Key::New);
-        self.specs.push(spec.clone());
-    }
-}
-
-/// Why a request could not be evaluated against the current bookings.
-enum Refused {
-    Reply(QuoteReply),
-    /// The accepted bookings themselves no longer fit: reschedule first.
-    NeedsReplan,
 }
 
 const TIMER_OVERRUN: u64 = 1;
@@ -386,6 +161,8 @@ pub struct SchedulingCore {
     next_request: u64,
     /// A robot drove a leg since the fits were last asked for.
     fits_stale: bool,
+    /// Where the advice solvers' deadlines come from (the core reads no clock itself).
+    solve_clock: Box<dyn SolveClock>,
 }
 
 impl SchedulingCore {
@@ -420,7 +197,21 @@ impl SchedulingCore {
             pending: HashMap::new(),
             next_request: 0,
             fits_stale: true,
+            solve_clock: Box::new(WallClock),
         }
+    }
+
+    /// The same core with its solve deadlines from `clock` instead of the wall clock.
+    pub fn with_solve_clock(mut self, clock: impl SolveClock + 'static) -> Self {
+        self.solve_clock = Box::new(clock);
+        self
+    }
+
+    /// The deadline of one advice solve (placing a request, or the fewest to abandon): the
+    /// settings' solve budget from now, by the core's solve clock.
+    fn advice_deadline(&self) -> std::time::Instant {
+        let budget = std::time::Duration::from_secs_f64(self.settings.solve_limit_s());
+        self.solve_clock.deadline(budget)
     }
 
     /// The travel-time fit the robot's table comes from, once the KBase sent one.
@@ -475,529 +266,6 @@ impl SchedulingCore {
         let req = KbaseRequest::FitLegs(self.cal.request());
         self.kbase(out, req, Pending::Fits);
     }
-
-    // ----- applying schedules -----
-
-    fn abandon(&mut self, id: u64, why: &str, now: SimTime, out: &mut Outputs) {
-        let Some(a) = self.active.remove(&id) else {
-            return;
-        };
-        let detail = format!("abandoned: {why}");
-        let change = BookingChange::Aborted {
-            reason: FailureReason::Aborted,
-            detail: detail.clone(),
-            actual_end: None,
-            distance_m: None,
-        };
-        let event = BookingEvent {
-            booking_id: id,
-            user: a.user.clone(),
-            status: BookingStatus::Aborted,
-            robot: a.robot.clone(),
-            planned_start: a.planned_start,
-            planned_end: a.planned_end(),
-            detail: Some(detail),
-            stamp: now,
-        };
-        self.kbase(
-            out,
-            KbaseRequest::UpdateBooking(UpdateBooking {
-                booking_id: id,
-                stamp: Some(now),
-                change,
-            }),
-            Pending::Update { event },
-        );
-    }
-
-    fn apply(&mut self, moves: Vec<Move>, now: SimTime, out: &mut Outputs) {
-        for m in moves {
-            let Some(a) = self.active.get_mut(&m.booking_id) else {
-                continue;
-            };
-            a.robot = Some(m.robot.clone());
-            a.planned_start = Some(m.start);
-            a.duration_s = m.duration_s;
-            let end = m.start.plus_secs(a.duration_s as f64);
-            let event = BookingEvent {
-                booking_id: a.id,
-                user: a.user.clone(),
-                status: BookingStatus::Scheduled,
-                robot: Some(m.robot.clone()),
-                planned_start: Some(m.start),
-                planned_end: Some(end),
-                detail: None,
-                stamp: now,
-            };
-            let change = BookingChange::Scheduled {
-                assignment: Assignment {
-                    robot: m.robot,
-                    planned_start: m.start,
-                    planned_end: end,
-                },
-            };
-            self.kbase(
-                out,
-                KbaseRequest::UpdateBooking(UpdateBooking {
-                    booking_id: m.booking_id,
-                    stamp: Some(now),
-                    change,
-                }),
-                Pending::Update { event },
-            );
-        }
-    }
-
-    fn plans(&self, now: SimTime) -> Vec<RobotPlan> {
-        self.robots
-            .keys()
-            .map(|robot| {
-                let mut tasks: Vec<PlannedTask> = self
-                    .active
-                    .values()
-                    .filter(|a| a.robot.as_deref() == Some(robot.as_str()))
-                    .filter_map(|a| {
-                        Some(PlannedTask {
-                            booking_id: a.id,
-                            user: a.user.clone(),
-                            spec: a.spec.clone(),
-                            start: a.planned_start?,
-                            end: a.planned_end()?,
-                            start_location: self.cal.nominal().names()[a.start_loc].clone(),
-                            end_location: self.cal.nominal().names()[a.end_loc].clone(),
-                        })
-                    })
-                    .collect();
-                tasks.sort_by_key(|t| (t.start, t.booking_id));
-                let charges = self
-                    .charges
-                    .get(robot)
-                    .map(|cs| cs.iter().filter(|c| c.end > now).cloned().collect())
-                    .unwrap_or_default();
-                RobotPlan {
-                    robot: robot.clone(),
-                    stamp: now,
-                    tasks,
-                    charges,
-                }
-            })
-            .collect()
-    }
-
-    /// Publishes (and stores) every robot's plan, just made with the robots' latest charges.
-    fn publish_plans(&mut self, now: SimTime, out: &mut Outputs) {
-        for r in self.robots.values_mut() {
-            r.planned_battery = r.battery;
-        }
-        for plan in self.plans(now) {
-            out.publish(keys::schedule(&plan.robot), &plan);
-            self.next_request += 1;
-            // Stored for the record; nothing waits on it.
-            out.0.push(umr_agent::Output::Get {
-                request: RequestId(self.next_request),
-                selector: keys::kbase(kbase::SCHEDULE_SET),
-                payload: umr_msgs::encode(&plan),
-                timeout_ms: self.settings.kbase_timeout_ms,
-            });
-        }
-    }
-
-    // ----- requests -----
-
-    fn pump(&mut self, now: SimTime, out: &mut Outputs) {
-        while self.loaded && !self.busy {
-            let Some((query, op)) = self.queue.pop_front() else {
-                return;
-            };
-            match op {
-                Op::Quote(req) => {
-                    let reply = match self.evaluate_now(&req, now, out) {
-                        Ok((_, placed)) => match placed.tasks.get(&Key::New) {
-                            Some((robot, start, d)) => QuoteReply::Fits {
-                                booking_id: None,
-                                robot: robot.clone(),
-                                start: *start,
-                                end: start.plus_secs(*d as f64),
-                            },
-                            None => Self::unplaced(),
-                        },
-                        Err(r) => r,
-                    };
-                    out.reply_once(query, keys::SCHEDULING_QUOTE, &reply);
-                }
-                Op::Book(req) => match self.evaluate_now(&req, now, out) {
-                    Ok((c, placed)) => {
-                        let Some((robot, start, duration_s)) = placed.tasks.get(&Key::New).cloned()
-                        else {
-                            out.reply_once(query, keys::SCHEDULING_BOOK, &Self::unplaced());
-                            continue;
-                        };
-                        let end = start.plus_secs(duration_s as f64);
-                        let moves = self.moves(&placed);
-                        let active = Active {
-                            id: 0,
-                            user: req.user.clone(),
-                            spec: req.spec.clone(),
-                            window: c.window,
-                            duration_s,
-                            start_loc: c.start_loc,
-                            end_loc: c.end_loc,
-                            robot: Some(robot.clone()),
-                            planned_start: Some(start),
-                            executing_since: None,
-                        };
-                        let create = CreateBooking {
-                            user: req.user,
-                            spec: req.spec,
-                            when: req.when,
-                            window_start: c.window.0,
-                            window_end: c.window.1,
-                            schedule: Some(Assignment {
-                                robot,
-                                planned_start: start,
-                                planned_end: end,
-                            }),
-                            stamp: Some(now),
-                        };
-                        self.busy = true;
-                        self.kbase(
-                            out,
-                            KbaseRequest::CreateBooking(create),
-                            Pending::Create {
-                                query,
-                                active,
-                                moves,
-                                charges: placed.charges,
-                            },
-                        );
-                    }
-                    Err(reply) => out.reply_once(query, keys::SCHEDULING_BOOK, &reply),
-                },
-                Op::Cancel(req) => self.cancel(query, req, now, out),
-            }
-        }
-    }
-
-    fn unplaced() -> QuoteReply {
-        QuoteReply::DoesNotFit {
-            reason: "the scheduler placed every booking but this one; ask again".into(),
-            conflicts: Vec::new(),
-            proposals: Vec::new(),
-        }
-    }
-
-    fn cancel(&mut self, query: QueryId, req: CancelRequest, now: SimTime, out: &mut Outputs) {
-        let Some(a) = self.active.get(&req.booking_id) else {
-            // Not active here: ask the KBase whether it exists and is over, or is unknown.
-            self.busy = true;
-            self.kbase(
-                out,
-                KbaseRequest::GetBooking(GetBooking {
-                    booking_id: req.booking_id,
-                }),
-                Pending::CancelLookup { query, req },
-            );
-            return;
-        };
-        if a.user != req.user && !req.admin {
-            let reply = CancelReply::Refused {
-                error: format!("booking #{} is not yours", req.booking_id),
-                kind: CancelRefusal::Forbidden,
-            };
-            out.reply_once(query, keys::SCHEDULING_CANCEL, &reply);
-            return;
-        }
-        let was_executing = a.executing_since.is_some();
-        let detail = if req.admin && a.user != req.user {
-            format!("cancelled by the administrator {}", req.user)
-        } else {
-            "cancelled by the user".to_string()
-        };
-        self.busy = true;
-        self.kbase(
-            out,
-            KbaseRequest::UpdateBooking(UpdateBooking {
-                booking_id: req.booking_id,
-                stamp: Some(now),
-                change: BookingChange::Cancelled {
-                    detail,
-                    actual_end: was_executing.then_some(now),
-                    distance_m: None,
-                },
-            }),
-            Pending::CancelWrite {
-                query,
-                booking_id: req.booking_id,
-                was_executing,
-            },
-        );
-    }
-
-    fn on_kbase_reply(&mut self, why: Pending, payload: &[u8], now: SimTime, out: &mut Outputs) {
-        match why {
-            Pending::Load => match decode::<KbaseReply<Vec<Booking>>>("kbase", payload)
-                .map_err(|e| e.to_string())
-                .and_then(|r| r.into_result().map_err(|e| e.to_string()))
-            {
-                Ok(bookings) => {
-                    self.load(bookings);
-                    self.loaded = true;
-                    out.log(
-                        tracing::Level::INFO,
-                        format!("loaded {} active bookings", self.active.len()),
-                    );
-                    self.replan(now, "the scheduler restarted", out);
-                }
-                Err(e) => {
-                    out.log(tracing::Level::WARN, format!("cannot load bookings: {e}"));
-                    out.timer(TIMER_RELOAD, now.plus_secs(2.0));
-                }
-            },
-            Pending::Create {
-                query,
-                mut active,
-                moves,
-                charges,
-            } => {
-                self.busy = false;
-                match decode::<KbaseReply<Booking>>("kbase", payload)
-                    .map_err(|e| e.to_string())
-                    .and_then(|r| r.into_result().map_err(|e| e.to_string()))
-                {
-                    Ok(stored) => {
-                        active.id = stored.id;
-                        let reply = QuoteReply::Fits {
-                            booking_id: Some(stored.id),
-                            robot: active.robot.clone().unwrap_or_default(),
-                            start: active.planned_start.unwrap_or(now),
-                            end: active.planned_end().unwrap_or(now),
-                        };
-                        out.publish(
-                            keys::BOOKING_EVENTS,
-                            &BookingEvent {
-                                booking_id: stored.id,
-                                user: active.user.clone(),
-                                status: BookingStatus::Scheduled,
-                                robot: active.robot.clone(),
-                                planned_start: active.planned_start,
-                                planned_end: active.planned_end(),
-                                detail: None,
-                                stamp: now,
-                            },
-                        );
-                        self.active.insert(stored.id, active);
-                        self.charges = charges;
-                        self.apply(moves, now, out);
-                        self.publish_plans(now, out);
-                        out.reply_once(query, keys::SCHEDULING_BOOK, &reply);
-                    }
-                    Err(e) => {
-                        let reply = QuoteReply::Invalid {
-                            error: format!("the booking could not be stored: {e}"),
-                        };
-                        out.reply_once(query, keys::SCHEDULING_BOOK, &reply);
-                    }
-                }
-            }
-            Pending::CancelLookup { query, req } => {
-                self.busy = false;
-                let reply = match decode::<KbaseReply<BookingRecord>>("kbase", payload) {
-                    Ok(KbaseReply::Ok(rec)) => {
-                        if rec.booking.user != req.user && !req.admin {
-                            CancelReply::Refused {
-                                error: format!("booking #{} is not yours", req.booking_id),
-                                kind: CancelRefusal::Forbidden,
-                            }
-                        } else {
-                            CancelReply::Refused {
-                                error: format!(
-                                    "booking #{} is already {:?}",
-                                    req.booking_id, rec.booking.status
-                                )
-                                .to_lowercase(),
-                                kind: CancelRefusal::AlreadyOver,
-                            }
-                        }
-                    }
-                    Ok(KbaseReply::Error(e)) if e.kind == kbase::KbaseErrorKind::NotFound => {
-                        CancelReply::Refused {
-                            error: format!("there is no booking #{}", req.booking_id),
-                            kind: CancelRefusal::NotFound,
-                        }
-                    }
-                    Ok(KbaseReply::Error(e)) => CancelReply::Refused {
-                        error: e.to_string(),
-                        kind: CancelRefusal::Unavailable,
-                    },
-                    Err(e) => CancelReply::Refused {
-                        error: e.to_string(),
-                        kind: CancelRefusal::Unavailable,
-                    },
-                };
-                out.reply_once(query, keys::SCHEDULING_CANCEL, &reply);
-            }
-            Pending::CancelWrite {
-                query,
-                booking_id,
-                was_executing,
-            } => {
-                self.busy = false;
-                match decode::<KbaseReply<Booking>>("kbase", payload)
-                    .map_err(|e| e.to_string())
-                    .and_then(|r| r.into_result().map_err(|e| e.to_string()))
-                {
-                    Ok(stored) => {
-                        let a = self.active.remove(&booking_id);
-                        out.publish(
-                            keys::BOOKING_EVENTS,
-                            &BookingEvent {
-                                booking_id,
-                                user: stored.user.clone(),
-                                status: BookingStatus::Cancelled,
-                                robot: a.as_ref().and_then(|a| a.robot.clone()),
-                                planned_start: a.as_ref().and_then(|a| a.planned_start),
-                                planned_end: a.as_ref().and_then(|a| a.planned_end()),
-                                detail: stored.failure_detail.clone(),
-                                stamp: now,
-                            },
-                        );
-                        self.replan(now, &format!("booking #{booking_id} was cancelled"), out);
-                        out.reply_once(
-                            query,
-                            keys::SCHEDULING_CANCEL,
-                            &CancelReply::Cancelled {
-                                booking_id,
-                                was_executing,
-                            },
-                        );
-                    }
-                    Err(e) => out.reply_once(
-                        query,
-                        keys::SCHEDULING_CANCEL,
-                        &CancelReply::Refused {
-                            error: format!("the cancel could not be stored: {e}"),
-                            kind: CancelRefusal::Unavailable,
-                        },
-                    ),
-                }
-            }
-            Pending::Fits => match decode::<KbaseReply<Vec<TravelFit>>>("kbase", payload)
-                .map_err(|e| e.to_string())
-                .and_then(|r| r.into_result().map_err(|e| e.to_string()))
-            {
-                Ok(fits) => {
-                    let summary: Vec<String> = fits
-                        .iter()
-                        .map(|f| {
-                            format!(
-                                "{} {:?} {:.2} m/s + {:.1} s",
-                                f.robot, f.method, f.speed_mps, f.intercept_s
-                            )
-                        })
-                        .collect();
-                    if self.cal.update(fits) {
-                        out.log(
-                            tracing::Level::INFO,
-                            format!("travel times refitted: {}", summary.join("; ")),
-                        );
-                        if self.loaded {
-                            let cause = "the robots' travel times were refitted from their legs";
-                            self.replan(now, cause, out);
-                        }
-                    }
-                }
-                Err(e) => {
-                    out.log(
-                        tracing::Level::WARN,
-                        format!("cannot get the travel-time fits: {e}"),
-                    );
-                    self.fits_stale = true;
-                }
-            },
-            Pending::Update { event } => {
-                if matches!(
-                    decode::<KbaseReply<Booking>>("kbase", payload),
-                    Ok(KbaseReply::Ok(_))
-                ) {
-                    out.publish(keys::BOOKING_EVENTS, &event);
-                } else {
-                    out.log(
-                        tracing::Level::WARN,
-                        format!(
-                            "the KBase did not store {:?} of booking #{}",
-                            event.status, event.booking_id
-                        ),
-                    );
-                }
-            }
-        }
-    }
-
-    fn load(&mut self, bookings: Vec<Booking>) {
-        for b in bookings {
-            if b.status.is_final() {
-                continue;
-            }
-            let table = match &b.robot {
-                Some(r) => self.cal.robot(r),
-                None => self.cal.slowest(),
-            };
-            let Ok((start_loc, end_loc, duration_s)) =
-                tasks::shape(&b.spec, table, &self.settings.durations)
-            else {
-                continue;
-            };
-            let executing = b.status == BookingStatus::Executing;
-            self.active.insert(
-                b.id,
-                Active {
-                    id: b.id,
-                    user: b.user,
-                    spec: b.spec,
-                    window: (b.window_start, b.window_end),
-                    duration_s,
-                    start_loc,
-                    end_loc,
-                    robot: b.robot,
-                    planned_start: b.planned_start,
-                    executing_since: if executing {
-                        Some(b.actual_start.or(b.planned_start).unwrap_or(b.updated))
-                    } else {
-                        None
-                    },
-                },
-            );
-        }
-    }
-
-    fn on_task_event(&mut self, robot: &str, ev: TaskEvent, now: SimTime, out: &mut Outputs) {
-        match ev {
-            TaskEvent::Accepted { booking_id, stamp } => {
-                if let Some(a) = self.active.get_mut(&booking_id) {
-                    a.executing_since = Some(stamp);
-                    a.robot = Some(robot.to_string());
-                    if a.planned_start.is_none() {
-                        a.planned_start = Some(stamp);
-                    }
-                }
-            }
-            TaskEvent::Done { booking_id, .. } | TaskEvent::Failed { booking_id, .. } => {
-                self.fits_stale = true;
-                let done = matches!(ev, TaskEvent::Done { .. });
-                if let Some(a) = self.active.remove(&booking_id) {
-                    if done {
-                        if let Some(r) = self.robots.get_mut(robot) {
-                            r.location = a.end_loc;
-                        }
-                    }
-                    self.replan(now, &format!("booking #{booking_id} ended"), out);
-                }
-            }
-            // The executing manager records the leg; the next fit refresh picks it up.
-            TaskEvent::Leg { .. } => self.fits_stale = true,
-            TaskEvent::Step { .. } => {}
-        }
-    }
 }
 
 impl Core for SchedulingCore {
@@ -1022,203 +290,6 @@ impl Core for SchedulingCore {
     }
 
     fn handle(&mut self, now: SimTime, input: Input, out: &mut Outputs) {
-        match input {
-            Input::Start => {
-                for r in self.robots.values_mut() {
-                    if !r.online {
-                        r.offline_since = Some(now);
-                    }
-                }
-                out.timer(
-                    TIMER_GRACE,
-                    now.plus_secs(self.settings.offline_grace_s as f64 + 1.0),
-                );
-                self.kbase(
-                    out,
-                    KbaseRequest::ListBookings(ListBookings {
-                        user: None,
-                        filter: BookingFilter::Current,
-                        limit: None,
-                    }),
-                    Pending::Load,
-                );
-                out.timer(
-                    TIMER_OVERRUN,
-                    now.plus_secs(self.settings.overrun_check_s as f64),
-                );
-                out.timer(
-                    TIMER_REPUBLISH,
-                    now.plus_secs(self.settings.plan_republish_s as f64),
-                );
-                self.ask_fits(out);
-                out.timer(TIMER_FIT, now.plus_secs(self.settings.fit_refresh_s as f64));
-            }
-            Input::Query { id, key, payload } => {
-                let op = match key.as_str() {
-                    keys::SCHEDULING_QUOTE => {
-                        decode::<BookingRequest>(&key, &payload).map(Op::Quote)
-                    }
-                    keys::SCHEDULING_BOOK | keys::SCHEDULING_CONFIRM => {
-                        decode::<BookingRequest>(&key, &payload).map(Op::Book)
-                    }
-                    keys::SCHEDULING_CANCEL => match decode::<CancelRequest>(&key, &payload) {
-                        Ok(req) => Ok(Op::Cancel(req)),
-                        Err(e) => {
-                            let reply = CancelReply::Refused {
-                                error: e.to_string(),
-                                kind: CancelRefusal::NotFound,
-                            };
-                            out.reply_once(id, key, &reply);
-                            return;
-                        }
-                    },
-                    _ => {
-                        out.0.push(umr_agent::Output::ReplyDone { query: id });
-                        return;
-                    }
-                };
-                match op {
-                    Ok(op) => {
-                        self.queue.push_back((id, op));
-                        self.pump(now, out);
-                    }
-                    Err(e) => out.reply_once(
-                        id,
-                        key,
-                        &QuoteReply::Invalid {
-                            error: e.to_string(),
-                        },
-                    ),
-                }
-            }
-            Input::Reply {
-                request, payload, ..
-            } => {
-                if let Some(why) = self.pending.remove(&request) {
-                    self.on_kbase_reply(why, &payload, now, out);
-                    self.pump(now, out);
-                }
-            }
-            Input::RequestDone { request } => {
-                // A request that finished without any reply: the KBase did not answer.
-                if let Some(why) = self.pending.remove(&request) {
-                    let unavailable =
-                        br#"{"error":{"kind":"storage","detail":"the KBase did not answer"}}"#;
-                    self.on_kbase_reply(why, unavailable, now, out);
-                    self.pump(now, out);
-                }
-            }
-            Input::Message { key, payload } => {
-                let Some(robot) = keys::robot_id_of(&key).map(str::to_string) else {
-                    return;
-                };
-                if !self.robots.contains_key(&robot) {
-                    return;
-                }
-                if key.ends_with("/task/event") {
-                    if let Some(ev) = crate::decode_or_log::<TaskEvent>(&key, &payload, out) {
-                        self.on_task_event(&robot, ev, now, out);
-                    }
-                } else if key.ends_with("/state") {
-                    if let Some(s) = crate::decode_or_log::<RobotState>(&key, &payload, out) {
-                        let loc = self.cal.nominal().nearest(s.floor, s.pose.x, s.pose.y);
-                        if let Some(r) = self.robots.get_mut(&robot) {
-                            if let Some(loc) = loc {
-                                r.location = loc;
-                            }
-                            r.battery = Some(s.battery);
-                        }
-                    }
-                }
-            }
-            Input::Liveliness { key, alive } => {
-                let Some(robot) = key.rsplit('/').next().map(str::to_string) else {
-                    return;
-                };
-                let changed = match self.robots.get_mut(&robot) {
-                    Some(r) if r.online != alive => {
-                        r.online = alive;
-                        r.offline_since = (!alive).then_some(now);
-                        true
-                    }
-                    _ => false,
-                };
-                if changed && !alive {
-                    // Its executing task is failed by the executing manager (which sees the
-                    // same token vanish); its future tasks move after the grace period.
-                    let stale: Vec<u64> = self
-                        .active
-                        .values()
-                        .filter(|a| {
-                            a.robot.as_deref() == Some(robot.as_str())
-                                && a.executing_since.is_some()
-                        })
-                        .map(|a| a.id)
-                        .collect();
-                    for id in stale {
-                        self.active.remove(&id);
-                    }
-                    out.timer(
-                        TIMER_GRACE,
-                        now.plus_secs(self.settings.offline_grace_s as f64 + 1.0),
-                    );
-                }
-                if changed && alive && self.loaded {
-                    self.replan(now, &format!("{robot} came back online"), out);
-                }
-            }
-            Input::Timer { id } => match id {
-                TIMER_OVERRUN => {
-                    let overran = self.active.values().find(|a| {
-                        a.executing_since.is_some()
-                            && a.planned_end().is_some_and(|e| e.plus_secs(30.0) < now)
-                    });
-                    let cause = overran
-                        .map(|a| format!("booking #{} ran over its planned end", a.id))
-                        .or_else(|| self.battery_drifted());
-                    if let (Some(cause), true) = (cause, self.loaded) {
-                        self.replan(now, &cause, out);
-                    }
-                    out.timer(
-                        TIMER_OVERRUN,
-                        now.plus_secs(self.settings.overrun_check_s as f64),
-                    );
-                }
-                TIMER_REPUBLISH => {
-                    if self.loaded {
-                        for plan in self.plans(now) {
-                            out.publish(keys::schedule(&plan.robot), &plan);
-                        }
-                    }
-                    out.timer(
-                        TIMER_REPUBLISH,
-                        now.plus_secs(self.settings.plan_republish_s as f64),
-                    );
-                }
-                TIMER_RELOAD => self.handle(now, Input::Start, out),
-                TIMER_FIT => {
-                    if self.fits_stale {
-                        self.ask_fits(out);
-                    }
-                    out.timer(TIMER_FIT, now.plus_secs(self.settings.fit_refresh_s as f64));
-                }
-                TIMER_GRACE if self.loaded => {
-                    let gone: Vec<&str> = self
-                        .robots
-                        .iter()
-                        .filter(|(_, r)| !self.schedulable(r, now))
-                        .map(|(id, _)| id.as_str())
-                        .collect();
-                    let cause = match gone.as_slice() {
-                        [] => "a robot came back".to_string(),
-                        [one] => format!("{one} went offline"),
-                        many => format!("{} went offline", many.join(" and ")),
-                    };
-                    self.replan(now, &cause, out);
-                }
-                _ => {}
-            },
-            Input::Stop => {}
-        }
+        self.on_input(now, input, out);
     }
 }

@@ -13,9 +13,9 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::exact::{self, Config};
+use crate::outcome::Weights;
 use crate::problem::{Instance, InvalidInstance, Objective, Problem, Task};
 use crate::solution::{Plan, Status};
-use crate::solve::Weights;
 
 /// How many start times a non-fitting request gets proposed, and how far apart they are.
 pub const PROPOSALS: usize = 3;

@@ -8,9 +8,10 @@ use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::bounds::{cheapest_drive_in, floor_bound, mean_busy_sum};
+use crate::outcome::{Outcome, Weights};
 use crate::problem::{Objective, Problem};
 use crate::solution::{time_route, Plan, Status, Step};
-use crate::solve::{Outcome, Weights};
 
 /// Routes (task sequences per robot) and the tasks not placed.
 #[derive(Clone, Debug)]
@@ -174,13 +175,12 @@ pub fn search(
     seed: Option<u64>,
 ) -> (Outcome, Option<f64>) {
     let started = Instant::now();
-    let mut st = construct(p, w);
-    relocate_descent(p, w, &mut st, deadline);
-    let mut first_feasible = st
+    let mut best = construct(p, w);
+    relocate_descent(p, w, &mut best, deadline);
+    let mut first_feasible = best
         .unplaced
         .is_empty()
         .then(|| started.elapsed().as_secs_f64());
-    let mut best = st.clone();
     let bound = lower_bound(p);
     let mut rng = ChaCha8Rng::seed_from_u64(seed.unwrap_or(0x5eed));
     let mut nodes = 0u64;
@@ -190,36 +190,9 @@ pub fn search(
             break;
         }
         nodes += 1;
-        let mut cand = best.clone();
-        // Ruin: a random task and those nearest to it in time.
-        let placed: Vec<usize> = cand.routes.iter().flatten().copied().collect();
-        let k = rng.random_range(2..=6usize).min(placed.len().max(1));
-        let mut removed: Vec<usize> = cand.unplaced.drain(..).collect();
-        if !placed.is_empty() {
-            let seed_task = placed[rng.random_range(0..placed.len())];
-            let mut near = placed.clone();
-            near.sort_by_key(|&i| {
-                (p.s[i] - p.s[seed_task]).abs() + (p.e[i] - p.e[seed_task]).abs()
-            });
-            removed.extend(near.into_iter().take(k));
-        }
-        for r in 0..cand.routes.len() {
-            cand.routes[r].retain(|t| !removed.contains(t));
-            match route_cost(p, w, r, &cand.routes[r]) {
-                Some(c) => cand.costs[r] = c,
-                None => cand.costs[r] = i64::MAX / 4,
-            }
-        }
-        if cand.costs.iter().any(|&c| c >= i64::MAX / 4) {
+        let Some(mut cand) = ruin_and_recreate(p, w, &best, &mut rng) else {
             continue;
-        }
-        // Recreate in a random or deadline order.
-        if rng.random_bool(0.5) {
-            removed.shuffle(&mut rng);
-        } else {
-            removed.sort_by_key(|&i| (p.e[i], p.s[i]));
-        }
-        insert_all(p, w, &mut cand, &removed);
+        };
         if cand.score() < best.score() {
             if cand.unplaced.is_empty() {
                 relocate_descent(p, w, &mut cand, deadline);
@@ -230,35 +203,84 @@ pub fn search(
             }
         }
     }
-    let out = if best.unplaced.is_empty() {
-        let c = best.score().1;
-        let b = if p.objective == Objective::Feasible {
-            0
-        } else {
-            bound
-        };
-        let status = if c <= b {
-            Status::Optimal
-        } else {
-            Status::Feasible
-        };
-        Outcome {
-            status,
-            plan: Some(to_plan(p, &best)),
-            objective: Some(c),
-            bound: Some(b.min(c)),
-            nodes,
-        }
+    (outcome(p, &best, bound, nodes), first_feasible)
+}
+
+/// One move of the search: removes a random task and those nearest to it in time (and every
+/// unplaced one), then inserts them again in a random or deadline order. None if a route
+/// without them is infeasible.
+fn ruin_and_recreate(
+    p: &Problem,
+    w: &Weights,
+    best: &State,
+    rng: &mut ChaCha8Rng,
+) -> Option<State> {
+    let mut cand = best.clone();
+    let mut removed = ruin(p, w, &mut cand, rng)?;
+    if rng.random_bool(0.5) {
+        removed.shuffle(rng);
     } else {
-        Outcome {
+        removed.sort_by_key(|&i| (p.e[i], p.s[i]));
+    }
+    insert_all(p, w, &mut cand, &removed);
+    Some(cand)
+}
+
+/// Takes out of `cand` a random task, the 2 to 6 placed tasks nearest to it in time and every
+/// unplaced one; returns them, or None if a remaining route is infeasible.
+fn ruin(p: &Problem, w: &Weights, cand: &mut State, rng: &mut ChaCha8Rng) -> Option<Vec<usize>> {
+    let placed: Vec<usize> = cand.routes.iter().flatten().copied().collect();
+    let k = rng.random_range(2..=6usize).min(placed.len().max(1));
+    let mut removed: Vec<usize> = cand.unplaced.drain(..).collect();
+    if !placed.is_empty() {
+        let seed_task = placed[rng.random_range(0..placed.len())];
+        let mut near = placed.clone();
+        near.sort_by_key(|&i| (p.s[i] - p.s[seed_task]).abs() + (p.e[i] - p.e[seed_task]).abs());
+        removed.extend(near.into_iter().take(k));
+    }
+    for r in 0..cand.routes.len() {
+        cand.routes[r].retain(|t| !removed.contains(t));
+        match route_cost(p, w, r, &cand.routes[r]) {
+            Some(c) => cand.costs[r] = c,
+            None => cand.costs[r] = i64::MAX / 4,
+        }
+    }
+    if cand.costs.iter().any(|&c| c >= i64::MAX / 4) {
+        return None;
+    }
+    Some(removed)
+}
+
+/// The search's answer: the best state's schedule (optimal once it meets the bound), or
+/// undecided with the bound if some task never found a place.
+fn outcome(p: &Problem, best: &State, bound: i64, nodes: u64) -> Outcome {
+    if !best.unplaced.is_empty() {
+        return Outcome {
             status: Status::Unknown,
             plan: None,
             objective: None,
             bound: Some(bound),
             nodes,
-        }
+        };
+    }
+    let c = best.score().1;
+    let b = if p.objective == Objective::Feasible {
+        0
+    } else {
+        bound
     };
-    (out, first_feasible)
+    let status = if c <= b {
+        Status::Optimal
+    } else {
+        Status::Feasible
+    };
+    Outcome {
+        status,
+        plan: Some(to_plan(p, best)),
+        objective: Some(c),
+        bound: Some(b.min(c)),
+        nodes,
+    }
 }
 
 /// A lower bound on the optimum of the instance's own objective.
@@ -268,20 +290,12 @@ pub fn search(
 /// drive, Σ completions on R machines (free from the earliest robot time) is at least that of
 /// shortest-job-first round robin; Σ starts = Σ completions − Σ durations, and (c) the
 /// mean-busy-time bound of the same jobs with their release dates on the robots from when each
-/// is free ([`crate::exact::mean_busy_sum`]). Travel: each task's cheapest incoming drive.
+/// is free ([`crate::bounds::mean_busy_sum`]). Travel: each task's cheapest incoming drive.
 /// Feasible: 0.
 pub fn lower_bound(p: &Problem) -> i64 {
     let n = p.n;
     let nr = p.robots.len();
-    let min_in: Vec<i64> = (0..n)
-        .map(|k| {
-            let from_tasks = (0..n)
-                .filter(|&j| j != k)
-                .map(|j| p.travel(p.le[j], p.ls[k]));
-            let from_robots = p.robots.iter().map(|rb| p.travel(rb.location, p.ls[k]));
-            from_tasks.chain(from_robots).min().unwrap_or(0)
-        })
-        .collect();
+    let min_in = cheapest_drive_in(p);
     match p.objective {
         Objective::Feasible => 0,
         Objective::Travel => min_in.iter().sum(),
@@ -295,7 +309,7 @@ pub fn lower_bound(p: &Problem) -> i64 {
                         .unwrap_or(p.s[i])
                 })
                 .sum();
-            // Mean busy times on the robots from when each is free (see exact::mean_busy_sum):
+            // Mean busy times on the robots from when each is free (see bounds::mean_busy_sum):
             // each task as a job of its cheapest incoming drive plus its duration, released at
             // its earliest start minus that drive.
             let mut jobs = Vec::with_capacity(n);
@@ -316,8 +330,8 @@ pub fn lower_bound(p: &Problem) -> i64 {
             }
             let procs: i64 = jobs.iter().map(|j| j.1).sum();
             let mut machines: Vec<i64> = p.robots.iter().map(|r| r.available_s).collect();
-            let busy = crate::exact::mean_busy_sum(&mut jobs, &mut machines);
-            let mean_busy = crate::exact::floor_bound(busy - procs as f64 / 2.0) + extra;
+            let busy = mean_busy_sum(&mut jobs, &mut machines);
+            let mean_busy = floor_bound(busy - procs as f64 / 2.0) + extra;
             if p.batch {
                 return release.max(mean_busy);
             }

@@ -10,10 +10,12 @@
 
 pub mod advice;
 pub mod bench;
+pub mod bounds;
 pub mod exact;
 pub mod gen;
 pub mod heuristic;
 pub mod mip;
+pub mod outcome;
 pub mod problem;
 pub mod solution;
 pub mod solve;

@@ -2,9 +2,12 @@
 
 use std::time::{Duration, Instant};
 
-use crate::problem::{Instance, InvalidInstance, Objective, Problem};
-use crate::solution::{Plan, Solution, Status};
+use crate::problem::{Instance, Problem};
+use crate::solution::{Solution, Status};
 use crate::{exact, heuristic, mip};
+
+// Defined below the solvers (they return them); re-exported here, where callers meet them.
+pub use crate::outcome::{Outcome, SolveError, Weights};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SolverKind {
@@ -40,44 +43,6 @@ impl Limits {
             time: Duration::from_secs_f64(s.max(0.0)),
         }
     }
-}
-
-/// What a solver found, in index form.
-#[derive(Clone, Debug)]
-pub struct Outcome {
-    pub status: Status,
-    pub plan: Option<Plan>,
-    /// Objective of `plan`.
-    pub objective: Option<i64>,
-    /// Proven lower bound on the optimum.
-    pub bound: Option<i64>,
-    pub nodes: u64,
-}
-
-impl Outcome {
-    pub fn infeasible(nodes: u64) -> Outcome {
-        Outcome {
-            status: Status::Infeasible,
-            plan: None,
-            objective: None,
-            bound: None,
-            nodes,
-        }
-    }
-}
-
-/// Why a solver could not run on an instance.
-#[derive(Debug, thiserror::Error)]
-pub enum SolveError {
-    #[error(transparent)]
-    Invalid(#[from] InvalidInstance),
-    #[error("the {solver} solver does not support {what}")]
-    Unsupported { solver: &'static str, what: String },
-    #[error("the {solver} solver returned a schedule the verifier rejects: {errors:?}")]
-    Unverified {
-        solver: &'static str,
-        errors: Vec<String>,
-    },
 }
 
 /// Runs `kind` on `inst`, verifies what it returns and builds the JSON solution.
@@ -140,38 +105,4 @@ pub fn finish(
     crate::verify::verify(inst, &sol)
         .map_err(|errors| SolveError::Unverified { solver, errors })?;
     Ok(sol)
-}
-
-/// The coefficients every solver minimises: Σ start_w[i]·t_i + travel_w·(empty driving).
-#[derive(Clone, Debug)]
-pub struct Weights {
-    pub start: Vec<i64>,
-    pub travel: i64,
-}
-
-impl Weights {
-    pub fn of(p: &Problem) -> Weights {
-        Weights::for_objective(p.n, p.objective)
-    }
-
-    pub fn for_objective(n: usize, o: Objective) -> Weights {
-        match o {
-            Objective::SumStart => Weights {
-                start: vec![1; n],
-                travel: 0,
-            },
-            Objective::Travel => Weights {
-                start: vec![0; n],
-                travel: 1,
-            },
-            Objective::Feasible => Weights {
-                start: vec![0; n],
-                travel: 0,
-            },
-        }
-    }
-
-    pub fn is_zero(&self) -> bool {
-        self.travel == 0 && self.start.iter().all(|&w| w == 0)
-    }
 }

@@ -1,5 +1,6 @@
-//! Every solver against the 140 shared conformance instances and their proven answers
-//! (shared/schedule/cases beside the repository: an independent DP and CP-SAT made them).
+//! Every solver against the 140 conformance instances and their proven answers
+//! (`tests/data/cases`, copied from the project's shared set: an independent DP and CP-SAT
+//! made them).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -7,10 +8,11 @@ use std::time::Instant;
 use umr_schedule::{solve, Instance, Limits, SolverKind, Status};
 
 fn cases_dir() -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/schedule/cases");
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/cases");
     assert!(
         dir.join("expected.json").is_file(),
-        "conformance data missing: expected {}/expected.json (the shared/ folder beside the repository)",
+        "conformance data missing: expected {}/expected.json with the 140 instances beside it \
+         (they are part of the repository: restore crates/schedule/tests/data/cases from git)",
         dir.display()
     );
     dir

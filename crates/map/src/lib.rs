@@ -18,6 +18,7 @@
 pub mod bench;
 pub mod file;
 pub mod geometry;
+mod graph;
 pub mod grid;
 pub mod load;
 pub mod model;

@@ -11,7 +11,7 @@
 use std::fmt::Write as _;
 
 use crate::geometry::{bounds_of, Point, Rect, Shape};
-use crate::model::{Building, LocationKind};
+use crate::model::{Building, Floor, LocationKind};
 
 /// How map metres become SVG user units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -128,11 +128,42 @@ pub fn render_svg(b: &Building, level: i32, opts: &RenderOptions) -> Option<Stri
     let t = SvgTransform::for_building(b, opts.scale);
     let s = opts.scale;
     let mut o = String::new();
+    svg_header(&mut o, b, f, level, &t);
+    // Everything inside is in metres, y up: one transform maps it.
+    let _ = writeln!(
+        o,
+        r#"<g transform="matrix({s} 0 0 {neg} {tx} {ty})">"#,
+        neg = -s,
+        tx = (t.pad_m - t.min_x) * s,
+        ty = (t.max_y + t.pad_m) * s,
+    );
+    rooms(&mut o, f);
+    if opts.furniture {
+        furniture(&mut o, f);
+    }
+    elevators(&mut o, b, level);
+    walls_and_doors(&mut o, f);
+    for route in &opts.route {
+        let pts: Vec<String> = route.iter().map(|p| format!("{},{}", p.x, p.y)).collect();
+        let _ = writeln!(o, r#"<polyline class="route" points="{}"/>"#, pts.join(" "));
+    }
+    locations(&mut o, f);
+    let _ = writeln!(o, "</g>");
+    if opts.labels {
+        labels(&mut o, b, f, level, &t);
+    }
+    o.push_str("</svg>\n");
+    Some(o)
+}
+
+/// The root element with the transform's attributes, the title, the style and the background.
+fn svg_header(o: &mut String, b: &Building, f: &Floor, level: i32, t: &SvgTransform) {
     let _ = writeln!(
         o,
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" viewBox="0 0 {w:.2} {h:.2}" data-floor="{level}" data-scale="{s}" data-min-x="{mx}" data-max-y="{my}" data-pad="{pad}">"#,
         w = t.width,
         h = t.height,
+        s = t.scale,
         mx = t.min_x,
         my = t.max_y,
         pad = t.pad_m,
@@ -145,14 +176,10 @@ pub fn render_svg(b: &Building, level: i32, opts: &RenderOptions) -> Option<Stri
         r#"<rect class="background" x="0" y="0" width="{:.2}" height="{:.2}"/>"#,
         t.width, t.height
     );
-    // Everything inside is in metres, y up: one transform maps it.
-    let _ = writeln!(
-        o,
-        r#"<g transform="matrix({s} 0 0 {neg} {tx} {ty})">"#,
-        neg = -s,
-        tx = (t.pad_m - t.min_x) * s,
-        ty = (t.max_y + t.pad_m) * s,
-    );
+}
+
+/// Each location's area, classed by its kind.
+fn rooms(o: &mut String, f: &Floor) {
     let _ = writeln!(o, r#"<g class="rooms">"#);
     for l in &f.locations {
         if let Some(a) = &l.area {
@@ -169,30 +196,35 @@ pub fn render_svg(b: &Building, level: i32, opts: &RenderOptions) -> Option<Stri
         }
     }
     let _ = writeln!(o, "</g>");
-    if opts.furniture {
-        let _ = writeln!(o, r#"<g class="furniture-all">"#);
-        for fu in &f.furniture {
-            let _ = write!(
-                o,
-                r#"<g class="furniture {}" data-id="{}">"#,
-                fu.kind.as_str(),
-                esc(&fu.id)
-            );
-            // Parts standing on the floor first, then what hangs above (tops, foliage).
-            let mut parts: Vec<_> = fu.parts.iter().collect();
-            parts.sort_by(|a, b| a.band.bottom_m.total_cmp(&b.band.bottom_m));
-            for p in parts {
-                let class = if p.band.bottom_m > 0.05 {
-                    "high"
-                } else {
-                    "low"
-                };
-                shape_svg(&mut o, &p.shape, class);
-            }
-            o.push_str("</g>\n");
+}
+
+fn furniture(o: &mut String, f: &Floor) {
+    let _ = writeln!(o, r#"<g class="furniture-all">"#);
+    for fu in &f.furniture {
+        let _ = write!(
+            o,
+            r#"<g class="furniture {}" data-id="{}">"#,
+            fu.kind.as_str(),
+            esc(&fu.id)
+        );
+        // Parts standing on the floor first, then what hangs above (tops, foliage).
+        let mut parts: Vec<_> = fu.parts.iter().collect();
+        parts.sort_by(|a, b| a.band.bottom_m.total_cmp(&b.band.bottom_m));
+        for p in parts {
+            let class = if p.band.bottom_m > 0.05 {
+                "high"
+            } else {
+                "low"
+            };
+            shape_svg(o, &p.shape, class);
         }
-        let _ = writeln!(o, "</g>");
+        o.push_str("</g>\n");
     }
+    let _ = writeln!(o, "</g>");
+}
+
+/// The shafts of the elevators that stop on this floor.
+fn elevators(o: &mut String, b: &Building, level: i32) {
     let _ = writeln!(o, r#"<g class="elevators">"#);
     for e in &b.elevators {
         if e.stops.iter().any(|st| st.floor == level) {
@@ -209,6 +241,9 @@ pub fn render_svg(b: &Building, level: i32, opts: &RenderOptions) -> Option<Stri
         }
     }
     let _ = writeln!(o, "</g>");
+}
+
+fn walls_and_doors(o: &mut String, f: &Floor) {
     let _ = writeln!(o, r#"<g class="walls">"#);
     for w in &f.walls {
         let _ = writeln!(
@@ -229,10 +264,10 @@ pub fn render_svg(b: &Building, level: i32, opts: &RenderOptions) -> Option<Stri
         );
     }
     let _ = writeln!(o, "</g>");
-    for route in &opts.route {
-        let pts: Vec<String> = route.iter().map(|p| format!("{},{}", p.x, p.y)).collect();
-        let _ = writeln!(o, r#"<polyline class="route" points="{}"/>"#, pts.join(" "));
-    }
+}
+
+/// A dot at each location's stop pose.
+fn locations(o: &mut String, f: &Floor) {
     let _ = writeln!(o, r#"<g class="locations">"#);
     for l in &f.locations {
         let p = l.pose;
@@ -246,38 +281,38 @@ pub fn render_svg(b: &Building, level: i32, opts: &RenderOptions) -> Option<Stri
         );
     }
     let _ = writeln!(o, "</g>");
-    let _ = writeln!(o, "</g>");
-    // Text is drawn in SVG units (not flipped), at the transformed points.
-    if opts.labels {
-        let _ = writeln!(o, r#"<g class="labels" font-size="{:.1}">"#, 0.8 * s);
-        for l in &f.locations {
-            let at = match (&l.area, l.kind) {
-                (Some(a), LocationKind::Office) => a.center(),
-                _ => Point::new(l.pose.x, l.pose.y + 0.45),
-            };
-            let (x, y) = t.to_svg(at);
+}
+
+/// Location and elevator names. Text is drawn in SVG units (not flipped), at the transformed
+/// points.
+fn labels(o: &mut String, b: &Building, f: &Floor, level: i32, t: &SvgTransform) {
+    let s = t.scale;
+    let _ = writeln!(o, r#"<g class="labels" font-size="{:.1}">"#, 0.8 * s);
+    for l in &f.locations {
+        let at = match (&l.area, l.kind) {
+            (Some(a), LocationKind::Office) => a.center(),
+            _ => Point::new(l.pose.x, l.pose.y + 0.45),
+        };
+        let (x, y) = t.to_svg(at);
+        let _ = writeln!(
+            o,
+            r#"<text class="label" x="{x:.1}" y="{y:.1}" style="font-size:{fs:.1}px">{n}</text>"#,
+            fs = 0.8 * s,
+            n = esc(&l.name)
+        );
+    }
+    for e in &b.elevators {
+        if e.stops.iter().any(|st| st.floor == level) {
+            let (x, y) = t.to_svg(e.shaft.center());
             let _ = writeln!(
                 o,
-                r#"<text class="label" x="{x:.1}" y="{y:.1}" style="font-size:{fs:.1}px">{n}</text>"#,
-                fs = 0.8 * s,
-                n = esc(&l.name)
+                r#"<text class="elevator-label" x="{x:.1}" y="{y:.1}" style="font-size:{fs:.1}px">{n}</text>"#,
+                fs = 0.9 * s,
+                n = esc(&e.name)
             );
         }
-        for e in &b.elevators {
-            if e.stops.iter().any(|st| st.floor == level) {
-                let (x, y) = t.to_svg(e.shaft.center());
-                let _ = writeln!(
-                    o,
-                    r#"<text class="elevator-label" x="{x:.1}" y="{y:.1}" style="font-size:{fs:.1}px">{n}</text>"#,
-                    fs = 0.9 * s,
-                    n = esc(&e.name)
-                );
-            }
-        }
-        let _ = writeln!(o, "</g>");
     }
-    o.push_str("</svg>\n");
-    Some(o)
+    let _ = writeln!(o, "</g>");
 }
 
 fn shape_svg(o: &mut String, s: &Shape, class: &str) {

@@ -8,7 +8,8 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use crate::plan::{NavMap, Place, PlanError, PlannerConfig};
+use crate::model::Building;
+use crate::plan::{NavMap, Path as PlannedPath, Place, PlanError, PlannerConfig};
 use crate::search::Search;
 use crate::travel::{TravelTimes, UnknownLocation};
 use crate::MapError;
@@ -156,6 +157,25 @@ pub fn run(file: &Path, opts: &BenchOptions) -> Result<String, BenchError> {
     let t = Instant::now();
     let nav = NavMap::build(&b, &config);
     let build_t = t.elapsed();
+    header(&mut o, file, &nav, load_t, build_t);
+    let times = all_pairs(&mut o, &nav, opts.repeats)?;
+    let names: Vec<String> = times.names().to_vec();
+    let n = names.len();
+    let mut rng = SplitMix(7);
+    let named: Vec<(String, String)> = (0..opts.queries)
+        .map(|_| (names[rng.below(n)].clone(), names[rng.below(n)].clone()))
+        .collect();
+    if !named.is_empty() {
+        let paths = named_queries(&mut o, &nav, &times, &named)?;
+        reference_queries(&mut o, &nav, &named, &paths, opts.reference_queries)?;
+    }
+    pose_queries(&mut o, &b, &nav, &mut rng, opts.queries);
+    oracle_lookups(&mut o, &b, &times, &names)?;
+    Ok(o)
+}
+
+/// The map, the build kind, the machine's load, and the load and build times.
+fn header(o: &mut String, file: &Path, nav: &NavMap, load_t: Duration, build_t: Duration) {
     let (nodes, edges) = nav.roadmap_size();
     let _ = writeln!(o, "map {}", file.display());
     if cfg!(debug_assertions) {
@@ -183,13 +203,16 @@ pub fn run(file: &Path, opts: &BenchOptions) -> Result<String, BenchError> {
         ms(build_t),
         nav.pocket_count()
     );
+}
 
+/// The all-pairs travel-time table, computed `repeats` times; returns the last.
+fn all_pairs(o: &mut String, nav: &NavMap, repeats: usize) -> Result<TravelTimes, BenchError> {
     let mut all_pairs = Vec::new();
     let mut times = None;
     let cpu0 = cpu_s();
-    for _ in 0..opts.repeats.max(1) {
+    for _ in 0..repeats.max(1) {
         let t = Instant::now();
-        let tt = TravelTimes::compute(&nav);
+        let tt = TravelTimes::compute(nav);
         all_pairs.push(t.elapsed());
         times = Some(tt);
     }
@@ -208,133 +231,158 @@ pub fn run(file: &Path, opts: &BenchOptions) -> Result<String, BenchError> {
         ms(percentile(&all_pairs, 0.5)),
         ms(*all_pairs.last().expect("non-empty")),
     );
+    Ok(times)
+}
 
-    let names: Vec<String> = times.names().to_vec();
-    let mut rng = SplitMix(7);
-    let named: Vec<(String, String)> = (0..opts.queries)
-        .map(|_| (names[rng.below(n)].clone(), names[rng.below(n)].clone()))
-        .collect();
-    if !named.is_empty() {
-        // One untimed query first: the search's per-thread buffers are allocated once.
-        let _ = nav.plan_between(&named[0].0, &named[0].1);
-        let mut samples = Vec::with_capacity(named.len());
-        let mut cpu_samples = Vec::with_capacity(named.len());
-        let (mut ratio_sum, mut ratio_max, mut counted) = (0.0, 0.0f64, 0usize);
-        let mut paths = Vec::with_capacity(named.len());
-        for (a, c) in &named {
-            let (path, wall, cpu) = timed(|| nav.plan_between(a, c));
-            samples.push(wall);
-            cpu_samples.push(cpu);
-            paths.push(path?);
+/// Named-to-named queries with the fast search, and how the oracle's times compare with the
+/// smoothed paths'. Returns the paths.
+fn named_queries(
+    o: &mut String,
+    nav: &NavMap,
+    times: &TravelTimes,
+    named: &[(String, String)],
+) -> Result<Vec<PlannedPath>, BenchError> {
+    // One untimed query first: the search's per-thread buffers are allocated once.
+    let _ = nav.plan_between(&named[0].0, &named[0].1);
+    let mut samples = Vec::with_capacity(named.len());
+    let mut cpu_samples = Vec::with_capacity(named.len());
+    let (mut ratio_sum, mut ratio_max, mut counted) = (0.0, 0.0f64, 0usize);
+    let mut paths = Vec::with_capacity(named.len());
+    for (a, c) in named {
+        let (path, wall, cpu) = timed(|| nav.plan_between(a, c));
+        samples.push(wall);
+        cpu_samples.push(cpu);
+        paths.push(path?);
+    }
+    for ((a, c), path) in named.iter().zip(&paths) {
+        let oracle = times.time_s(a, c)?;
+        if path.travel_time_s > 1.0 {
+            let r = oracle / path.travel_time_s;
+            ratio_sum += r;
+            ratio_max = ratio_max.max(r);
+            counted += 1;
         }
-        for ((a, c), path) in named.iter().zip(&paths) {
-            let oracle = times.time_s(a, c)?;
-            if path.travel_time_s > 1.0 {
-                let r = oracle / path.travel_time_s;
-                ratio_sum += r;
-                ratio_max = ratio_max.max(r);
-                counted += 1;
-            }
-        }
-        let cross = named
-            .iter()
-            .filter(|(a, c)| {
-                nav.place(a).ok().map(|p| p.floor) != nav.place(c).ok().map(|p| p.floor)
-            })
-            .count();
+    }
+    let cross = named
+        .iter()
+        .filter(|(a, c)| nav.place(a).ok().map(|p| p.floor) != nav.place(c).ok().map(|p| p.floor))
+        .count();
+    let _ = writeln!(
+        o,
+        "  single path query, named to named (plan_between, {} random pairs, {cross} across floors): {}{}",
+        samples.len(),
+        summary(&mut samples),
+        cpu_summary(&mut cpu_samples)
+    );
+    if counted > 0 {
         let _ = writeln!(
             o,
-            "  single path query, named to named (plan_between, {} random pairs, {cross} across floors): {}{}",
+            "  oracle time / smoothed path time: mean {:.4}, max {:.4}",
+            ratio_sum / counted as f64,
+            ratio_max
+        );
+    }
+    Ok(paths)
+}
+
+/// The first `limit` named queries again with the full whole-building search, and how much
+/// longer the fast search's paths are.
+fn reference_queries(
+    o: &mut String,
+    nav: &NavMap,
+    named: &[(String, String)],
+    paths: &[PlannedPath],
+    limit: usize,
+) -> Result<(), BenchError> {
+    let k = limit.min(named.len());
+    if k == 0 {
+        return Ok(());
+    }
+    let mut ref_samples = Vec::with_capacity(k);
+    let mut ref_cpu = Vec::with_capacity(k);
+    let (mut worst, mut sum, mut counted) = (0.0f64, 0.0, 0usize);
+    for ((a, c), fast) in named.iter().zip(paths).take(k) {
+        let (pa, pc) = (nav.place(a)?, nav.place(c)?);
+        let (reference, wall, cpu) = timed(|| nav.plan_with(pa, pc, &[], Search::Reference));
+        let reference = reference?;
+        ref_samples.push(wall);
+        ref_cpu.push(cpu);
+        if reference.travel_time_s > 1.0 {
+            let r = fast.travel_time_s / reference.travel_time_s;
+            worst = worst.max(r);
+            sum += r;
+            counted += 1;
+        }
+    }
+    let _ = writeln!(
+        o,
+        "  the same queries with the full search (Search::Reference, first {k}): {}{}",
+        summary(&mut ref_samples),
+        cpu_summary(&mut ref_cpu)
+    );
+    let _ = writeln!(
+        o,
+        "  fast / full search travel time ({counted} pairs of distinct places): mean {:.5}, max {:.5}",
+        sum / counted.max(1) as f64,
+        worst
+    );
+    Ok(())
+}
+
+/// Pose to pose: random free points reachable from the first dock, on any floor.
+fn pose_queries(o: &mut String, b: &Building, nav: &NavMap, rng: &mut SplitMix, queries: usize) {
+    let levels: Vec<i32> = b.floors.iter().map(|f| f.level).collect();
+    let bounds = nav.bounds();
+    let dock = b.docks().next().map(|d| (d.floor, d.pose.point()));
+    let (Some((dock_floor, dock_at)), Some(r)) = (dock, bounds) else {
+        return;
+    };
+    let reach = nav.reachable_from(dock_floor, dock_at);
+    let mut poses: Vec<Place> = Vec::new();
+    let mut tries = 0usize;
+    while poses.len() < 2 * queries && tries < 200 * queries.max(1) {
+        tries += 1;
+        let level = levels[rng.below(levels.len())];
+        let p = crate::Point::new(
+            r.min.x + rng.unit() * r.width(),
+            r.min.y + rng.unit() * r.height(),
+        );
+        if nav.is_traversable(level, p) && reach.contains(level, p) {
+            poses.push(Place {
+                floor: level,
+                at: p,
+            });
+        }
+    }
+    let mut samples = Vec::with_capacity(poses.len() / 2);
+    let mut cpu_samples = Vec::with_capacity(poses.len() / 2);
+    let (mut failed, mut cross) = (0usize, 0usize);
+    for w in poses.chunks_exact(2) {
+        let (found, wall, cpu) = timed(|| nav.plan(w[0], w[1]));
+        samples.push(wall);
+        cpu_samples.push(cpu);
+        failed += usize::from(found.is_err());
+        cross += usize::from(w[0].floor != w[1].floor);
+    }
+    if !samples.is_empty() {
+        let _ = writeln!(
+            o,
+            "  single path query, pose to pose (plan, {} random pairs of free poses, {cross} across floors, {failed} without a path): {}{}",
             samples.len(),
             summary(&mut samples),
             cpu_summary(&mut cpu_samples)
         );
-        if counted > 0 {
-            let _ = writeln!(
-                o,
-                "  oracle time / smoothed path time: mean {:.4}, max {:.4}",
-                ratio_sum / counted as f64,
-                ratio_max
-            );
-        }
-        // The same queries with the full whole-building search.
-        let k = opts.reference_queries.min(named.len());
-        if k > 0 {
-            let mut ref_samples = Vec::with_capacity(k);
-            let mut ref_cpu = Vec::with_capacity(k);
-            let (mut worst, mut sum, mut counted) = (0.0f64, 0.0, 0usize);
-            for ((a, c), fast) in named.iter().zip(&paths).take(k) {
-                let (pa, pc) = (nav.place(a)?, nav.place(c)?);
-                let (reference, wall, cpu) =
-                    timed(|| nav.plan_with(pa, pc, &[], Search::Reference));
-                let reference = reference?;
-                ref_samples.push(wall);
-                ref_cpu.push(cpu);
-                if reference.travel_time_s > 1.0 {
-                    let r = fast.travel_time_s / reference.travel_time_s;
-                    worst = worst.max(r);
-                    sum += r;
-                    counted += 1;
-                }
-            }
-            let _ = writeln!(
-                o,
-                "  the same queries with the full search (Search::Reference, first {k}): {}{}",
-                summary(&mut ref_samples),
-                cpu_summary(&mut ref_cpu)
-            );
-            let _ = writeln!(
-                o,
-                "  fast / full search travel time ({counted} pairs of distinct places): mean {:.5}, max {:.5}",
-                sum / counted.max(1) as f64,
-                worst
-            );
-        }
     }
+}
 
-    // Pose to pose: random free points reachable from the first dock, on any floor.
-    let levels: Vec<i32> = b.floors.iter().map(|f| f.level).collect();
-    let bounds = nav.bounds();
-    let dock = b.docks().next().map(|d| (d.floor, d.pose.point()));
-    if let (Some((dock_floor, dock_at)), Some(r)) = (dock, bounds) {
-        let reach = nav.reachable_from(dock_floor, dock_at);
-        let mut poses: Vec<Place> = Vec::new();
-        let mut tries = 0usize;
-        while poses.len() < 2 * opts.queries && tries < 200 * opts.queries.max(1) {
-            tries += 1;
-            let level = levels[rng.below(levels.len())];
-            let p = crate::Point::new(
-                r.min.x + rng.unit() * r.width(),
-                r.min.y + rng.unit() * r.height(),
-            );
-            if nav.is_traversable(level, p) && reach.contains(level, p) {
-                poses.push(Place {
-                    floor: level,
-                    at: p,
-                });
-            }
-        }
-        let mut samples = Vec::with_capacity(poses.len() / 2);
-        let mut cpu_samples = Vec::with_capacity(poses.len() / 2);
-        let (mut failed, mut cross) = (0usize, 0usize);
-        for w in poses.chunks_exact(2) {
-            let (found, wall, cpu) = timed(|| nav.plan(w[0], w[1]));
-            samples.push(wall);
-            cpu_samples.push(cpu);
-            failed += usize::from(found.is_err());
-            cross += usize::from(w[0].floor != w[1].floor);
-        }
-        if !samples.is_empty() {
-            let _ = writeln!(
-                o,
-                "  single path query, pose to pose (plan, {} random pairs of free poses, {cross} across floors, {failed} without a path): {}{}",
-                samples.len(),
-                summary(&mut samples),
-                cpu_summary(&mut cpu_samples)
-            );
-        }
-    }
-
+/// A million oracle lookups, and the travel matrix of the floor with the most offices.
+fn oracle_lookups(
+    o: &mut String,
+    b: &Building,
+    times: &TravelTimes,
+    names: &[String],
+) -> Result<(), BenchError> {
+    let n = names.len();
     let t = Instant::now();
     let mut sink = 0.0;
     let lookups = 1_000_000;
@@ -365,5 +413,5 @@ pub fn run(file: &Path, opts: &BenchOptions) -> Result<String, BenchError> {
             );
         }
     }
-    Ok(o)
+    Ok(())
 }

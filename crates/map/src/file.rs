@@ -222,91 +222,104 @@ pub fn to_toml(file: &BuildingFile, header: &str) -> String {
     let _ = writeln!(o, "format = {}", file.format);
     let _ = writeln!(o, "name = {}", quote(&file.name));
     for f in &file.floors {
-        o.push('\n');
-        o.push_str("[[floors]]\n");
-        let _ = writeln!(o, "level = {}", f.level);
-        if let Some(name) = &f.name {
-            let _ = writeln!(o, "name = {}", quote(name));
-        }
-        o.push_str("# [x1, y1, x2, y2]\nwalls = [\n");
-        for w in &f.walls {
-            let _ = writeln!(o, "  {},", nums(w));
-        }
-        o.push_str("]\ndoors = [\n");
-        for d in &f.doors {
-            let _ = write!(
-                o,
-                "  {{ name = {}, from = {}, to = {}",
-                quote(&d.name),
-                nums(&d.from),
-                nums(&d.to)
-            );
-            if let Some(room) = &d.room {
-                let _ = write!(o, ", room = {}", quote(room));
-            }
-            o.push_str(" },\n");
-        }
-        o.push_str("]\nlocations = [\n");
-        for l in &f.locations {
-            let _ = write!(
-                o,
-                "  {{ name = {}, kind = {}, x = {}, y = {}, theta = {}",
-                quote(&l.name),
-                quote(l.kind.as_str()),
-                num(l.x),
-                num(l.y),
-                num(l.theta)
-            );
-            if let Some(a) = &l.area {
-                let _ = write!(o, ", area = {}", nums(a));
-            }
-            o.push_str(" },\n");
-        }
-        o.push_str("]\nfurniture = [\n");
-        for fu in &f.furniture {
-            let _ = writeln!(o, "  {},", furniture_line(fu));
-        }
-        o.push_str("]\n");
+        floor_toml(&mut o, f);
     }
     for e in &file.elevators {
-        o.push('\n');
-        o.push_str("[[elevators]]\n");
-        let _ = writeln!(o, "name = {}", quote(&e.name));
-        let _ = writeln!(o, "shaft = {}", nums(&e.shaft));
-        let _ = writeln!(o, "wait_s = {}", num(e.wait_s));
-        let _ = writeln!(o, "ride_s_per_floor = {}", num(e.ride_s_per_floor));
-        o.push_str("stops = [\n");
-        for s in &e.stops {
-            let _ = writeln!(
-                o,
-                "  {{ floor = {}, lobby = {} }},",
-                s.floor,
-                quote(&s.lobby)
-            );
-        }
-        o.push_str("]\n");
+        elevator_toml(&mut o, e);
     }
     if let Some(nav) = &file.navigation {
-        o.push_str("\n[navigation]\nnodes = [\n");
-        for n in &nav.nodes {
-            let n = n.get_ref();
-            let _ = writeln!(
-                o,
-                "  {{ id = {}, floor = {}, x = {}, y = {} }},",
-                quote(&n.id),
-                n.floor,
-                num(n.x),
-                num(n.y)
-            );
-        }
-        o.push_str("]\nedges = [\n");
-        for e in &nav.edges {
-            let [a, b] = e.get_ref();
-            let _ = writeln!(o, "  [{}, {}],", quote(a), quote(b));
-        }
-        o.push_str("]\n");
+        navigation_toml(&mut o, nav);
     }
     o
+}
+
+/// One `[[floors]]` table: walls, doors and locations one per line, then the furniture.
+fn floor_toml(o: &mut String, f: &FloorFile) {
+    o.push('\n');
+    o.push_str("[[floors]]\n");
+    let _ = writeln!(o, "level = {}", f.level);
+    if let Some(name) = &f.name {
+        let _ = writeln!(o, "name = {}", quote(name));
+    }
+    o.push_str("# [x1, y1, x2, y2]\nwalls = [\n");
+    for w in &f.walls {
+        let _ = writeln!(o, "  {},", nums(w));
+    }
+    o.push_str("]\ndoors = [\n");
+    for d in &f.doors {
+        let _ = write!(
+            o,
+            "  {{ name = {}, from = {}, to = {}",
+            quote(&d.name),
+            nums(&d.from),
+            nums(&d.to)
+        );
+        if let Some(room) = &d.room {
+            let _ = write!(o, ", room = {}", quote(room));
+        }
+        o.push_str(" },\n");
+    }
+    o.push_str("]\nlocations = [\n");
+    for l in &f.locations {
+        let _ = write!(
+            o,
+            "  {{ name = {}, kind = {}, x = {}, y = {}, theta = {}",
+            quote(&l.name),
+            quote(l.kind.as_str()),
+            num(l.x),
+            num(l.y),
+            num(l.theta)
+        );
+        if let Some(a) = &l.area {
+            let _ = write!(o, ", area = {}", nums(a));
+        }
+        o.push_str(" },\n");
+    }
+    o.push_str("]\nfurniture = [\n");
+    for fu in &f.furniture {
+        let _ = writeln!(o, "  {},", furniture_line(fu));
+    }
+    o.push_str("]\n");
+}
+
+fn elevator_toml(o: &mut String, e: &ElevatorFile) {
+    o.push('\n');
+    o.push_str("[[elevators]]\n");
+    let _ = writeln!(o, "name = {}", quote(&e.name));
+    let _ = writeln!(o, "shaft = {}", nums(&e.shaft));
+    let _ = writeln!(o, "wait_s = {}", num(e.wait_s));
+    let _ = writeln!(o, "ride_s_per_floor = {}", num(e.ride_s_per_floor));
+    o.push_str("stops = [\n");
+    for s in &e.stops {
+        let _ = writeln!(
+            o,
+            "  {{ floor = {}, lobby = {} }},",
+            s.floor,
+            quote(&s.lobby)
+        );
+    }
+    o.push_str("]\n");
+}
+
+fn navigation_toml(o: &mut String, nav: &NavigationFile) {
+    o.push_str("\n[navigation]\nnodes = [\n");
+    for n in &nav.nodes {
+        let n = n.get_ref();
+        let _ = writeln!(
+            o,
+            "  {{ id = {}, floor = {}, x = {}, y = {} }},",
+            quote(&n.id),
+            n.floor,
+            num(n.x),
+            num(n.y)
+        );
+    }
+    o.push_str("]\nedges = [\n");
+    for e in &nav.edges {
+        let [a, b] = e.get_ref();
+        let _ = writeln!(o, "  [{}, {}],", quote(a), quote(b));
+    }
+    o.push_str("]\n");
 }
 
 fn furniture_line(f: &FurnitureFile) -> String {

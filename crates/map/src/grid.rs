@@ -196,50 +196,14 @@ impl FloorGrid {
         let fy = (a.y - self.origin.y) / self.cell_m;
         let gx = (b.x - self.origin.x) / self.cell_m;
         let gy = (b.y - self.origin.y) / self.cell_m;
-        if !(fx.is_finite() && fy.is_finite() && gx.is_finite() && gy.is_finite()) {
-            return false;
-        }
-        let (nx, ny) = (self.nx as f64, self.ny as f64);
-        if fx < 0.0
-            || fy < 0.0
-            || gx < 0.0
-            || gy < 0.0
-            || fx >= nx
-            || gx >= nx
-            || fy >= ny
-            || gy >= ny
-        {
+        if !self.holds_cell_point(fx, fy) || !self.holds_cell_point(gx, gy) {
             return false;
         }
         let (dx, dy) = (gx - fx, gy - fy);
         let (mut i, mut j) = (fx as i64, fy as i64);
         let (ei, ej) = (gx as i64, gy as i64);
-        let step_i: i64 = if dx > 0.0 { 1 } else { -1 };
-        let step_j: i64 = if dy > 0.0 { 1 } else { -1 };
-        let t_delta_x = if dx != 0.0 {
-            (1.0 / dx).abs()
-        } else {
-            f64::INFINITY
-        };
-        let t_delta_y = if dy != 0.0 {
-            (1.0 / dy).abs()
-        } else {
-            f64::INFINITY
-        };
-        let mut t_max_x = if dx > 0.0 {
-            ((i + 1) as f64 - fx) / dx
-        } else if dx < 0.0 {
-            (i as f64 - fx) / dx
-        } else {
-            f64::INFINITY
-        };
-        let mut t_max_y = if dy > 0.0 {
-            ((j + 1) as f64 - fy) / dy
-        } else if dy < 0.0 {
-            (j as f64 - fy) / dy
-        } else {
-            f64::INFINITY
-        };
+        let (step_i, t_delta_x, mut t_max_x) = axis_walk(fx, dx, i);
+        let (step_j, t_delta_y, mut t_max_y) = axis_walk(fy, dy, j);
         let mut t_in = 0.0f64;
         // In cell units: the cell centre is (i + 0.5, j + 0.5).
         let far_from_centre = |i: i64, j: i64, t0: f64, t1: f64| {
@@ -277,6 +241,16 @@ impl FloorGrid {
             }
         }
         true
+    }
+
+    /// Whether a point in cell units (finite) lies on the grid.
+    fn holds_cell_point(&self, x: f64, y: f64) -> bool {
+        x.is_finite()
+            && y.is_finite()
+            && x >= 0.0
+            && y >= 0.0
+            && x < self.nx as f64
+            && y < self.ny as f64
     }
 
     /// One cell per connected piece of free space in each `block_m` square block: the most
@@ -383,6 +357,25 @@ pub fn tangent_at_corner(mask: u8, ex: f64, ey: f64) -> bool {
         let away = ex * (dx as f64) < 0.0 && ey * (dy as f64) < 0.0;
         mask & (1 << k) != 0 && !away
     })
+}
+
+/// Amanatides–Woo's set-up on one axis for a walk from `f` by `d` (cell units) that starts in
+/// cell `i`: the step, the walk's t per cell, and its t at the first cell boundary.
+fn axis_walk(f: f64, d: f64, i: i64) -> (i64, f64, f64) {
+    let step = if d > 0.0 { 1 } else { -1 };
+    let t_delta = if d != 0.0 {
+        (1.0 / d).abs()
+    } else {
+        f64::INFINITY
+    };
+    let t_max = if d > 0.0 {
+        ((i + 1) as f64 - f) / d
+    } else if d < 0.0 {
+        (i as f64 - f) / d
+    } else {
+        f64::INFINITY
+    };
+    (step, t_delta, t_max)
 }
 
 #[cfg(test)]

@@ -36,13 +36,7 @@ impl Checker {
         item: impl Into<String>,
         message: impl Into<String>,
     ) {
-        self.problems.push(Problem {
-            severity: Severity::Error,
-            file: self.file.clone(),
-            floor,
-            item: item.into(),
-            message: message.into(),
-        });
+        self.report(Severity::Error, floor, item.into(), message.into());
     }
 
     pub(super) fn warn(
@@ -51,12 +45,16 @@ impl Checker {
         item: impl Into<String>,
         message: impl Into<String>,
     ) {
+        self.report(Severity::Warning, floor, item.into(), message.into());
+    }
+
+    fn report(&mut self, severity: Severity, floor: Option<i32>, item: String, message: String) {
         self.problems.push(Problem {
-            severity: Severity::Warning,
+            severity,
             file: self.file.clone(),
             floor,
-            item: item.into(),
-            message: message.into(),
+            item,
+            message,
         });
     }
 

@@ -185,66 +185,16 @@ impl FloorBuilder {
         }
     }
 
+    /// A row of furnished offices, each with its door on the corridor and a wall to the next.
     pub(super) fn office_row(&mut self, row: &Row) {
-        let dir = if row.back_y > row.door_y { 1.0 } else { -1.0 };
-        let depth = (row.back_y - row.door_y).abs();
-        // Local (u along the row, v into the room) to map coordinates.
         let mut number = row.first;
         for &(xs, xe, n) in &row.segments {
             let w = (xe - xs) / n as f64;
             let mut gaps = Vec::new();
             for k in 0..n {
                 let x0 = xs + w * k as f64;
-                let at = |u: f64, v: f64| (x0 + u, row.door_y + dir * v);
-                let rect = |u0: f64, v0: f64, u1: f64, v1: f64| {
-                    let (a, b) = (at(u0, v0), at(u1, v1));
-                    [a.0, a.1, b.0, b.1]
-                };
-                let name = number.to_string();
-                let (da, db) = (w - 0.4 - DOOR_M, w - 0.4);
-                gaps.push((x0 + da, x0 + db));
-                self.door(&format!("d{name}"), at(da, 0.0), at(db, 0.0), Some(&name));
-                let (sx, sy) = at(w - 0.4 - DOOR_M / 2.0, STOP_IN_M);
-                let theta = if dir > 0.0 { FRAC_PI_2 } else { -FRAC_PI_2 };
-                let area = rect(0.0, 0.0, w, depth);
-                let area = [
-                    area[0].min(area[2]),
-                    area[1].min(area[3]),
-                    area[0].max(area[2]),
-                    area[1].max(area[3]),
-                ];
-                self.loc(&name, LocationKind::Office, sx, sy, theta, Some(area));
-                // Desk against the back wall, desk chair in front of it, guest chair beside.
-                self.table(
-                    format!("{name}-desk"),
-                    rect(0.4, depth - 0.95, 2.0, depth - 0.15),
-                    None,
-                );
-                // The sitter faces the desk: the backrest is on the door's side.
-                let back = if dir > 0.0 { Side::South } else { Side::North };
-                self.chair(
-                    format!("{name}-chair"),
-                    rect(0.95, depth - 1.6, 1.45, depth - 1.1),
-                    Some(back),
-                );
-                self.chair(
-                    format!("{name}-guest"),
-                    rect(w - 1.6, depth - 0.9, w - 1.1, depth - 0.4),
-                    None,
-                );
-                self.cabinet(format!("{name}-shelf"), rect(0.08, 2.0, 0.48, 3.6), 1.8);
-                if number % 4 == 1 {
-                    let (px, py) = at(w - 0.45, depth - 0.45);
-                    self.plant(format!("{name}-plant"), px, py, 0.3);
-                }
-                self.vwall(
-                    x0,
-                    row.door_y.min(row.back_y),
-                    row.door_y.max(row.back_y),
-                    &[],
-                );
+                gaps.push(self.office(row, x0, w, number));
                 number += 1;
-                self.office_count += 1;
             }
             self.vwall(
                 xe,
@@ -257,6 +207,63 @@ impl FloorBuilder {
                 self.hwall(row.back_y, xs, xe, &[]);
             }
         }
+    }
+
+    /// Office `number` of `row`, `w` wide from `x0`: door, location, desk, chairs, shelf, a
+    /// plant in every fourth, its west wall. Returns the door's gap in the corridor wall.
+    fn office(&mut self, row: &Row, x0: f64, w: f64, number: u32) -> (f64, f64) {
+        let dir = if row.back_y > row.door_y { 1.0 } else { -1.0 };
+        let depth = (row.back_y - row.door_y).abs();
+        // Local (u along the row, v into the room) to map coordinates.
+        let at = |u: f64, v: f64| (x0 + u, row.door_y + dir * v);
+        let rect = |u0: f64, v0: f64, u1: f64, v1: f64| {
+            let (a, b) = (at(u0, v0), at(u1, v1));
+            [a.0, a.1, b.0, b.1]
+        };
+        let name = number.to_string();
+        let (da, db) = (w - 0.4 - DOOR_M, w - 0.4);
+        self.door(&format!("d{name}"), at(da, 0.0), at(db, 0.0), Some(&name));
+        let (sx, sy) = at(w - 0.4 - DOOR_M / 2.0, STOP_IN_M);
+        let theta = if dir > 0.0 { FRAC_PI_2 } else { -FRAC_PI_2 };
+        let area = rect(0.0, 0.0, w, depth);
+        let area = [
+            area[0].min(area[2]),
+            area[1].min(area[3]),
+            area[0].max(area[2]),
+            area[1].max(area[3]),
+        ];
+        self.loc(&name, LocationKind::Office, sx, sy, theta, Some(area));
+        // Desk against the back wall, desk chair in front of it, guest chair beside.
+        self.table(
+            format!("{name}-desk"),
+            rect(0.4, depth - 0.95, 2.0, depth - 0.15),
+            None,
+        );
+        // The sitter faces the desk: the backrest is on the door's side.
+        let back = if dir > 0.0 { Side::South } else { Side::North };
+        self.chair(
+            format!("{name}-chair"),
+            rect(0.95, depth - 1.6, 1.45, depth - 1.1),
+            Some(back),
+        );
+        self.chair(
+            format!("{name}-guest"),
+            rect(w - 1.6, depth - 0.9, w - 1.1, depth - 0.4),
+            None,
+        );
+        self.cabinet(format!("{name}-shelf"), rect(0.08, 2.0, 0.48, 3.6), 1.8);
+        if number % 4 == 1 {
+            let (px, py) = at(w - 0.45, depth - 0.45);
+            self.plant(format!("{name}-plant"), px, py, 0.3);
+        }
+        self.vwall(
+            x0,
+            row.door_y.min(row.back_y),
+            row.door_y.max(row.back_y),
+            &[],
+        );
+        self.office_count += 1;
+        (x0 + da, x0 + db)
     }
 }
 

@@ -47,27 +47,8 @@ impl NavMap {
         let tf = self
             .floor_index(to.floor)
             .ok_or(PlanError::UnknownFloor(to.floor))?;
-        let mut ov = Overlay {
-            blockers: blockers
-                .iter()
-                .filter_map(|b| {
-                    self.floor_index(b.floor)
-                        .map(|fi| (fi, &b.shape, b.shape.bounds()))
-                })
-                .collect(),
-            nodes: Vec::new(),
-            adj: HashMap::new(),
-            base: self.nodes.len() as u32,
-        };
-        // Start: the robot may be slightly too close to something (it got pushed, it is
-        // docking); it then first drives to the nearest cell with full clearance.
-        let start_pt =
-            self.free_point_near(ff, from.at, 0.6, &ov)
-                .ok_or(PlanError::StartBlocked {
-                    floor: from.floor,
-                    x: from.at.x,
-                    y: from.at.y,
-                })?;
+        let mut ov = self.overlay_for(blockers);
+        let start_pt = self.free_start(ff, from, &ov)?;
         if !self.point_ok(tf, to.at, &ov) {
             return Err(PlanError::GoalBlocked {
                 floor: to.floor,
@@ -107,6 +88,33 @@ impl NavMap {
             }
             None => Err(no_path(from, to)),
         }
+    }
+
+    /// The query's overlay: the blockers on floors of the map, no extra nodes yet.
+    fn overlay_for<'a>(&self, blockers: &'a [Blocker]) -> Overlay<'a> {
+        Overlay {
+            blockers: blockers
+                .iter()
+                .filter_map(|b| {
+                    self.floor_index(b.floor)
+                        .map(|fi| (fi, &b.shape, b.shape.bounds()))
+                })
+                .collect(),
+            nodes: Vec::new(),
+            adj: HashMap::new(),
+            base: self.nodes.len() as u32,
+        }
+    }
+
+    /// Where the drive starts: the robot may be slightly too close to something (it got
+    /// pushed, it is docking); it then first drives to the nearest cell with full clearance.
+    fn free_start(&self, ff: usize, from: Place, ov: &Overlay) -> Result<Point, PlanError> {
+        self.free_point_near(ff, from.at, 0.6, ov)
+            .ok_or(PlanError::StartBlocked {
+                floor: from.floor,
+                x: from.at.x,
+                y: from.at.y,
+            })
     }
 
     /// The roadmap nodes of a quickest way between `ends` (floor index, point): ring nodes

@@ -136,42 +136,76 @@ pub fn place_request(
     }
     let joint = with_request(accepted, request, &all).validate()?;
     match earliest_start(&joint, n, i64::MIN, deadline) {
-        Some(Some((_, _))) => {
-            // Fits: schedule everything as soon as possible.
-            let mut inst = with_request(accepted, request, &all);
-            inst.objective = accepted.objective;
-            let p = inst.validate()?;
-            let out = exact::solve(&p, deadline);
-            return match out.plan {
-                Some(plan) if out.status == Status::Optimal || out.status == Status::Feasible => {
-                    let start_s = plan.starts(p.n)[n].expect("request scheduled").1;
-                    Ok(RequestAnswer::Fits { plan, start_s })
-                }
-                _ => Ok(RequestAnswer::Undecided),
-            };
-        }
+        Some(Some((_, _))) => return schedule_with_request(accepted, request, deadline),
         Some(None) => {}
         None => return Ok(RequestAnswer::Undecided),
     }
-    // Deletion filter: drop each accepted task the conflict does not need.
-    let mut keep = all.clone();
-    for k in 0..n {
+    let Some(collides_with) = collisions(accepted, request, deadline)? else {
+        return Ok(RequestAnswer::Undecided);
+    };
+    let proposals_s = proposals(accepted, request, deadline)?;
+    Ok(RequestAnswer::DoesNotFit {
+        collides_with,
+        proposals_s,
+    })
+}
+
+/// It fits: everything scheduled as soon as possible, with the instance's own objective.
+fn schedule_with_request(
+    accepted: &Instance,
+    request: &Task,
+    deadline: Instant,
+) -> Result<RequestAnswer, AdviceError> {
+    let n = accepted.tasks.len();
+    let mut inst = with_request(accepted, request, &vec![true; n]);
+    inst.objective = accepted.objective;
+    let p = inst.validate()?;
+    let out = exact::solve(&p, deadline);
+    Ok(match out.plan {
+        Some(plan) if out.status == Status::Optimal || out.status == Status::Feasible => {
+            let start_s = plan.starts(p.n)[n].expect("request scheduled").1;
+            RequestAnswer::Fits { plan, start_s }
+        }
+        _ => RequestAnswer::Undecided,
+    })
+}
+
+/// Deletion filter: drops each accepted task the conflict does not need; the ids left form a
+/// minimal set the request collides with. None if undecided in time.
+fn collisions(
+    accepted: &Instance,
+    request: &Task,
+    deadline: Instant,
+) -> Result<Option<Vec<String>>, AdviceError> {
+    let mut keep = vec![true; accepted.tasks.len()];
+    for k in 0..keep.len() {
         keep[k] = false;
         let p = with_request(accepted, request, &keep).validate()?;
         match feasible(&p, deadline) {
             Some(true) => keep[k] = true, // needed for the conflict
             Some(false) => {}
-            None => return Ok(RequestAnswer::Undecided),
+            None => return Ok(None),
         }
     }
-    let collides_with = accepted
-        .tasks
-        .iter()
-        .zip(&keep)
-        .filter(|(_, k)| **k)
-        .map(|(t, _)| t.id.clone())
-        .collect();
-    // Proposals: the same request with its window opened to any later time.
+    Ok(Some(
+        accepted
+            .tasks
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(t, _)| t.id.clone())
+            .collect(),
+    ))
+}
+
+/// Up to [`PROPOSALS`] start times, [`PROPOSAL_SPACING_S`] apart at least, at which the same
+/// request (its window opened to any later time) would fit.
+fn proposals(
+    accepted: &Instance,
+    request: &Task,
+    deadline: Instant,
+) -> Result<Vec<i64>, AdviceError> {
+    let n = accepted.tasks.len();
     let mut open = request.clone();
     let latest_end = accepted
         .tasks
@@ -190,7 +224,7 @@ pub fn place_request(
             * (n as i64 + 1);
     open.window_s[1] =
         open.window_s[1].max(latest_end + slack + PROPOSALS as i64 * PROPOSAL_SPACING_S);
-    let joint_open = with_request(accepted, &open, &all).validate()?;
+    let joint_open = with_request(accepted, &open, &vec![true; n]).validate()?;
     let mut proposals_s = Vec::new();
     let mut from = request.window_s[0];
     while proposals_s.len() < PROPOSALS {
@@ -203,10 +237,7 @@ pub fn place_request(
             None => break,
         }
     }
-    Ok(RequestAnswer::DoesNotFit {
-        collides_with,
-        proposals_s,
-    })
+    Ok(proposals_s)
 }
 
 /// Which tasks to give up so that the rest fit.

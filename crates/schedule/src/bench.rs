@@ -78,6 +78,27 @@ pub fn run(
             progress(kind.name());
         }
     }
+    let (disagreements, details) = disagreements(instances, solvers, &results);
+    let stats = solvers
+        .iter()
+        .zip(&results)
+        .zip(disagreements)
+        .map(|(((kind, limits), r), d)| stats_of(*kind, *limits, r, d))
+        .collect();
+    BenchReport {
+        instances: instances.len(),
+        solvers: stats,
+        disagreement_details: details,
+    }
+}
+
+/// Per solver, how many instances another solver contradicts it on; and one line per
+/// contradiction.
+fn disagreements(
+    instances: &[Instance],
+    solvers: &[(SolverKind, Limits)],
+    results: &[Vec<Solution>],
+) -> (Vec<usize>, Vec<String>) {
     let mut disagreements = vec![0usize; solvers.len()];
     let mut details = Vec::new();
     for (i, inst) in instances.iter().enumerate() {
@@ -101,36 +122,29 @@ pub fn run(
             }
         }
     }
-    let stats = solvers
-        .iter()
-        .enumerate()
-        .map(|(k, (kind, limits))| {
-            let r = &results[k];
-            let mut ms: Vec<f64> = r.iter().map(|s| s.seconds * 1000.0).collect();
-            ms.sort_by(f64::total_cmp);
-            SolverStats {
-                solver: kind.name().to_string(),
-                time_limit_s: limits.time.as_secs_f64(),
-                decided: r.iter().filter(|s| s.status.decided()).count(),
-                total: r.len(),
-                optimal: r.iter().filter(|s| s.status == Status::Optimal).count(),
-                infeasible: r.iter().filter(|s| s.status == Status::Infeasible).count(),
-                p50_ms: percentile(&ms, 0.5),
-                p99_ms: percentile(&ms, 0.99),
-                max_ms: ms.last().copied().unwrap_or(0.0),
-                mean_ms: if ms.is_empty() {
-                    0.0
-                } else {
-                    ms.iter().sum::<f64>() / ms.len() as f64
-                },
-                disagreements: disagreements[k],
-            }
-        })
-        .collect();
-    BenchReport {
-        instances: instances.len(),
-        solvers: stats,
-        disagreement_details: details,
+    (disagreements, details)
+}
+
+/// One solver's counts and time percentiles over its solutions `r`.
+fn stats_of(kind: SolverKind, limits: Limits, r: &[Solution], disagreements: usize) -> SolverStats {
+    let mut ms: Vec<f64> = r.iter().map(|s| s.seconds * 1000.0).collect();
+    ms.sort_by(f64::total_cmp);
+    SolverStats {
+        solver: kind.name().to_string(),
+        time_limit_s: limits.time.as_secs_f64(),
+        decided: r.iter().filter(|s| s.status.decided()).count(),
+        total: r.len(),
+        optimal: r.iter().filter(|s| s.status == Status::Optimal).count(),
+        infeasible: r.iter().filter(|s| s.status == Status::Infeasible).count(),
+        p50_ms: percentile(&ms, 0.5),
+        p99_ms: percentile(&ms, 0.99),
+        max_ms: ms.last().copied().unwrap_or(0.0),
+        mean_ms: if ms.is_empty() {
+            0.0
+        } else {
+            ms.iter().sum::<f64>() / ms.len() as f64
+        },
+        disagreements,
     }
 }
 

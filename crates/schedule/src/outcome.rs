@@ -1,5 +1,5 @@
 //! What every solver shares, below all of them: the weights it minimises, what it returns
-//! and why it could not run. The solvers and [`crate::solve`] (which calls them) both use this
+//! and why it could not run. The solvers and `solve` (which calls them) both use this
 //! module, so the uses go one way.
 
 use crate::problem::{InvalidInstance, Objective, Problem};

@@ -509,7 +509,6 @@ impl Dp<'_> {
     ) {
         let p = self.p;
         let loc = self.loc(r, last);
-        let battery = p.robots[r].battery.as_ref();
         let mut rest = self.full & !mask;
         while rest != 0 {
             let j = rest.trailing_zeros() as usize;
@@ -517,33 +516,8 @@ impl Dp<'_> {
             if !p.allowed(r, j) {
                 continue;
             }
-            let drive = p.travel(loc, p.ls[j]);
-            let start = p.s[j].max(l.time + drive);
-            let mut options: [Option<(i64, i64, f64, bool)>; 2] = [None, None];
-            if start <= p.e[j] {
-                let energy = battery.map(|b| {
-                    l.energy - b.drive_per_s * drive as f64 - b.task_per_s * p.d[j] as f64
-                });
-                if battery.is_none_or(|b| energy.unwrap_or(0.0) >= b.reserve - ENERGY_EPS) {
-                    options[0] = Some((start, drive, energy.unwrap_or(0.0), false));
-                }
-            }
-            if let Some(b) = battery {
-                let to_dock = p.travel(loc, b.dock);
-                let at_dock = l.energy - b.drive_per_s * to_dock as f64;
-                if at_dock >= b.reserve - ENERGY_EPS && at_dock < b.capacity - ENERGY_EPS {
-                    let leave =
-                        l.time + to_dock + ((b.capacity - at_dock) / b.charge_per_s).ceil() as i64;
-                    let drive2 = p.travel(b.dock, p.ls[j]);
-                    let start2 = p.s[j].max(leave + drive2);
-                    let energy2 =
-                        b.capacity - b.drive_per_s * drive2 as f64 - b.task_per_s * p.d[j] as f64;
-                    if start2 <= p.e[j] && energy2 >= b.reserve - ENERGY_EPS {
-                        options[1] = Some((start2, to_dock + drive2, energy2, true));
-                    }
-                }
-            }
-            for (start, drive, energy, charged) in options.into_iter().flatten() {
+            for (start, drive, energy, charged) in self.ways_to(r, j, loc, l).into_iter().flatten()
+            {
                 let child = Label {
                     time: start + p.d[j],
                     cost: l.cost + self.w.start[j] * start + self.w.travel * drive,
@@ -563,6 +537,46 @@ impl Dp<'_> {
                 }
             }
         }
+    }
+
+    /// The ways robot r, free at `l` at `loc`, can do task j next: straight there, and (with a
+    /// battery) via a full charge at its dock; each as (start, empty driving, energy after,
+    /// charged), None where the window or the reserve forbids it.
+    fn ways_to(
+        &self,
+        r: usize,
+        j: usize,
+        loc: usize,
+        l: &Label,
+    ) -> [Option<(i64, i64, f64, bool)>; 2] {
+        let p = self.p;
+        let battery = p.robots[r].battery.as_ref();
+        let drive = p.travel(loc, p.ls[j]);
+        let start = p.s[j].max(l.time + drive);
+        let mut options: [Option<(i64, i64, f64, bool)>; 2] = [None, None];
+        if start <= p.e[j] {
+            let energy = battery
+                .map(|b| l.energy - b.drive_per_s * drive as f64 - b.task_per_s * p.d[j] as f64);
+            if battery.is_none_or(|b| energy.unwrap_or(0.0) >= b.reserve - ENERGY_EPS) {
+                options[0] = Some((start, drive, energy.unwrap_or(0.0), false));
+            }
+        }
+        if let Some(b) = battery {
+            let to_dock = p.travel(loc, b.dock);
+            let at_dock = l.energy - b.drive_per_s * to_dock as f64;
+            if at_dock >= b.reserve - ENERGY_EPS && at_dock < b.capacity - ENERGY_EPS {
+                let leave =
+                    l.time + to_dock + ((b.capacity - at_dock) / b.charge_per_s).ceil() as i64;
+                let drive2 = p.travel(b.dock, p.ls[j]);
+                let start2 = p.s[j].max(leave + drive2);
+                let energy2 =
+                    b.capacity - b.drive_per_s * drive2 as f64 - b.task_per_s * p.d[j] as f64;
+                if start2 <= p.e[j] && energy2 >= b.reserve - ENERGY_EPS {
+                    options[1] = Some((start2, to_dock + drive2, energy2, true));
+                }
+            }
+        }
+        options
     }
 
     pub(super) fn reconstruct(&self, mut li: u32) -> Plan {

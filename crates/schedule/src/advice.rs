@@ -65,18 +65,23 @@ fn with_request(accepted: &Instance, request: &Task, keep: &[bool]) -> Instance 
     inst
 }
 
-fn feasible(p: &Problem, deadline: Instant) -> Option<bool> {
-    let w = Weights::for_objective(p.n, Objective::Feasible);
-    let r = exact::run(
+/// The exact DP over every task under weights `w`, with no incumbent.
+fn run_all(p: &Problem, w: &Weights, deadline: Instant) -> exact::DpResult {
+    exact::run(
         p,
         &Config {
-            weights: &w,
+            weights: w,
             incumbent: None,
             partial: false,
             required: u64::MAX,
         },
         deadline,
-    );
+    )
+}
+
+fn feasible(p: &Problem, deadline: Instant) -> Option<bool> {
+    let w = Weights::for_objective(p.n, Objective::Feasible);
+    let r = run_all(p, &w, deadline);
     match r.status {
         Status::Optimal | Status::Feasible => Some(true),
         Status::Infeasible => Some(false),
@@ -99,16 +104,7 @@ fn earliest_start(
     let mut start = vec![0; p.n];
     start[request] = 1;
     let w = Weights { start, travel: 0 };
-    let r = exact::run(
-        &p,
-        &Config {
-            weights: &w,
-            incumbent: None,
-            partial: false,
-            required: u64::MAX,
-        },
-        deadline,
-    );
+    let r = run_all(&p, &w, deadline);
     match r.status {
         Status::Optimal => {
             let plan = r.plan.expect("optimal has a plan");

@@ -360,16 +360,7 @@ impl Dp<'_> {
                 i64::MAX
             };
             let earliest = own.min(self.later_first[r][k]);
-            let mut m = here.min(self.later_in[r][k]);
-            for &(t, j) in &self.pred[k] {
-                if t >= m {
-                    break;
-                }
-                if rest_all & (1 << j) != 0 {
-                    m = t;
-                    break;
-                }
-            }
+            let m = self.cheapest_in(k, here.min(self.later_in[r][k]), rest_all);
             if m + p.d[k] == 0 {
                 extra += earliest;
             } else {
@@ -387,6 +378,20 @@ impl Dp<'_> {
         floor_bound(m - procs as f64 / 2.0) + extra
     }
 
+    /// The cheapest drive into task k: `bound` (from where the robot is, or a later robot),
+    /// or less from the end of a task in `rest` (the tasks still to do).
+    fn cheapest_in(&self, k: usize, bound: i64, rest: u64) -> i64 {
+        for &(t, j) in &self.pred[k] {
+            if t >= bound {
+                break;
+            }
+            if rest & (1 << j) != 0 {
+                return t;
+            }
+        }
+        bound
+    }
+
     /// The remaining tasks as one-machine jobs for the last robot, free at `time` at `loc`:
     /// each covers its cheapest incoming drive (from `loc` or a remaining task) and its
     /// duration. Returns Σ durations.
@@ -400,16 +405,7 @@ impl Dp<'_> {
             let k = rest.trailing_zeros() as usize;
             rest &= rest - 1;
             let here = p.travel(loc, p.ls[k]);
-            let mut m = here;
-            for &(t, j) in &self.pred[k] {
-                if t >= m {
-                    break;
-                }
-                if rest_all & (1 << j) != 0 {
-                    m = t;
-                    break;
-                }
-            }
+            let m = self.cheapest_in(k, here, rest_all);
             let release = p.s[k].max(time + here) - m;
             self.jobs.push(Job {
                 release,

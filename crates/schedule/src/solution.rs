@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::problem::{Instance, Objective, Problem};
+use crate::problem::{Battery, Instance, Objective, Problem};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -180,70 +180,82 @@ pub const ENERGY_EPS: f64 = 1e-9;
 /// do without falling below its reserve. `None` if a window or the battery cannot be met.
 pub fn time_route(p: &Problem, r: usize, seq: &[usize]) -> Option<(Vec<Step>, i64, i64)> {
     let rb = &p.robots[r];
-    let mut at = rb.location;
-    let mut free = rb.available_s;
-    let mut energy = rb.battery.as_ref().map(|b| b.charge);
-    let mut steps = Vec::with_capacity(seq.len() + 2);
-    let mut sum_start = 0;
-    let mut travel = 0;
+    let mut route = Route {
+        at: rb.location,
+        free: rb.available_s,
+        energy: rb.battery.as_ref().map(|b| b.charge),
+        steps: Vec::with_capacity(seq.len() + 2),
+        sum_start: 0,
+        travel: 0,
+    };
     for &i in seq {
         if !p.allowed(r, i) {
             return None;
         }
-        let direct_start = p.s[i].max(free + p.travel(at, p.ls[i]));
-        let mut charge = false;
-        if let (Some(b), Some(en)) = (&rb.battery, energy) {
-            let after =
-                en - b.drive_per_s * p.travel(at, p.ls[i]) as f64 - b.task_per_s * p.d[i] as f64;
-            if after < b.reserve - ENERGY_EPS {
-                charge = true;
+        let direct_start = p.s[i].max(route.free + p.travel(route.at, p.ls[i]));
+        let start = match (&rb.battery, route.energy) {
+            (Some(b), Some(en)) if energy_after(p, b, en, route.at, i) < b.reserve - ENERGY_EPS => {
+                route.charge_before(p, b, en, i)?
             }
-        }
-        let start = if charge {
-            let b = rb.battery.as_ref().expect("charging needs a battery");
-            let en = energy.expect("battery has energy");
-            let to_dock = p.travel(at, b.dock);
-            let at_dock = en - b.drive_per_s * to_dock as f64;
-            if at_dock < b.reserve - ENERGY_EPS {
-                return None;
+            (Some(b), Some(en)) => {
+                route.energy = Some(energy_after(p, b, en, route.at, i));
+                direct_start
             }
-            let arrive = free + to_dock;
-            let leave = arrive + ((b.capacity - at_dock) / b.charge_per_s).ceil() as i64;
-            steps.push(Step::Charge {
-                start_s: arrive,
-                end_s: leave,
-            });
-            travel += to_dock;
-            at = b.dock;
-            free = leave;
-            let after = b.capacity
-                - b.drive_per_s * p.travel(at, p.ls[i]) as f64
-                - b.task_per_s * p.d[i] as f64;
-            if after < b.reserve - ENERGY_EPS {
-                return None;
-            }
-            energy = Some(after);
-            p.s[i].max(free + p.travel(at, p.ls[i]))
-        } else {
-            if let (Some(b), Some(en)) = (&rb.battery, energy) {
-                energy = Some(
-                    en - b.drive_per_s * p.travel(at, p.ls[i]) as f64
-                        - b.task_per_s * p.d[i] as f64,
-                );
-            }
-            direct_start
+            _ => direct_start,
         };
         if start > p.e[i] {
             return None;
         }
-        travel += p.travel(at, p.ls[i]);
-        steps.push(Step::Task {
+        route.travel += p.travel(route.at, p.ls[i]);
+        route.steps.push(Step::Task {
             task: i,
             start_s: start,
         });
-        sum_start += start;
-        free = start + p.d[i];
-        at = p.le[i];
+        route.sum_start += start;
+        route.free = start + p.d[i];
+        route.at = p.le[i];
     }
-    Some((steps, sum_start, travel))
+    Some((route.steps, route.sum_start, route.travel))
+}
+
+/// A route being timed: where the robot is, when it is free, its charge, and the totals.
+struct Route {
+    at: usize,
+    free: i64,
+    energy: Option<f64>,
+    steps: Vec<Step>,
+    sum_start: i64,
+    travel: i64,
+}
+
+impl Route {
+    /// Drives to the dock and charges to capacity (charge `en` now) before task i; returns
+    /// the task's earliest start from the dock. None if the reserve forbids either drive.
+    fn charge_before(&mut self, p: &Problem, b: &Battery, en: f64, i: usize) -> Option<i64> {
+        let to_dock = p.travel(self.at, b.dock);
+        let at_dock = en - b.drive_per_s * to_dock as f64;
+        if at_dock < b.reserve - ENERGY_EPS {
+            return None;
+        }
+        let arrive = self.free + to_dock;
+        let leave = arrive + ((b.capacity - at_dock) / b.charge_per_s).ceil() as i64;
+        self.steps.push(Step::Charge {
+            start_s: arrive,
+            end_s: leave,
+        });
+        self.travel += to_dock;
+        self.at = b.dock;
+        self.free = leave;
+        let after = energy_after(p, b, b.capacity, self.at, i);
+        if after < b.reserve - ENERGY_EPS {
+            return None;
+        }
+        self.energy = Some(after);
+        Some(p.s[i].max(self.free + p.travel(self.at, p.ls[i])))
+    }
+}
+
+/// The charge left after driving from `at` to task i's start and doing it, from `en`.
+fn energy_after(p: &Problem, b: &Battery, en: f64, at: usize, i: usize) -> f64 {
+    en - b.drive_per_s * p.travel(at, p.ls[i]) as f64 - b.task_per_s * p.d[i] as f64
 }

@@ -233,10 +233,7 @@ impl Checker {
                     self.err(lv, item, "table is lower than its top's thickness");
                     return None;
                 }
-                let under = h - template::TABLE_TOP_M;
-                let mut p = legs(&r, under, template::TABLE_OVERHANG_M);
-                p.push(part("top", Shape::Rect(r), under, h));
-                p
+                table(&r, h)
             }
             FurnitureKind::Chair => {
                 let seat_top = height.unwrap_or(template::SEAT_HEIGHT_M);
@@ -261,6 +258,14 @@ impl Checker {
             )],
         })
     }
+}
+
+/// A table's legs under its overhanging top, the top `h` high.
+fn table(r: &Rect, h: f64) -> Vec<FurniturePart> {
+    let under = h - template::TABLE_TOP_M;
+    let mut p = legs(r, under, template::TABLE_OVERHANG_M);
+    p.push(part("top", Shape::Rect(*r), under, h));
+    p
 }
 
 /// A chair's legs and seat (band [under, seat_top]) and, with a side, its backrest there.

@@ -61,15 +61,7 @@ impl NavMap {
                 continue;
             }
             if k == gk {
-                let mut out = vec![b];
-                let mut m = prev[k];
-                while m != usize::MAX && m != sk {
-                    out.push(grid.center(m % nx, m / nx));
-                    m = prev[m];
-                }
-                out.push(a);
-                out.reverse();
-                return Some(out);
+                return Some(cell_path(grid, &prev, sk, gk, a, b));
             }
             for (k2, step) in grid_steps(grid, k, &cell_ok) {
                 let ng = g + step;
@@ -144,6 +136,28 @@ fn closest_on_segment(w: Point, p: Point, q: Point) -> Point {
     }
     let t = (((w.x - p.x) * dx + (w.y - p.y) * dy) / len2).clamp(0.0, 1.0);
     p.lerp(q, t)
+}
+
+/// From `a` through the centres of the cells the search passed (following `prev` back from
+/// the goal cell `gk` to the start cell `sk`) to `b`.
+fn cell_path(
+    grid: &FloorGrid,
+    prev: &[usize],
+    sk: usize,
+    gk: usize,
+    a: Point,
+    b: Point,
+) -> Vec<Point> {
+    let nx = grid.nx;
+    let mut out = vec![b];
+    let mut m = prev[gk];
+    while m != usize::MAX && m != sk {
+        out.push(grid.center(m % nx, m / nx));
+        m = prev[m];
+    }
+    out.push(a);
+    out.reverse();
+    out
 }
 
 /// The cells one step from cell k that `cell_ok` allows, with the step's length: the four

@@ -21,10 +21,11 @@ const RULES: &[(&str, &[&str])] = &[
     ("umr-robot-manager", CORE),
     ("umr-behavior-planner", CORE),
     ("umr-navigation", CORE),
-    // Infrastructure. The config still checks the bus section's Zenoh endpoints with the bus
-    // crate's parser (see docs/architecture.md, "Not yet").
-    ("umr-bus", &["umr-keyexpr"]),
-    ("umr-config", &["umr-msgs", "umr-bus"]),
+    // Infrastructure: the config checks the bus section with the pure endpoint parser, not
+    // the bus.
+    ("umr-endpoint", &[]),
+    ("umr-bus", &["umr-keyexpr", "umr-endpoint"]),
+    ("umr-config", &["umr-msgs", "umr-endpoint"]),
     ("umr-runtime", &["umr-agent", "umr-bus", "umr-msgs"]),
     // Agents whose runtime is more than a core (a store, the clock, a web server).
     ("umr-kbase", EDGE),

@@ -28,7 +28,7 @@
 
 pub mod admin;
 mod connection;
-pub mod endpoint;
+pub use umr_endpoint as endpoint;
 pub mod frame;
 pub use umr_keyexpr as keyexpr;
 mod queue;

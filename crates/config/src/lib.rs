@@ -436,7 +436,7 @@ impl SystemConfig {
     }
 
     fn zenoh_problems(&self, p: &mut Vec<String>) {
-        if !umr_bus::ZENOH_BUILT {
+        if !umr_endpoint::ZENOH_BUILT {
             p.push(
                 "bus.backend = \"zenoh\", but this umr was built without the `zenoh` feature \
                  (build it with `cargo build --release -p umr-cli --features zenoh`, or set \
@@ -445,7 +445,7 @@ impl SystemConfig {
             );
         }
         let z = &self.bus.zenoh;
-        if umr_bus::ZenohMode::parse(&z.mode).is_none() {
+        if umr_endpoint::ZenohMode::parse(&z.mode).is_none() {
             p.push(format!(
                 "bus.zenoh.mode must be \"client\", \"peer\" or \"router\", got {:?}",
                 z.mode
@@ -458,7 +458,7 @@ impl SystemConfig {
             ("router_connect", &z.router_connect),
         ] {
             for ep in list {
-                if let Err(e) = umr_bus::endpoint::check_zenoh_endpoint(ep) {
+                if let Err(e) = umr_endpoint::check_zenoh_endpoint(ep) {
                     p.push(format!("bus.zenoh.{field}: {e}"));
                 }
             }
@@ -869,7 +869,7 @@ restart = "never"
         );
         match (
             SystemConfig::parse(&text, &dir.path().join("z.toml")),
-            umr_bus::ZENOH_BUILT,
+            umr_endpoint::ZENOH_BUILT,
         ) {
             (Ok(mut cfg), true) => {
                 assert_eq!(
@@ -879,7 +879,7 @@ restart = "never"
                 assert!(cfg.bus.zenoh.router);
                 assert_eq!(cfg.bus.zenoh.router_listen, ["tcp/127.0.0.1:7447"]);
                 // The endpoint string is what the bus crate parses.
-                let ep = umr_bus::Endpoint::parse(&cfg.bus.endpoint()).unwrap();
+                let ep = umr_endpoint::Endpoint::parse(&cfg.bus.endpoint()).unwrap();
                 assert!(ep.is_zenoh());
                 let o = Overrides {
                     bus: Some("127.0.0.1:17447".into()),
@@ -901,7 +901,7 @@ restart = "never"
     #[test]
     fn the_shipped_zenoh_config_loads_where_zenoh_is_built() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/zenoh.toml");
-        match (SystemConfig::load(&path), umr_bus::ZENOH_BUILT) {
+        match (SystemConfig::load(&path), umr_endpoint::ZENOH_BUILT) {
             (Ok(cfg), true) => {
                 assert_eq!(
                     cfg.bus.endpoint(),

@@ -2,12 +2,12 @@
 //! the messages it follows (booking events, plans, robot states and task events, routed by
 //! key), the robot managers' liveliness, and the KBase's answers.
 
+use umr_agent::decode_or_log;
 use umr_agent::{Input, Outputs, RequestId};
 use umr_msgs::kbase::{KbaseReply, TravelFit};
 use umr_msgs::{
     decode, keys, BookingEvent, RobotPlan, RobotState, RobotStatus, SimTime, TaskEvent,
 };
-use umr_agent::decode_or_log;
 
 use super::{ExecutingCore, TIMER_FIT, TIMER_TICK};
 

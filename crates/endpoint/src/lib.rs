@@ -1,7 +1,7 @@
 //! Where a session connects, as one string: the in-house TCP router's address, or a Zenoh
 //! session's mode and endpoints.
 //!
-//! - `HOST:PORT` or `tcp/HOST:PORT`: our TCP router ([`crate::router`]).
+//! - `HOST:PORT` or `tcp/HOST:PORT`: our TCP router (`umr_bus::router`).
 //! - `zenoh:ITEM;ITEM;...`: a Zenoh session (needs the `zenoh` cargo feature). Items:
 //!   `client`, `peer` or `router` (the mode, default `client`), `connect=EP,EP` and
 //!   `listen=EP,EP` (Zenoh endpoints, `tcp/HOST:PORT`: only the TCP transport is built).
@@ -9,11 +9,14 @@
 //!   router at that address.
 //!
 //! The string fits in `--connect` and the `UMR_BUS` environment variable, so every tool and
-//! every agent chooses its backend the same way.
+//! every agent chooses its backend the same way. This crate is pure: the bus connects by it
+//! (re-exported as `umr_bus::endpoint`), and the system config checks its bus section with it
+//! without depending on the bus.
 
 use std::fmt;
 
-/// Whether this build has the Zenoh backend (the `zenoh` cargo feature).
+/// Whether this build has the Zenoh backend (umr-bus's `zenoh` cargo feature turns on this
+/// crate's).
 pub const ZENOH_BUILT: bool = cfg!(feature = "zenoh");
 
 /// The port Zenoh routers listen on by default.

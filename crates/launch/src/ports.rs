@@ -124,7 +124,7 @@ pub fn free_ports(host: &str, n: usize, taken: &[u16]) -> Option<u16> {
 }
 
 /// The ports outside the kernel's ephemeral range, below it when there is room.
-fn unassigned_range() -> (u16, u16) {
+pub fn unassigned_range() -> (u16, u16) {
     let ephemeral = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range")
         .ok()
         .and_then(|s| {

@@ -1,41 +1,11 @@
-//! People: kinematic bodies walking a queue of points at walking pace, pausing where a point
-//! says, waiting while a robot stands close ahead of them. A route person walks a fixed list
-//! (once, then stands at its end — in the way, if the scenario wants — or round and round);
-//! a wanderer is given a new leg to a random location by the world whenever its queue runs
-//! out and its pause is over.
-//!
-//! A person held up by a robot first tries to get round it, as people do: pass beside it
-//! where there is room, else step aside or back and let it by (the world finds such a way
-//! round, [`Walker::detour`] takes it). Only after a few tries, and only past a robot that
-//! stands still, does the person squeeze past it.
+//! The pure walking logic of one person: a position, a queue of points walked at walking
+//! pace, pauses where a point says, waiting while a robot stands close ahead; ways round a
+//! robot walked before the person's own points; and, after a few tries, squeezing past a robot
+//! that stands still.
 
 use std::collections::VecDeque;
 
-use rapier2d::prelude::{ColliderHandle, RigidBodyHandle};
 use umr_msgs::WalkPoint;
-
-/// How a person chooses where to go next.
-#[derive(Debug, Clone)]
-pub(crate) enum Walk {
-    /// A fixed route; refilled from the start when `looped`.
-    Route {
-        points: Vec<WalkPoint>,
-        looped: bool,
-    },
-    /// Between these locations of the floor (indices into the floor's location list); `at`
-    /// is where the person is, or is walking to.
-    Wander { locations: Vec<usize>, at: usize },
-}
-
-#[derive(Debug)]
-pub(crate) struct Person {
-    pub id: String,
-    pub floor: usize,
-    pub body: RigidBodyHandle,
-    pub collider: ColliderHandle,
-    pub walk: Walk,
-    pub walker: Walker,
-}
 
 /// The pure walking logic: a position, a queue of points, a pause.
 #[derive(Debug, Clone)]

@@ -1,10 +1,16 @@
 //! The world's behaviour, on a small hand-made two-floor building.
 
+use umr_map::Building;
+use umr_msgs::{
+    CameraImage, CameraRequest, Collision, ObstacleShape, SimCommand, Twist, WalkPoint,
+};
+
 use super::*;
-use crate::config::RobotSpawn;
+use crate::config::{RobotSpawn, SimConfig};
+use crate::SimError;
 
 /// Two 10 m × 6 m floors joined by elevator A; a table on floor 1; a dock; a door on floor 2.
-const BUILDING: &str = include_str!("../tests/fixtures/two_floors.toml");
+const BUILDING: &str = include_str!("../../tests/fixtures/two_floors.toml");
 
 fn building() -> Building {
     Building::from_toml_str(BUILDING, "test building").expect("the test building loads")

@@ -9,6 +9,22 @@
 
 use crate::config::BatteryConfig;
 
+/// The smallest capacity a battery may have (it holds 1 % of a new one's charge).
+pub const MIN_CAPACITY: f64 = 0.01;
+
+/// Checks a worn battery's `capacity` (the share of a new one's it holds); the error names
+/// the key the system configuration gives it by.
+pub fn check_capacity(c: f64) -> Result<(), String> {
+    if c.is_finite() && (MIN_CAPACITY..=1.0).contains(&c) {
+        Ok(())
+    } else {
+        Err(format!(
+            "battery_capacity must be within {MIN_CAPACITY}..=1 (the share of a new \
+             battery's capacity the robot's battery holds), got {c}"
+        ))
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Battery {
     /// State of charge, 0..=1.
@@ -105,5 +121,20 @@ mod tests {
             worn.step(&cfg, 1.0, 0.0, true);
         }
         assert!(((worn.charge - w0) - 4.0 * (new.charge - n0)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_capacity_outside_a_hundredth_to_one_is_refused_by_its_key() {
+        assert_eq!(check_capacity(1.0), Ok(()));
+        assert_eq!(check_capacity(MIN_CAPACITY), Ok(()));
+        for bad in [0.0, 0.005, 1.5, f64::NAN] {
+            assert_eq!(
+                check_capacity(bad),
+                Err(format!(
+                    "battery_capacity must be within 0.01..=1 (the share of a new battery's \
+                     capacity the robot's battery holds), got {bad}"
+                ))
+            );
+        }
     }
 }

@@ -8,6 +8,7 @@ use umr_msgs::{ObstacleShape, SimCommand, WalkPoint};
 
 use super::colliders::{fixed, groups, v, G_PERSON, G_ROBOT};
 use super::{Obstacle, World};
+use crate::battery;
 use crate::people::{Person, Walk, Walker};
 use crate::tag::{Kind, Tag};
 use crate::SimError;
@@ -294,7 +295,7 @@ impl World {
     /// Gives a robot a worn battery holding `capacity` (0.01..=1) of a new one's charge: as a
     /// fraction of its charge it drains and charges 1/capacity times as fast.
     pub fn set_battery_capacity(&mut self, robot: &str, capacity: f64) -> Result<(), SimError> {
-        umr_config::check_battery_capacity(capacity)
+        battery::check_capacity(capacity)
             .map_err(|e| SimError::Config(format!("robot {robot}: {e}")))?;
         let r = self
             .robots

@@ -5,13 +5,13 @@
 //! out and its pause is over.
 //!
 //! A person held up by a robot first tries to get round it, as people do: pass beside it
-//! where there is room, else step aside or back and let it by ([`way_round`] finds such a
+//! where there is room, else step aside or back and let it by (`way_round` finds such a
 //! way, [`Walker::detour`] takes it). Only after a few tries, and only past a robot that
 //! stands still, does the person squeeze past it. Asked by a robot to let it by, people
-//! beside its way step off it ([`make_way`]).
+//! beside its way step off it (`make_way`).
 //!
-//! Modules: [`walker`] (the pure walking logic), [`way_round`], [`make_way`]; what they need
-//! of the world around a person is a [`Surroundings`].
+//! Modules: `walker` (the pure walking logic), `way_round`, `make_way`; what they need
+//! of the world around a person is a `Surroundings`.
 
 use rapier2d::prelude::{ColliderHandle, RigidBodyHandle};
 use umr_map::{NavMap, Point};

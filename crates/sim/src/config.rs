@@ -278,20 +278,19 @@ impl SimConfig {
     /// Refuses a configuration the world cannot run: non-finite or non-positive rates and
     /// sizes, inverted ranges, bad robot ids. The message names the field.
     pub fn check(&self) -> Result<(), String> {
-        let positive = |what: &str, v: f64| -> Result<(), String> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(format!("{what} must be a positive number, got {v}"))
-            }
-        };
-        let non_negative = |what: &str, v: f64| -> Result<(), String> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(format!("{what} must be a finite number >= 0, got {v}"))
-            }
-        };
+        self.check_clock()?;
+        self.robot.check()?;
+        self.odometry.check()?;
+        self.depth_camera.check()?;
+        self.laser.check()?;
+        self.camera.check()?;
+        self.battery.check()?;
+        self.people.check()?;
+        self.check_robot_ids()
+    }
+
+    /// The physics step and the pace.
+    fn check_clock(&self) -> Result<(), String> {
         positive("physics_dt_s", self.physics_dt_s)?;
         if self.physics_dt_s > 0.1 {
             return Err(format!(
@@ -300,8 +299,30 @@ impl SimConfig {
             ));
         }
         non_negative("rtf", self.rtf)?;
-        non_negative("control_wait_s", self.control_wait_s)?;
-        let r = &self.robot;
+        non_negative("control_wait_s", self.control_wait_s)
+    }
+
+    /// Every robot has a valid id of its own.
+    fn check_robot_ids(&self) -> Result<(), String> {
+        let mut seen = std::collections::BTreeSet::new();
+        for spawn in &self.robots {
+            if !umr_msgs::keys::valid_id(&spawn.id) {
+                return Err(format!(
+                    "robot id {:?} must be 1 to 64 ASCII letters, digits, '-' or '_'",
+                    spawn.id
+                ));
+            }
+            if !seen.insert(spawn.id.as_str()) {
+                return Err(format!("robot id {:?} appears twice", spawn.id));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl RobotParams {
+    fn check(&self) -> Result<(), String> {
+        let r = self;
         for (what, v) in [
             ("robot.radius_m", r.radius_m),
             ("robot.height_m", r.height_m),
@@ -316,14 +337,26 @@ impl SimConfig {
         ] {
             positive(what, v)?;
         }
-        let o = &self.odometry;
+        Ok(())
+    }
+}
+
+impl OdometryConfig {
+    fn check(&self) -> Result<(), String> {
+        let o = self;
         positive("odometry.rate_hz", o.rate_hz)?;
         non_negative("odometry.trans_sigma_per_sqrt_m", o.trans_sigma_per_sqrt_m)?;
         non_negative("odometry.rot_sigma_per_sqrt_rad", o.rot_sigma_per_sqrt_rad)?;
         if !o.heading_drift_rad_per_m.is_finite() || !o.scale_error.is_finite() {
             return Err("odometry drift and scale error must be finite".into());
         }
-        let d = &self.depth_camera;
+        Ok(())
+    }
+}
+
+impl DepthCameraConfig {
+    fn check(&self) -> Result<(), String> {
+        let d = self;
         positive("depth_camera.rate_hz", d.rate_hz)?;
         check_fan(
             "depth_camera",
@@ -337,11 +370,22 @@ impl SimConfig {
         {
             return Err("depth_camera band_bottom_m must be below band_top_m".into());
         }
-        let l = &self.laser;
+        Ok(())
+    }
+}
+
+impl LaserConfig {
+    fn check(&self) -> Result<(), String> {
+        let l = self;
         positive("laser.rate_hz", l.rate_hz)?;
         check_fan("laser", l.fov_deg, l.rays, l.range_min_m, l.range_max_m)?;
-        non_negative("laser.height_m", l.height_m)?;
-        let c = &self.camera;
+        non_negative("laser.height_m", l.height_m)
+    }
+}
+
+impl CameraConfig {
+    fn check(&self) -> Result<(), String> {
+        let c = self;
         positive("camera.height_m", c.height_m)?;
         positive("camera.range_m", c.range_m)?;
         positive("camera.ceiling_m", c.ceiling_m)?;
@@ -353,7 +397,13 @@ impl SimConfig {
                 return Err(format!("{what} must be within 1..170 degrees, got {v}"));
             }
         }
-        let b = &self.battery;
+        Ok(())
+    }
+}
+
+impl BatteryConfig {
+    fn check(&self) -> Result<(), String> {
+        let b = self;
         if !(0.0..=1.0).contains(&b.initial) {
             return Err(format!(
                 "battery.initial must be within 0..=1, got {}",
@@ -365,8 +415,13 @@ impl SimConfig {
         non_negative("battery.charge_per_hour", b.charge_per_hour)?;
         positive("battery.dock_radius_m", b.dock_radius_m)?;
         non_negative("battery.dock_speed_m_s", b.dock_speed_m_s)?;
-        positive("battery.rate_hz", b.rate_hz)?;
-        let p = &self.people;
+        positive("battery.rate_hz", b.rate_hz)
+    }
+}
+
+impl PeopleConfig {
+    fn check(&self) -> Result<(), String> {
+        let p = self;
         positive("people.radius_m", p.radius_m)?;
         positive("people.height_m", p.height_m)?;
         positive("people.speed_m_s", p.speed_m_s)?;
@@ -375,19 +430,25 @@ impl SimConfig {
         if !(p.pause_max_s.is_finite() && p.pause_max_s >= p.pause_min_s) {
             return Err("people.pause_max_s must be >= people.pause_min_s".into());
         }
-        let mut seen = std::collections::BTreeSet::new();
-        for spawn in &self.robots {
-            if !umr_msgs::keys::valid_id(&spawn.id) {
-                return Err(format!(
-                    "robot id {:?} must be 1 to 64 ASCII letters, digits, '-' or '_'",
-                    spawn.id
-                ));
-            }
-            if !seen.insert(spawn.id.as_str()) {
-                return Err(format!("robot id {:?} appears twice", spawn.id));
-            }
-        }
         Ok(())
+    }
+}
+
+/// `what` must be a finite number above 0.
+fn positive(what: &str, v: f64) -> Result<(), String> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{what} must be a positive number, got {v}"))
+    }
+}
+
+/// `what` must be a finite number, 0 or above.
+fn non_negative(what: &str, v: f64) -> Result<(), String> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{what} must be a finite number >= 0, got {v}"))
     }
 }
 

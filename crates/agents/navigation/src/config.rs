@@ -220,20 +220,14 @@ impl Default for BlockedConfig {
 impl NavConfig {
     /// Refuses values the core cannot run with; the message names the field.
     pub fn check(&self) -> Result<(), String> {
-        let positive = |what: &str, v: f64| -> Result<(), String> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(format!("{what} must be a positive number, got {v}"))
-            }
-        };
-        let non_negative = |what: &str, v: f64| -> Result<(), String> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(format!("{what} must be a finite number >= 0, got {v}"))
-            }
-        };
+        self.check_driving()?;
+        self.safety.check()?;
+        self.localization.check()?;
+        self.blocked.check()
+    }
+
+    /// The base's limits and how goals are driven.
+    fn check_driving(&self) -> Result<(), String> {
         let b = &self.base;
         for (w, v) in [
             ("base.radius_m", b.radius_m),
@@ -249,7 +243,13 @@ impl NavConfig {
         ] {
             positive(w, v)?;
         }
-        let s = &self.safety;
+        Ok(())
+    }
+}
+
+impl SafetyConfig {
+    fn check(&self) -> Result<(), String> {
+        let s = self;
         for (w, v) in [
             ("safety.stop_gap_m", s.stop_gap_m),
             ("safety.unmapped_gap_m", s.unmapped_gap_m),
@@ -279,7 +279,13 @@ impl NavConfig {
                 s.window_samples
             ));
         }
-        let l = &self.localization;
+        Ok(())
+    }
+}
+
+impl LocalizationConfig {
+    fn check(&self) -> Result<(), String> {
+        let l = self;
         if !(10..=20_000).contains(&l.particles) {
             return Err(format!(
                 "localization.particles must be within 10..=20000, got {}",
@@ -316,7 +322,13 @@ impl NavConfig {
                 l.field_cell_m
             ));
         }
-        let k = &self.blocked;
+        Ok(())
+    }
+}
+
+impl BlockedConfig {
+    fn check(&self) -> Result<(), String> {
+        let k = self;
         for (w, v) in [
             ("blocked.stall_s", k.stall_s),
             ("blocked.give_up_s", k.give_up_s),
@@ -331,6 +343,24 @@ impl NavConfig {
             positive(w, v)?;
         }
         Ok(())
+    }
+}
+
+/// `what` must be a finite number above 0.
+fn positive(what: &str, v: f64) -> Result<(), String> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{what} must be a positive number, got {v}"))
+    }
+}
+
+/// `what` must be a finite number, 0 or above.
+fn non_negative(what: &str, v: f64) -> Result<(), String> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{what} must be a finite number >= 0, got {v}"))
     }
 }
 

@@ -12,8 +12,7 @@ use umr_map::{Building, Floor, LocationKind, Shape};
 use umr_msgs::{Pose, Twist};
 
 use super::colliders::{fixed, robot_body, shape_collider};
-use super::sensing::Periods;
-use super::{DoorState, ElevatorInfo, FloorWorld, World};
+use super::{DoorState, ElevatorInfo, FloorWorld, Periods, World};
 use crate::battery::Battery;
 use crate::config::SimConfig;
 use crate::robot::{Odometer, Robot};

@@ -109,6 +109,16 @@ struct Obstacle {
     collider: ColliderHandle,
 }
 
+/// Sensor and report periods, in physics steps.
+#[derive(Debug, Clone, Copy)]
+struct Periods {
+    odom: f64,
+    scan: f64,
+    laser: f64,
+    battery: f64,
+    cmd_timeout: u64,
+}
+
 /// The simulated building with its robots and people.
 pub struct World {
     cfg: SimConfig,
@@ -120,7 +130,7 @@ pub struct World {
     elevators: Vec<ElevatorInfo>,
     /// (floor index, x, y) of every dock.
     docks: Vec<(usize, f64, f64)>,
-    periods: sensing::Periods,
+    periods: Periods,
     step: u64,
     carry_s: f64,
     outbox: Vec<SimOutput>,

@@ -5,21 +5,11 @@
 use rapier2d::prelude::RigidBodyHandle;
 use umr_msgs::{BatteryState, CameraImage, CameraRequest, Odometry, Scan, SimTime, Twist};
 
-use super::{SimOutput, World};
+use super::{Periods, SimOutput, World};
 use crate::camera::{self, View};
 use crate::config::SimConfig;
 use crate::sensors::{self, Fan, Heights};
 use crate::SimError;
-
-/// Sensor and report periods, in physics steps.
-#[derive(Debug, Clone, Copy)]
-pub(super) struct Periods {
-    pub odom: f64,
-    pub scan: f64,
-    pub laser: f64,
-    pub battery: f64,
-    pub cmd_timeout: u64,
-}
 
 impl Periods {
     pub fn new(config: &SimConfig) -> Periods {

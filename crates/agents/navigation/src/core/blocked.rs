@@ -8,8 +8,8 @@ use umr_agent::Outputs;
 use umr_map::{Blocker, Point, Shape};
 use umr_msgs::{ExcuseMe, Pose, SimTime, Twist};
 
-use super::steer::{LookAgain, CONFIRM_M, LOOKS_PER_GOAL, LOOK_S, LOOK_SPEED_M_S, PROGRESS_M};
-use super::{Mode, NavCore, Run};
+use super::steer::{CONFIRM_M, LOOKS_PER_GOAL, LOOK_S, LOOK_SPEED_M_S, PROGRESS_M};
+use super::{LookAgain, Mode, NavCore, Run, TempObstacle, BLOCKER_SPACING_M};
 use crate::follow::PathFollower;
 use crate::localize::Estimate;
 use crate::pose::{compose, inverse, point, to_parent};
@@ -21,15 +21,8 @@ pub const EXCUSE_TEXT: &str = "Excuse me, may I pass?";
 const EXCUSE_PATH_EXTRA_M: f64 = 2.0;
 /// Asked this long after the last time, a blockage is a new one (and waited for), seconds.
 const EXCUSE_EPISODE_S: f64 = 30.0;
-/// Obstacle points seen on the path become discs this far apart, of this radius.
-pub(super) const BLOCKER_SPACING_M: f64 = 0.15;
+/// Obstacle points seen on the path become discs of this radius (`BLOCKER_SPACING_M` apart).
 const BLOCKER_RADIUS_M: f64 = 0.12;
-
-/// A temporary obstacle of the planner.
-pub(super) struct TempObstacle {
-    pub blocker: Blocker,
-    pub until: SimTime,
-}
 
 /// What the robot's unmapped points too near to measure (on its side toward the path) say
 /// about a blockage: whether some no look has seen still there (`too_near`), and those no

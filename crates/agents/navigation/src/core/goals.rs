@@ -8,7 +8,7 @@ use umr_agent::Outputs;
 use umr_map::{Blocker, Leg, Path, Place, Point};
 use umr_msgs::{NavCommand, NavState, NavTarget, Pose, SimTime, TeleopDrive};
 
-use super::{Mode, NavCore, Run};
+use super::{Mode, NavCore, Pending, Run};
 use crate::follow::{eta_s, PathFollower};
 use crate::pose::point;
 
@@ -18,17 +18,8 @@ const CLEARED_EXTRA_M: f64 = 0.1;
 const CLEARED_TEMP_M: f64 = 1.5;
 /// Temporary obstacles this near the robot may be its own misreading (see `plan_points`).
 const NEAR_SELF_M: f64 = 0.8;
-/// How long a goal on another floor waits for odometry to show the robot there, seconds.
+/// How long a goal on another floor (a [`Pending`] one) waits for odometry to show the robot there, seconds.
 const FLOOR_WAIT_S: f64 = 3.0;
-
-/// A goal waiting for the robot to be on its floor.
-pub(super) struct Pending {
-    pub goal_id: u64,
-    target: NavTarget,
-    max_speed: Option<f64>,
-    floor: i32,
-    until: SimTime,
-}
 
 /// Why a goal cannot start: the reason it is refused with, and the goal's floor when that is
 /// all that is wrong.

@@ -26,8 +26,8 @@ use std::sync::Arc;
 use umr_agent::{Core, Declarations, Input, Outputs};
 use umr_map::{Blocker, Point};
 use umr_msgs::{
-    decode, keys, Localization, NavCommand, NavState, NavStatus, Odometry, Pose, Scan, SimTime,
-    TeleopDrive, Twist,
+    decode, keys, Localization, NavCommand, NavState, NavStatus, NavTarget, Odometry, Pose, Scan,
+    SimTime, TeleopDrive, Twist,
 };
 
 use crate::config::{NavConfig, SensorChoice};
@@ -42,10 +42,7 @@ mod goals;
 mod sensing;
 mod steer;
 
-use blocked::TempObstacle;
 pub use blocked::EXCUSE_TEXT;
-use goals::Pending;
-use steer::LookAgain;
 
 struct Keys {
     odom: String,
@@ -112,6 +109,33 @@ enum Mode {
     Goal(Box<Run>),
     Teleop { twist: Twist, until: SimTime },
 }
+
+/// The robot backs away from remembered points too near for the camera to measure (which
+/// it therefore can neither confirm nor see gone), facing them, until they are far enough
+/// to be seen again: a person who stood there and walked on is then seen gone.
+struct LookAgain {
+    /// The points' centre, odometry frame.
+    at: Point,
+    until: SimTime,
+}
+
+/// A goal waiting for the robot to be on its floor.
+struct Pending {
+    goal_id: u64,
+    target: NavTarget,
+    max_speed: Option<f64>,
+    floor: i32,
+    until: SimTime,
+}
+
+/// A temporary obstacle of the planner.
+struct TempObstacle {
+    blocker: Blocker,
+    until: SimTime,
+}
+
+/// Obstacle points seen on the path become discs this far apart, metres.
+const BLOCKER_SPACING_M: f64 = 0.15;
 
 /// Figures of the last control step, for tests and the benchmark.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

@@ -7,20 +7,10 @@ use umr_agent::Outputs;
 use umr_map::Point;
 use umr_msgs::{NavState, Pose, SimTime, Twist};
 
-use super::blocked::BLOCKER_SPACING_M;
-use super::{Mode, NavCore};
+use super::{Mode, NavCore, BLOCKER_SPACING_M};
 use crate::follow::{eta_s, Tracking};
 use crate::localize::Estimate;
 use crate::pose::{compose, inverse, point, to_local, to_parent, wrap};
-
-/// The robot backs away from remembered points too near for the camera to measure (which
-/// it therefore can neither confirm nor see gone), facing them, until they are far enough
-/// to be seen again: a person who stood there and walked on is then seen gone.
-pub(super) struct LookAgain {
-    /// The points' centre, odometry frame.
-    pub at: Point,
-    pub until: SimTime,
-}
 
 /// How long one look may take, and how many a goal may have.
 pub(super) const LOOK_S: f64 = 8.0;

@@ -119,8 +119,7 @@ impl World {
     }
 
     fn report_depth_scan(&mut self, ri: usize, bh: RigidBodyHandle, step: u64, stamp: SimTime) {
-        let r = &mut self.robots[ri];
-        if !due(&mut r.next_scan, self.periods.scan, step) {
+        if !due(&mut self.robots[ri].next_scan, self.periods.scan, step) {
             return;
         }
         let d = &self.cfg.depth_camera;
@@ -131,25 +130,13 @@ impl World {
             range_max_m: d.range_max_m,
         };
         let heights = Heights::Range(d.band_bottom_m as f32, d.band_top_m as f32);
-        let query = self.floors[r.floor].phys.query_pipeline();
-        let ranges = sensors::scan(
-            &query,
-            r.pose.x,
-            r.pose.y,
-            r.pose.theta,
-            &fan,
-            heights,
-            Some(bh),
-        );
-        self.outbox.push(SimOutput::Scan {
-            robot: r.id.clone(),
-            scan: scan_msg(stamp, &fan, ranges),
-        });
+        let scan = self.cast_scan(ri, bh, &fan, heights, stamp);
+        let robot = self.robots[ri].id.clone();
+        self.outbox.push(SimOutput::Scan { robot, scan });
     }
 
     fn report_laser(&mut self, ri: usize, bh: RigidBodyHandle, step: u64, stamp: SimTime) {
-        let r = &mut self.robots[ri];
-        if !due(&mut r.next_laser, self.periods.laser, step) {
+        if !due(&mut self.robots[ri].next_laser, self.periods.laser, step) {
             return;
         }
         let l = &self.cfg.laser;
@@ -159,20 +146,33 @@ impl World {
             range_min_m: l.range_min_m,
             range_max_m: l.range_max_m,
         };
+        let heights = Heights::Plane(l.height_m as f32);
+        let scan = self.cast_scan(ri, bh, &fan, heights, stamp);
+        let robot = self.robots[ri].id.clone();
+        self.outbox.push(SimOutput::Laser { robot, scan });
+    }
+
+    /// A scan of `fan` in `heights` from robot `ri`, which does not see its own body `bh`.
+    fn cast_scan(
+        &self,
+        ri: usize,
+        bh: RigidBodyHandle,
+        fan: &Fan,
+        heights: Heights,
+        stamp: SimTime,
+    ) -> Scan {
+        let r = &self.robots[ri];
         let query = self.floors[r.floor].phys.query_pipeline();
         let ranges = sensors::scan(
             &query,
             r.pose.x,
             r.pose.y,
             r.pose.theta,
-            &fan,
-            Heights::Plane(l.height_m as f32),
+            fan,
+            heights,
             Some(bh),
         );
-        self.outbox.push(SimOutput::Laser {
-            robot: r.id.clone(),
-            scan: scan_msg(stamp, &fan, ranges),
-        });
+        scan_msg(stamp, fan, ranges)
     }
 
     /// A camera picture from the robot, as the request asks (pan, tilt, size, PNG or JPEG).

@@ -71,48 +71,66 @@ impl ObstacleMemory {
         odom: Pose,
         scan: &Scan,
         cfg: &SafetyConfig,
-        mut mapped: impl FnMut(Point) -> bool,
+        mapped: impl FnMut(Point) -> bool,
     ) {
-        let n = scan.ranges.len();
         let here = Point::new(odom.x, odom.y);
         // What is nearer than the sensor's minimum range cannot be seen again (nor seen
         // gone): it is kept however old, as long as it stays that near.
         let blind_m = scan.range_min_m + 0.1;
-        // Carve: a remembered point inside the field of view, nearer than what its ray sees
-        // now (by a margin), is gone. A ray reading nothing may also mean "too near to
-        // measure": it carves only when nothing is remembered that near along it.
-        if n > 0 && scan.angle_step.abs() > 0.0 {
-            let ray_of = |p: &SeenPoint| {
-                let l = to_local(odom, p.at);
-                let r = l.x.hypot(l.y);
-                let k = ((l.y.atan2(l.x) - scan.angle_min) / scan.angle_step).round();
-                (k >= 0.0 && k < n as f64).then_some((k as usize, r))
-            };
-            let mut near_known = vec![false; n];
-            for p in &self.points {
-                if let Some((k, r)) = ray_of(p) {
-                    if r < blind_m {
-                        near_known[k] = true;
-                    }
-                }
-            }
-            self.points.retain(|p| {
-                let Some((k, r)) = ray_of(p) else {
-                    return true;
-                };
-                if r < scan.range_min_m {
-                    return true;
-                }
-                match scan.ranges[k] {
-                    Some(v) => r >= v as f64 - 0.15,
-                    None => near_known[k] || r >= scan.range_max_m - 0.15,
-                }
-            });
-        }
+        self.carve(odom, scan, blind_m);
         self.points.retain(|p| {
             let d = p.at.dist(here);
             (now.secs_since(p.seen) <= cfg.memory_s || d < blind_m) && d <= cfg.memory_range_m
         });
+        self.add_endpoints(now, odom, scan, cfg, mapped);
+    }
+
+    /// Carve: a remembered point inside the field of view, nearer than what its ray sees
+    /// now (by a margin), is gone. A ray reading nothing may also mean "too near to
+    /// measure": it carves only when nothing is remembered that near along it (`blind_m`).
+    fn carve(&mut self, odom: Pose, scan: &Scan, blind_m: f64) {
+        let n = scan.ranges.len();
+        if !(n > 0 && scan.angle_step.abs() > 0.0) {
+            return;
+        }
+        let ray_of = |p: &SeenPoint| {
+            let l = to_local(odom, p.at);
+            let r = l.x.hypot(l.y);
+            let k = ((l.y.atan2(l.x) - scan.angle_min) / scan.angle_step).round();
+            (k >= 0.0 && k < n as f64).then_some((k as usize, r))
+        };
+        let mut near_known = vec![false; n];
+        for p in &self.points {
+            if let Some((k, r)) = ray_of(p) {
+                if r < blind_m {
+                    near_known[k] = true;
+                }
+            }
+        }
+        self.points.retain(|p| {
+            let Some((k, r)) = ray_of(p) else {
+                return true;
+            };
+            if r < scan.range_min_m {
+                return true;
+            }
+            match scan.ranges[k] {
+                Some(v) => r >= v as f64 - 0.15,
+                None => near_known[k] || r >= scan.range_max_m - 0.15,
+            }
+        });
+    }
+
+    /// The scan's endpoints within `memory_range_m`, one point a voxel: a voxel already
+    /// remembered is seen again `now`.
+    fn add_endpoints(
+        &mut self,
+        now: SimTime,
+        odom: Pose,
+        scan: &Scan,
+        cfg: &SafetyConfig,
+        mut mapped: impl FnMut(Point) -> bool,
+    ) {
         let mut taken: std::collections::HashMap<(i64, i64), usize> = self
             .points
             .iter()
@@ -285,25 +303,6 @@ impl SafetyLayer {
             wx *= vmax / w;
             wy *= vmax / w;
         }
-        let n = self.cfg.window_samples.max(3) as i32;
-        let half = (n - 1) / 2;
-        let mut best: Option<(f64, f64, f64)> = None;
-        let consider = |vx: f64, vy: f64, best: &mut Option<(f64, f64, f64)>| {
-            let v = vx.hypot(vy);
-            if v > vmax + 1e-9 {
-                return;
-            }
-            if v > 1e-6 && v > self.speed_cap(vx / v, vy / v, pts, vmax) + 1e-9 {
-                return;
-            }
-            if !self.admissible(vx, vy, pts) {
-                return;
-            }
-            let cost = (vx - wx).powi(2) + (vy - wy).powi(2);
-            if best.is_none_or(|(c, _, _)| cost < c) {
-                *best = Some((cost, vx, vy));
-            }
-        };
         // The wanted velocity itself, if reachable in one period.
         let (ex, ey) = (wx - current.vx, wy - current.vy);
         let e = ex.hypot(ey);
@@ -312,21 +311,8 @@ impl SafetyLayer {
         } else {
             (current.vx + ex * dv / e, current.vy + ey * dv / e)
         };
-        consider(rx, ry, &mut best);
-        for i in -half..=half {
-            for j in -half..=half {
-                let vx = current.vx + dv * i as f64 / half as f64;
-                let vy = current.vy + dv * j as f64 / half as f64;
-                consider(vx, vy, &mut best);
-            }
-        }
-        // Braking along the current direction, and a shrunken wanted velocity (for when the
-        // window holds no admissible grid point but a slower one would do).
+        let best = self.best_in_window(pts, current, (wx, wy), (rx, ry), dv, vmax);
         let cv = current.vx.hypot(current.vy);
-        if cv > 0.0 {
-            let k = (cv - dv).max(0.0) / cv;
-            consider(current.vx * k, current.vy * k, &mut best);
-        }
         let (vx, vy, emergency) = match best {
             Some((_, vx, vy)) => (vx, vy, false),
             None => {
@@ -350,6 +336,54 @@ impl SafetyLayer {
             nearest_gap_m,
             emergency,
         }
+    }
+
+    /// Of the velocities reachable from `current` within `dv` (the reachable one nearest the
+    /// wanted `w`, a grid over the window, braking), the admissible one nearest `w`.
+    fn best_in_window(
+        &self,
+        pts: &[LocalPoint],
+        current: Twist,
+        (wx, wy): (f64, f64),
+        (rx, ry): (f64, f64),
+        dv: f64,
+        vmax: f64,
+    ) -> Option<(f64, f64, f64)> {
+        let n = self.cfg.window_samples.max(3) as i32;
+        let half = (n - 1) / 2;
+        let mut best: Option<(f64, f64, f64)> = None;
+        let consider = |vx: f64, vy: f64, best: &mut Option<(f64, f64, f64)>| {
+            let v = vx.hypot(vy);
+            if v > vmax + 1e-9 {
+                return;
+            }
+            if v > 1e-6 && v > self.speed_cap(vx / v, vy / v, pts, vmax) + 1e-9 {
+                return;
+            }
+            if !self.admissible(vx, vy, pts) {
+                return;
+            }
+            let cost = (vx - wx).powi(2) + (vy - wy).powi(2);
+            if best.is_none_or(|(c, _, _)| cost < c) {
+                *best = Some((cost, vx, vy));
+            }
+        };
+        consider(rx, ry, &mut best);
+        for i in -half..=half {
+            for j in -half..=half {
+                let vx = current.vx + dv * i as f64 / half as f64;
+                let vy = current.vy + dv * j as f64 / half as f64;
+                consider(vx, vy, &mut best);
+            }
+        }
+        // Braking along the current direction, and a shrunken wanted velocity (for when the
+        // window holds no admissible grid point but a slower one would do).
+        let cv = current.vx.hypot(current.vy);
+        if cv > 0.0 {
+            let k = (cv - dv).max(0.0) / cv;
+            consider(current.vx * k, current.vy * k, &mut best);
+        }
+        best
     }
 }
 

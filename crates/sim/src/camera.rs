@@ -74,39 +74,7 @@ pub fn render(query: &QueryPipeline<'_>, view: &View, own_body: Option<RigidBody
         );
         hits.sort_by(|a, b| a.0.total_cmp(&b.0));
         for (r, &elev) in rows.iter().enumerate() {
-            let tan = elev.tan();
-            // Horizontal distance at which this pixel's ray meets the floor or the ceiling.
-            let plane_d = if tan < 0.0 {
-                view.z_m / -tan
-            } else if tan > 0.0 {
-                (view.ceiling_m - view.z_m) / tan
-            } else {
-                f64::INFINITY
-            };
-            let object = hits.iter().find_map(|&(d, tag)| {
-                let d = f64::from(d);
-                let z = view.z_m + d * tan;
-                (d < plane_d && tag.contains(z as f32)).then_some((d, z, tag.kind))
-            });
-            let px = match object {
-                Some((d, z, kind)) => {
-                    let k = shade(d / elev.cos()) * (0.8 + 0.1 * z.clamp(0.0, 2.0));
-                    base_colour(kind).map(|v| v * k as f32)
-                }
-                None if tan < 0.0 && plane_d <= view.range_m => {
-                    let (fx, fy) = (view.x + dx * plane_d, view.y + dy * plane_d);
-                    let tile = (fx.floor() as i64 + fy.floor() as i64).rem_euclid(2);
-                    let base = if tile == 0 { 120.0 } else { 95.0 };
-                    let k = shade(plane_d / elev.cos());
-                    [
-                        base * k as f32,
-                        base * 0.95 * k as f32,
-                        base * 0.85 * k as f32,
-                    ]
-                }
-                None if tan > 0.0 => [225.0, 228.0, 232.0],
-                None => [40.0, 40.0, 45.0],
-            };
+            let px = pixel(view, &hits, elev, (dx, dy));
             let i = (r * w + c) * 3;
             for (o, v) in rgb[i..i + 3].iter_mut().zip(px) {
                 *o = v.clamp(0.0, 255.0) as u8;
@@ -117,6 +85,45 @@ pub fn render(query: &QueryPipeline<'_>, view: &View, own_body: Option<RigidBody
         width: view.width,
         height: view.height,
         rgb,
+    }
+}
+
+/// The colour of the pixel at elevation `elev` in the column looking along the unit
+/// `(dx, dy)`, whose ray meets `hits` (distance, what): the nearest thing at the pixel's
+/// height before the floor or ceiling, else the tiled floor, the ceiling, or the dark.
+fn pixel(view: &View, hits: &[(f32, Tag)], elev: f64, (dx, dy): (f64, f64)) -> [f32; 3] {
+    let tan = elev.tan();
+    // Horizontal distance at which this pixel's ray meets the floor or the ceiling.
+    let plane_d = if tan < 0.0 {
+        view.z_m / -tan
+    } else if tan > 0.0 {
+        (view.ceiling_m - view.z_m) / tan
+    } else {
+        f64::INFINITY
+    };
+    let object = hits.iter().find_map(|&(d, tag)| {
+        let d = f64::from(d);
+        let z = view.z_m + d * tan;
+        (d < plane_d && tag.contains(z as f32)).then_some((d, z, tag.kind))
+    });
+    match object {
+        Some((d, z, kind)) => {
+            let k = shade(d / elev.cos()) * (0.8 + 0.1 * z.clamp(0.0, 2.0));
+            base_colour(kind).map(|v| v * k as f32)
+        }
+        None if tan < 0.0 && plane_d <= view.range_m => {
+            let (fx, fy) = (view.x + dx * plane_d, view.y + dy * plane_d);
+            let tile = (fx.floor() as i64 + fy.floor() as i64).rem_euclid(2);
+            let base = if tile == 0 { 120.0 } else { 95.0 };
+            let k = shade(plane_d / elev.cos());
+            [
+                base * k as f32,
+                base * 0.95 * k as f32,
+                base * 0.85 * k as f32,
+            ]
+        }
+        None if tan > 0.0 => [225.0, 228.0, 232.0],
+        None => [40.0, 40.0, 45.0],
     }
 }
 

@@ -185,16 +185,12 @@ impl ParticleFilter {
         self.moved_m >= self.cfg.update_min_m || self.turned_rad >= self.cfg.update_min_rad
     }
 
-    /// Weighs the particles by `scan` (ranges in the robot frame, the sensor at the robot's
-    /// centre) against `field`, and resamples when the weights have become uneven.
-    /// `taken_at` is where the robot was when the scan was taken, in the frame of where the
-    /// particles are (the odometry the filter was last moved to): sensors and odometry are not
-    /// sampled together, and a scan 20 ms off the odometry of a robot turning at 1.4 rad/s is
-    /// 1.6° off. Returns false when the scan had no usable reading.
-    pub fn update(&mut self, scan: &Scan, field: &LikelihoodField, taken_at: Pose) -> bool {
+    /// The scan's rays this filter weighs particles by, (angle, range): `rays_used` of them
+    /// spread over the scan, without readings at the range limits.
+    fn rays_used(&self, scan: &Scan) -> Vec<(f64, f64)> {
         let n_rays = scan.ranges.len();
         if n_rays == 0 {
-            return false;
+            return Vec::new();
         }
         let want = (self.cfg.rays_used as usize).min(n_rays);
         let stride = n_rays as f64 / want as f64;
@@ -210,6 +206,17 @@ impl ParticleFilter {
                 }
             }
         }
+        rays
+    }
+
+    /// Weighs the particles by `scan` (ranges in the robot frame, the sensor at the robot's
+    /// centre) against `field`, and resamples when the weights have become uneven.
+    /// `taken_at` is where the robot was when the scan was taken, in the frame of where the
+    /// particles are (the odometry the filter was last moved to): sensors and odometry are not
+    /// sampled together, and a scan 20 ms off the odometry of a robot turning at 1.4 rad/s is
+    /// 1.6° off. Returns false when the scan had no usable reading.
+    pub fn update(&mut self, scan: &Scan, field: &LikelihoodField, taken_at: Pose) -> bool {
+        let rays = self.rays_used(scan);
         if rays.is_empty() {
             return false;
         }

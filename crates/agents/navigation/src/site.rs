@@ -5,7 +5,7 @@
 use std::collections::HashMap;
 
 use umr_map::geometry::bounds_of;
-use umr_map::{Building, Elevator, NavMap, PlannerConfig, Point, Pose, Rect, Shape};
+use umr_map::{Building, Elevator, Floor, NavMap, PlannerConfig, Point, Pose, Rect, Shape};
 
 use crate::config::{NavConfig, SensorChoice};
 use crate::localize::LikelihoodField;
@@ -126,45 +126,12 @@ impl Site {
         let mut laser_fields = HashMap::new();
         let mut outlines = HashMap::new();
         for f in &building.floors {
-            let mut o = Outline::default();
-            for w in &f.walls {
-                o.add_segment(w.a, w.b);
-            }
-            for fu in &f.furniture {
-                for p in &fu.parts {
-                    if p.band.overlaps(0.0, planner.robot_height_m) {
-                        o.add_shape(&p.shape);
-                    }
-                }
-            }
-            outlines.insert(f.level, o);
-            let field = |shapes: Vec<Shape>| {
-                let bounds = bounds_of(shapes.iter().flat_map(|s| {
-                    let r = s.bounds();
-                    [r.min, r.max]
-                }))
-                .unwrap_or(Rect::from_corners(
-                    Point::new(0.0, 0.0),
-                    Point::new(1.0, 1.0),
-                ));
-                LikelihoodField::build(&shapes, bounds, cfg.localization.field_cell_m, 1.0)
-            };
+            outlines.insert(f.level, floor_outline(f, planner.robot_height_m));
+            let field = |shapes: Vec<Shape>| field_of(&shapes, cfg.localization.field_cell_m);
             let laser = || field(f.obstacles_at_height(LASER_HEIGHT_M));
             match cfg.sensor {
                 SensorChoice::Scan => {
-                    let mut s: Vec<Shape> = f
-                        .walls
-                        .iter()
-                        .map(|w| Shape::Segment { a: w.a, b: w.b })
-                        .collect();
-                    for fu in &f.furniture {
-                        for p in &fu.parts {
-                            if p.band.overlaps(CAMERA_BAND_M.0, CAMERA_BAND_M.1) {
-                                s.push(p.shape.clone());
-                            }
-                        }
-                    }
-                    fields.insert(f.level, field(s));
+                    fields.insert(f.level, field(camera_shapes(f)));
                     if cfg.localization.use_laser {
                         laser_fields.insert(f.level, laser());
                     }
@@ -211,4 +178,52 @@ impl Site {
         let stop = elevator.stops.iter().find(|s| s.floor == floor)?;
         self.building.location(&stop.lobby).map(|l| l.pose)
     }
+}
+
+/// The walls and the furniture in the robot's height band (`robot_height_m`) of floor `f`, as
+/// the safety layer's outline.
+fn floor_outline(f: &Floor, robot_height_m: f64) -> Outline {
+    let mut o = Outline::default();
+    for w in &f.walls {
+        o.add_segment(w.a, w.b);
+    }
+    for fu in &f.furniture {
+        for p in &fu.parts {
+            if p.band.overlaps(0.0, robot_height_m) {
+                o.add_shape(&p.shape);
+            }
+        }
+    }
+    o
+}
+
+/// What the depth camera sees of floor `f`: its walls and the furniture parts in the
+/// camera's band.
+fn camera_shapes(f: &Floor) -> Vec<Shape> {
+    let mut s: Vec<Shape> = f
+        .walls
+        .iter()
+        .map(|w| Shape::Segment { a: w.a, b: w.b })
+        .collect();
+    for fu in &f.furniture {
+        for p in &fu.parts {
+            if p.band.overlaps(CAMERA_BAND_M.0, CAMERA_BAND_M.1) {
+                s.push(p.shape.clone());
+            }
+        }
+    }
+    s
+}
+
+/// A likelihood field of `shapes` over their bounds, in cells of `cell_m`.
+fn field_of(shapes: &[Shape], cell_m: f64) -> LikelihoodField {
+    let bounds = bounds_of(shapes.iter().flat_map(|s| {
+        let r = s.bounds();
+        [r.min, r.max]
+    }))
+    .unwrap_or(Rect::from_corners(
+        Point::new(0.0, 0.0),
+        Point::new(1.0, 1.0),
+    ));
+    LikelihoodField::build(shapes, bounds, cell_m, 1.0)
 }

@@ -19,7 +19,7 @@ use serde::Serialize;
 use crate::geometry::{Point, Pose, Rect, Shape};
 
 /// A building: its floors and the elevators between them.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct Building {
     /// A human name for the building.
     pub name: String,

@@ -19,8 +19,16 @@ pub const ROBOT_CORES: [&str; 4] = [
     "onboard-ui",
 ];
 
+/// The agents whose core is built on the map.
+pub const ON_THE_MAP: [&str; 4] = [
+    "scheduling",
+    "executing-manager",
+    "behavior-planner",
+    "navigation",
+];
+
 /// The core of agent `name` (instance `instance`: a robot id, or `main`) as `cfg` describes it,
-/// on the map `building` (loaded once by the caller).
+/// on the map `building` (loaded once by the caller; see [`ON_THE_MAP`]).
 pub fn build_core(
     cfg: &SystemConfig,
     building: &Building,
@@ -29,8 +37,8 @@ pub fn build_core(
 ) -> anyhow::Result<Box<dyn Core>> {
     Ok(match name {
         "kbase" => Box::new(kbase(cfg)?),
-        "scheduling" => Box::new(scheduling(cfg)?),
-        "executing-manager" => Box::new(executing_manager(cfg)?),
+        "scheduling" => Box::new(scheduling(cfg, building)?),
+        "executing-manager" => Box::new(executing_manager(cfg, building)?),
         "robot-manager" => Box::new(robot_manager(cfg, instance)?),
         "behavior-planner" => Box::new(behavior_planner(cfg, building, instance)?),
         "navigation" => Box::new(navigation(cfg, building, instance)?),
@@ -60,8 +68,11 @@ pub fn kbase(cfg: &SystemConfig) -> anyhow::Result<umr_kbase::KbaseAgent> {
     umr_kbase::agent::agent_from_config(&ac)
 }
 
-pub fn scheduling(cfg: &SystemConfig) -> anyhow::Result<umr_scheduling::SchedulingCore> {
-    let travel = umr_travel::TravelTable::from_map(&cfg.map_path())?;
+pub fn scheduling(
+    cfg: &SystemConfig,
+    building: &Building,
+) -> anyhow::Result<umr_scheduling::SchedulingCore> {
+    let travel = umr_travel::TravelTable::of_building(building)?;
     let robots: Vec<umr_scheduling::RobotSetup> = cfg
         .robots
         .iter()
@@ -75,8 +86,9 @@ pub fn scheduling(cfg: &SystemConfig) -> anyhow::Result<umr_scheduling::Scheduli
 
 pub fn executing_manager(
     cfg: &SystemConfig,
+    building: &Building,
 ) -> anyhow::Result<umr_executing_manager::ExecutingCore> {
-    let travel = umr_travel::TravelTable::from_map(&cfg.map_path())?;
+    let travel = umr_travel::TravelTable::of_building(building)?;
     let robots: Vec<String> = cfg.robots.iter().map(|r| r.id.clone()).collect();
     let table = &cfg.agent("executing-manager").settings;
     umr_executing_manager::build_core(table, travel, &robots)
@@ -121,4 +133,64 @@ pub fn navigation(
     let planner = umr_navigation::site::driving_planner();
     let site = Arc::new(umr_navigation::Site::build(building.clone(), &planner, &nc));
     Ok(umr_navigation::NavCore::new(robot, site, nc))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The default system, its data (the KBase's file) in `dir`.
+    fn default_system(dir: &std::path::Path) -> SystemConfig {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/default.toml");
+        let mut cfg = SystemConfig::load(&path).unwrap();
+        let o = umr_config::Overrides {
+            data_dir: Some(dir.to_path_buf()),
+            ..Default::default()
+        };
+        o.apply(&mut cfg).unwrap();
+        cfg
+    }
+
+    #[test]
+    fn every_core_of_the_default_system_is_built_under_its_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = default_system(dir.path());
+        let building = load_map(&cfg).unwrap();
+        let server = SERVER_CORES.iter().map(|a| (*a, "main"));
+        let robot = ROBOT_CORES.iter().map(|a| (*a, "cobot2"));
+        for (agent, instance) in server.chain(robot) {
+            let core = build_core(&cfg, &building, agent, instance)
+                .unwrap_or_else(|e| panic!("{agent}/{instance}: {e:#}"));
+            assert_eq!(core.name(), (agent, instance));
+        }
+    }
+
+    #[test]
+    fn bad_settings_an_unknown_robot_and_a_process_only_agent_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut cfg = default_system(dir.path());
+        let building = Building::default();
+        let mut nav = cfg.agent("navigation");
+        nav.settings.insert("speed".into(), toml::Value::Float(1.0));
+        cfg.agents.insert("navigation".into(), nav);
+        let refused =
+            |agent: &str, instance: &str| match build_core(&cfg, &building, agent, instance) {
+                Ok(_) => panic!("{agent}/{instance} was built"),
+                Err(e) => format!("{e:#}"),
+            };
+        let e = refused("robot-manager", "cobot9");
+        assert!(e.contains("robot `cobot9` is not in"), "{e}");
+        let e = refused("sim", "main");
+        assert!(e.contains("runs only as its own process"), "{e}");
+        let building = load_map(&cfg).unwrap();
+        let e = match build_core(&cfg, &building, "navigation", "cobot1") {
+            Ok(_) => panic!("built with an unknown setting"),
+            Err(e) => e.to_string(),
+        };
+        assert!(
+            e.starts_with("[agents.navigation]: ") && e.contains("speed"),
+            "{e}"
+        );
+    }
 }

@@ -33,7 +33,12 @@ pub async fn run_agent(
             umr_interface::agent::run_agent(c, session, stop).await
         }
         _ => {
-            let building = crate::cores::load_map(cfg)?;
+            // Only the agents on the map pay for loading it.
+            let building = if crate::cores::ON_THE_MAP.contains(&name) {
+                crate::cores::load_map(cfg)?
+            } else {
+                umr_map::Building::default()
+            };
             let core = crate::build_core(cfg, &building, name, instance)?;
             umr_runtime::run(core, session, ClockMode::FollowSim, stop).await
         }

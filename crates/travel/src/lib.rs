@@ -179,7 +179,12 @@ impl TravelTable {
     pub fn from_map(path: &std::path::Path) -> anyhow::Result<TravelTable> {
         let building = umr_map::load(path)
             .map_err(|e| anyhow::anyhow!("cannot load the map {}: {e}", path.display()))?;
-        let nav = umr_map::NavMap::build(&building, &umr_map::PlannerConfig::default());
+        Self::of_building(&building)
+    }
+
+    /// [`TravelTable::from_map`] of a map already loaded.
+    pub fn of_building(building: &umr_map::Building) -> anyhow::Result<TravelTable> {
+        let nav = umr_map::NavMap::build(building, &umr_map::PlannerConfig::default());
         let times = umr_map::TravelTimes::compute(&nav);
         let names: Vec<String> = times.names().to_vec();
         let speed = times.speed_m_s();
